@@ -1,0 +1,68 @@
+"""landing: train, evaluate and deploy controllers that land a multi-rotor on a moving platform.
+
+Plugins import only this package. Public API: ``hookimpl``, the Protocols and state types of
+:mod:`landing.types`, the training case of :mod:`landing.case`, the errors, and
+:func:`landing.registry.build_registry`.
+"""
+
+from .case import PRESETS, RewardWeights, Scenario, TrainingCase, get_case
+from .errors import (
+    ArtifactError,
+    ConfigError,
+    FeatureError,
+    LandingError,
+    LinkError,
+    MissingDependencyError,
+    PluginError,
+    UnknownComponentError,
+)
+from .hookspecs import hookimpl
+from .types import (
+    HUMMINGBIRD,
+    Agent,
+    BodyWrench,
+    Controller,
+    Discretizer,
+    PlatformGeometry,
+    PlatformMotion,
+    PlatformState,
+    RelativeState,
+    Setpoints,
+    Simulator,
+    VehicleIO,
+    VehicleParams,
+    VehicleState,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "hookimpl",
+    "PRESETS",
+    "RewardWeights",
+    "Scenario",
+    "TrainingCase",
+    "get_case",
+    "ArtifactError",
+    "ConfigError",
+    "FeatureError",
+    "LandingError",
+    "LinkError",
+    "MissingDependencyError",
+    "PluginError",
+    "UnknownComponentError",
+    "HUMMINGBIRD",
+    "Agent",
+    "BodyWrench",
+    "Controller",
+    "Discretizer",
+    "PlatformGeometry",
+    "PlatformMotion",
+    "PlatformState",
+    "RelativeState",
+    "Setpoints",
+    "Simulator",
+    "VehicleIO",
+    "VehicleParams",
+    "VehicleState",
+]

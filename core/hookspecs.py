@@ -1,0 +1,104 @@
+"""The plugin contract: one registration hook per component kind.
+
+Every hook is called exactly once per registry build, with a ``register`` callable:
+
+    register(name: str, config_type: type, factory: Callable[..., Component], *,
+             summary: str = "")
+
+``name`` is the short user-facing component name (``mujoco``, ``dq``); ``config_type`` is a
+frozen, keyword-only dataclass whose defaults are documented and whose field names carry units;
+``factory(config, **context)`` builds the component. What ``context`` holds is documented per
+kind below; a factory must accept (and may ignore) keywords it does not use, so that hooks can
+grow by adding arguments only. Import heavy backends (mujoco, pybullet, jsbsim, pymavlink)
+inside the factory, never at module level.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import pluggy
+
+PROJECT = "landing"
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+Register = Callable[..., None]
+
+__all__ = ["PROJECT", "hookspec", "hookimpl", "KINDS"]
+
+
+@hookspec
+def landing_register_simulators(register: Register) -> None:
+    """Register dynamics backends (simulators).
+
+    Factory context: ``n_envs`` (int >= 1), ``vehicle`` (:class:`landing.VehicleParams`),
+    ``platform`` (:class:`landing.PlatformGeometry`), ``timestep_s`` (physics step, s),
+    ``gravity_m_s2`` (magnitude, acting along world -z), ``seed`` (int).
+    Returns a :class:`landing.Simulator`: N vehicles and N platforms in the world frame ENU,
+    rotor forces in the body frame FLU, quaternions (w, x, y, z).
+    """
+
+
+@hookspec
+def landing_register_platform_motions(register: Register) -> None:
+    """Register platform motions.
+
+    Factory context: ``n_envs`` (int), ``case`` (:class:`landing.TrainingCase`), ``rng``
+    (numpy Generator, for a random phase). Returns a :class:`landing.PlatformMotion` whose
+    ``state(t_s)`` gives analytic position (m), velocity (m/s) and acceleration (m/s^2) of the
+    platform origin in the world frame, (N, 3) each, for (N,) times. It may expose
+    ``reset(mask, rng)`` to redraw per-episode randomness (the phase).
+    """
+
+
+@hookspec
+def landing_register_discretizers(register: Register) -> None:
+    """Register discretizers.
+
+    Factory context: ``case`` (:class:`landing.TrainingCase`). Returns a
+    :class:`landing.Discretizer` mapping normalised observations (p, v, a in [-1, 1], the
+    set-point index) to integer state tuples; ``state_shape`` is the Q-table shape without the
+    action axis.
+    """
+
+
+@hookspec
+def landing_register_agents(register: Register) -> None:
+    """Register learning agents.
+
+    Factory context: ``case`` (:class:`landing.TrainingCase`), ``discretizer``
+    (:class:`landing.Discretizer`), ``seed`` (int). Returns an :class:`landing.Agent`. The
+    agent's module may also expose ``load(path)`` through the registered entry as
+    ``factory.load``.
+    """
+
+
+@hookspec
+def landing_register_controllers(register: Register) -> None:
+    """Register controllers (no learning).
+
+    Factory context: ``case`` (:class:`landing.TrainingCase`), ``n_envs`` (int). Returns a
+    :class:`landing.Controller` mapping the relative state (stability frame, platform minus
+    vehicle) to set-points (roll, pitch in rad; v_z in m/s; relative yaw in rad), called at
+    its ``rate_hz``.
+    """
+
+
+@hookspec
+def landing_register_vehicle_ios(register: Register) -> None:
+    """Register vehicle I/O back-ends (where set-points go and states come from).
+
+    Factory context: ``case`` (:class:`landing.TrainingCase`) plus back-end specific keywords
+    (``connect`` URL for MAVLink). Returns a :class:`landing.VehicleIO`.
+    """
+
+
+KINDS: dict[str, str] = {
+    "simulator": "landing_register_simulators",
+    "platform_motion": "landing_register_platform_motions",
+    "discretizer": "landing_register_discretizers",
+    "agent": "landing_register_agents",
+    "controller": "landing_register_controllers",
+    "vehicle_io": "landing_register_vehicle_ios",
+}

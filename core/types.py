@@ -1,0 +1,287 @@
+"""State types and component Protocols: the shapes, units and frames every plugin shares.
+
+Conventions (DESIGN.md): world frame ENU with z up, body frame FLU, SI units, radians,
+quaternions (w, x, y, z) rotating body to world. Every array has a leading batch axis N (one
+row per environment). Relative quantities are platform minus vehicle, rotated into the
+stability frame (the vehicle's yaw only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = [
+    "VehicleParams",
+    "PlatformGeometry",
+    "VehicleState",
+    "PlatformState",
+    "BodyWrench",
+    "RelativeState",
+    "Setpoints",
+    "Simulator",
+    "PlatformMotion",
+    "Discretizer",
+    "Agent",
+    "Controller",
+    "VehicleIO",
+    "HUMMINGBIRD",
+]
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleParams:
+    """A "+" quadrotor. Defaults are the RotorS Hummingbird (METHOD.md section 9).
+
+    Rotor i sits at angle ``rotor_angles_rad[i]`` from body +x at ``arm_length_m``, spins with
+    ``rotor_directions[i]`` (+1 counter-clockwise, -1 clockwise, seen from above).
+    """
+
+    mass_kg: float = 0.716
+    inertia_kg_m2: tuple[float, float, float] = (0.007, 0.007, 0.012)
+    arm_length_m: float = 0.17
+    rotor_hub_height_m: float = 0.01
+    rotor_radius_m: float = 0.1
+    rotor_angles_rad: tuple[float, ...] = (0.0, np.pi / 2, np.pi, -np.pi / 2)
+    rotor_directions: tuple[int, ...] = (-1, 1, -1, 1)
+    rotor_force_constant_n_s2: float = 8.54858e-06
+    rotor_moment_constant_m: float = 0.016
+    motor_time_constant_up_s: float = 0.0125
+    motor_time_constant_down_s: float = 0.025
+    max_rotor_speed_rad_s: float = 838.0
+    rotor_drag_coefficient: float = 8.06428e-05
+    rolling_moment_coefficient: float = 1e-06
+    collision_box_m: tuple[float, float, float] = (0.1, 0.1, 0.12)
+
+    @property
+    def rotor_positions_body_m(self) -> np.ndarray:
+        """(4, 3) rotor hub positions in the body frame (FLU), metres."""
+        a = np.asarray(self.rotor_angles_rad)
+        return np.stack(
+            [self.arm_length_m * np.cos(a), self.arm_length_m * np.sin(a),
+             np.full_like(a, self.rotor_hub_height_m)], axis=1)
+
+    @property
+    def collision_bottom_m(self) -> float:
+        """Distance from the body origin down to the bottom of the collision box."""
+        return self.collision_box_m[2] / 2
+
+    @property
+    def footprint_radius_m(self) -> float:
+        """Horizontal reach of the rotor discs from the body centre."""
+        return self.arm_length_m + self.rotor_radius_m
+
+
+HUMMINGBIRD = VehicleParams()
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlatformGeometry:
+    """A box platform standing on the ground; its origin is on the ground under its centre."""
+
+    size_xy_m: float = 1.0
+    top_height_m: float = 0.305
+    mass_kg: float = 10.0
+
+
+@dataclass
+class VehicleState:
+    """Rigid-body state of N vehicles.
+
+    Attributes:
+        position_m: (N, 3) body origin in the world frame (ENU).
+        quaternion_wxyz: (N, 4) body-to-world rotation, w first.
+        velocity_m_s: (N, 3) linear velocity in the world frame.
+        angular_velocity_rad_s: (N, 3) angular velocity in the body frame (FLU).
+    """
+
+    position_m: np.ndarray
+    quaternion_wxyz: np.ndarray
+    velocity_m_s: np.ndarray
+    angular_velocity_rad_s: np.ndarray
+
+    @classmethod
+    def at_rest(cls, position_m: np.ndarray, yaw_rad: np.ndarray | float = 0.0) -> VehicleState:
+        position_m = np.atleast_2d(np.asarray(position_m, dtype=float))
+        n = position_m.shape[0]
+        yaw = np.broadcast_to(np.asarray(yaw_rad, dtype=float), (n,))
+        quat = np.zeros((n, 4))
+        quat[:, 0] = np.cos(yaw / 2)
+        quat[:, 3] = np.sin(yaw / 2)
+        return cls(position_m.copy(), quat, np.zeros((n, 3)), np.zeros((n, 3)))
+
+    def copy(self) -> VehicleState:
+        return VehicleState(self.position_m.copy(), self.quaternion_wxyz.copy(),
+                            self.velocity_m_s.copy(), self.angular_velocity_rad_s.copy())
+
+
+@dataclass
+class PlatformState:
+    """Kinematic state of N platforms (no rotation): (N, 3) arrays, world frame, origin on the ground."""
+
+    position_m: np.ndarray
+    velocity_m_s: np.ndarray
+    acceleration_m_s2: np.ndarray
+
+
+@dataclass
+class BodyWrench:
+    """What the flight-controller emulation asks a simulator to apply during one physics step.
+
+    Attributes:
+        rotor_forces_body_n: (N, 4, 3) force of each rotor at its hub (``VehicleParams.
+            rotor_positions_body_m``), body frame: thrust along +z plus rotor drag in x, y.
+        rotor_torques_body_nm: (N, 3) pure torques (rotor drag torque about z, rolling moments).
+        force_body_n: (N, 3) the sum of the rotor forces (the same wrench reduced to the body origin).
+        torque_body_nm: (N, 3) total torque about the body origin (moments of the rotor forces plus
+            the pure torques). A simulator applies either the per-rotor form or this reduced form.
+    """
+
+    rotor_forces_body_n: np.ndarray
+    rotor_torques_body_nm: np.ndarray
+    force_body_n: np.ndarray
+    torque_body_nm: np.ndarray
+
+
+@dataclass
+class RelativeState:
+    """What the observer reports at 100 Hz: platform minus vehicle in the stability frame.
+
+    Attributes:
+        position_m, velocity_m_s, acceleration_m_s2: (N, 3); acceleration is the 0.3 Hz
+            low-pass of the differentiated relative velocity.
+        yaw_rad: (N,) relative yaw (vehicle yaw minus platform yaw).
+        time_s: (N,) time stamp of the sample.
+    """
+
+    position_m: np.ndarray
+    velocity_m_s: np.ndarray
+    acceleration_m_s2: np.ndarray
+    yaw_rad: np.ndarray
+    time_s: np.ndarray
+
+
+@dataclass
+class Setpoints:
+    """Set-points the controller or agent hands to the flight-controller emulation. (N,) each.
+
+    roll_rad, pitch_rad: attitude (RotorS convention R = Rz(yaw) Rx(roll) Ry(pitch)).
+    v_z_m_s: vertical velocity relative to the platform (positive up).
+    yaw_rel_rad: relative yaw to hold.
+    """
+
+    roll_rad: np.ndarray
+    pitch_rad: np.ndarray
+    v_z_m_s: np.ndarray
+    yaw_rel_rad: np.ndarray
+
+    @classmethod
+    def hold(cls, n: int, v_z_m_s: float = -0.1, yaw_rel_rad: float = 0.0) -> Setpoints:
+        return cls(np.zeros(n), np.zeros(n), np.full(n, float(v_z_m_s)), np.full(n, float(yaw_rel_rad)))
+
+
+# --------------------------------------------------------------------------- Protocols
+
+
+@runtime_checkable
+class Simulator(Protocol):
+    """Rigid-body physics of N vehicles and N platforms (a dynamics backend).
+
+    Built by the factory registered with ``landing_register_simulators``, called as
+    ``factory(config, n_envs=N, vehicle=VehicleParams, platform=PlatformGeometry,
+    timestep_s=float, gravity_m_s2=float, seed=int)``. The simulator knows nothing of control:
+    the core computes rotor forces and torques and the simulator integrates them.
+
+    Attributes:
+        n_envs: N, fixed at construction.
+        timestep_s: physics step.
+        features: optional capabilities, e.g. ``{"contact", "wind"}``.
+    """
+
+    n_envs: int
+    timestep_s: float
+    features: frozenset[str]
+
+    def reset(self, mask: np.ndarray, vehicle: VehicleState, platform: PlatformState) -> None:
+        """Place the environments where ``mask`` (N,) is True at the given states (rows of N)."""
+
+    def step(self, wrench: BodyWrench, platform: PlatformState) -> None:
+        """Advance all N environments by ``timestep_s``.
+
+        ``wrench`` is held constant over the step; ``platform`` is the prescribed platform
+        state at the start of the step, which the platform body must follow (and carry a
+        vehicle resting on it).
+        """
+
+    def vehicle_state(self) -> VehicleState:
+        """Current vehicle states. Arrays may be views, valid until the next call to step."""
+
+    def contacts(self) -> np.ndarray:
+        """(N,) bool: vehicle touches its platform now (engine contact; all False if unsupported)."""
+
+    def close(self) -> None:
+        """Release engine resources."""
+
+
+@runtime_checkable
+class PlatformMotion(Protocol):
+    """Analytic platform trajectory: ``state(t_s)`` for (N,) times gives a PlatformState."""
+
+    def state(self, t_s: np.ndarray) -> PlatformState:
+        """Position, velocity and acceleration at times ``t_s`` (N,), world frame."""
+
+
+@runtime_checkable
+class Discretizer(Protocol):
+    """Maps normalised observations to discrete states (the paper's curriculum discretization)."""
+
+    n_steps: int
+    state_shape: tuple[int, ...]
+
+    def discretize(self, p: np.ndarray, v: np.ndarray, a: np.ndarray, pitch_index: np.ndarray,
+                   latest_step: int) -> np.ndarray:
+        """(N,) normalised p, v, a and setpoint index -> (N, 5) int states (c, p_d, v_d, a_d, i_theta)."""
+
+
+@runtime_checkable
+class Agent(Protocol):
+    """A learner over discrete states with discrete actions."""
+
+    def act(self, states: np.ndarray, epsilon: float | np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """(N, 5) states -> (N,) actions; epsilon-greedy."""
+
+    def update(self, states: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
+               next_states: np.ndarray, mask: np.ndarray, rng: np.random.Generator) -> None:
+        """Learn from a batch of transitions; rows with ``mask`` False are ignored."""
+
+    def save(self, path: Any) -> None: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """Does not learn: relative state -> set-points, for N environments."""
+
+    rate_hz: float
+
+    def reset(self, mask: np.ndarray) -> None:
+        """Clear internal state (integrators, filters) of the masked environments."""
+
+    def __call__(self, rel: RelativeState, setpoints: Setpoints) -> Setpoints:
+        """Return new set-points given the latest observation and the current set-points."""
+
+
+@runtime_checkable
+class VehicleIO(Protocol):
+    """Where set-points go and states come from: a simulated vehicle or a real one."""
+
+    def read(self) -> tuple[VehicleState, PlatformState, float]:
+        """Latest vehicle state, platform state and their time stamp (s)."""
+
+    def write(self, setpoints: Setpoints) -> None:
+        """Send set-points to the vehicle."""
+
+    def close(self) -> None: ...

@@ -1,0 +1,1 @@
+"""Plugin agent_dq (being written)."""

@@ -1,0 +1,1 @@
+"""Plugin ctrl_pi (being written)."""

@@ -1,0 +1,1 @@
+"""Plugin disc_curriculum (being written)."""

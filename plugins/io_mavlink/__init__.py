@@ -1,0 +1,1 @@
+"""Plugin io_mavlink (being written)."""

@@ -1,0 +1,1 @@
+"""Plugin motion_basic (being written)."""

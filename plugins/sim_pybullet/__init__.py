@@ -1,0 +1,1 @@
+"""Plugin sim_pybullet (being written)."""
