@@ -137,12 +137,16 @@ class BodyWrench:
         force_body_n: (N, 3) the sum of the rotor forces (the same wrench reduced to the body origin).
         torque_body_nm: (N, 3) total torque about the body origin (moments of the rotor forces plus
             the pure torques). A simulator applies either the per-rotor form or this reduced form.
+        force_world_n, torque_world_nm: (N, 3) the reduced form rotated into the world frame (at
+            the body origin), for engines that take world-frame wrenches (MuJoCo xfrc_applied).
     """
 
     rotor_forces_body_n: np.ndarray
     rotor_torques_body_nm: np.ndarray
     force_body_n: np.ndarray
     torque_body_nm: np.ndarray
+    force_world_n: np.ndarray | None = None
+    torque_world_nm: np.ndarray | None = None
 
 
 @dataclass

@@ -1,1 +1,96 @@
-"""Plugin disc_curriculum (being written)."""
+"""The paper's curriculum discretizer (METHOD.md section 2), vectorised over N.
+
+A normalised observation x in {p, v, a} belongs to the highest curriculum step whose closed
+interval [-lim_i, +lim_i] contains it; the state's step is the minimum over the three. Inside
+step c with limit L and goal G = ratio L, x maps to 0 on [-L, -G), 1 on [-G, +G] (both borders
+inclusive) and 2 on (+G, +L]. Goal ratios: the latest step uses beta (beta sigma_a for a);
+earlier steps use the next step's limits (sigma^2, sigma, sigma_a), so reaching an earlier
+step's goal means moving up a step. The set-point index i_theta completes the state
+(c, p_d, v_d, a_d, i_theta): 27 x (2 n_theta + 1) states and 3 actions per step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+import landing
+from landing import ConfigError
+
+__all__ = ["CurriculumConfig", "CurriculumDiscretizer"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class CurriculumConfig:
+    """Discretizer settings beyond the case: the set-point grid tolerance (rad)."""
+
+    pitch_tolerance_rad: float = 1e-5
+
+    def __post_init__(self) -> None:
+        if not self.pitch_tolerance_rad > 0:
+            raise ConfigError(f"discretizer curriculum: pitch_tolerance_rad = {self.pitch_tolerance_rad} must be > 0")
+
+
+class CurriculumDiscretizer:
+    """Maps normalised (p, v, a) and the pitch set-point to (c, p_d, v_d, a_d, i_theta)."""
+
+    def __init__(self, case: landing.TrainingCase, config: CurriculumConfig = CurriculumConfig()) -> None:
+        self.case, self.config = case, config
+        self.n_steps = case.n_steps
+        self.n_pitch = 2 * case.n_theta + 1
+        self.state_shape = (self.n_steps, 3, 3, 3, self.n_pitch)
+        self.lims = np.stack([case.p_lim, case.v_lim, case.a_lim])  # (3, n_steps)
+        ratio_earlier = np.array([case.sigma ** 2, case.sigma, case.sigma_a])
+        ratio_latest = np.array([case.beta, case.beta, case.beta * case.sigma_a])
+        self._ratio = np.stack([ratio_earlier, ratio_latest])  # (2, 3)
+        self._grid = case.pitch_grid_rad
+
+    def step_of(self, obs: np.ndarray, latest_step: int) -> np.ndarray:
+        """(N, 3) normalised (p, v, a) -> (N,) curriculum step of each state."""
+        lims = self.lims[:, : latest_step + 1]  # (3, k)
+        inside = np.abs(obs)[:, :, None] <= lims[None]  # (N, 3, k)
+        per_obs = inside.sum(axis=2) - 1
+        return np.maximum(per_obs.min(axis=1), 0)
+
+    def goal_and_limit(self, step: np.ndarray, latest_step: int) -> tuple[np.ndarray, np.ndarray]:
+        """(N, 3) goal half-widths G and limits L of the given steps."""
+        lim = self.lims[:, step].T  # (N, 3)
+        ratio = self._ratio[(step == latest_step).astype(int)]  # (N, 3)
+        return ratio * lim, lim
+
+    def pitch_index(self, pitch_rad: np.ndarray) -> np.ndarray:
+        """Index of each set-point on the grid {-theta_max + k dtheta}; off-grid is an error."""
+        pitch = np.asarray(pitch_rad, dtype=float)
+        d = np.abs(pitch[:, None] - self._grid[None])
+        idx = d.argmin(axis=1)
+        if np.any(d[np.arange(len(idx)), idx] > self.config.pitch_tolerance_rad):
+            raise ConfigError("set-point not on the discrete grid; agent set-points move in "
+                              "steps of delta_theta within +-theta_max")
+        return idx
+
+    def discretize(self, p: np.ndarray, v: np.ndarray, a: np.ndarray, pitch_index: np.ndarray,
+                   latest_step: int) -> np.ndarray:
+        """Normalised p, v, a (N,) and set-point indices (N,) -> (N, 5) int64 states."""
+        if not 0 <= latest_step < self.n_steps:
+            raise ConfigError(f"latest_step = {latest_step} outside 0..{self.n_steps - 1}")
+        obs = np.stack([np.asarray(p, float), np.asarray(v, float), np.asarray(a, float)], axis=1)
+        step = self.step_of(obs, latest_step)
+        goal, lim = self.goal_and_limit(step, latest_step)
+        # 0 on [-L, -G), 1 on [-G, +G], 2 on (+G, +L]; borders -G and +G belong to the goal cell
+        cells = np.where(obs < -goal, 0, np.where(obs > goal, 2, 1))
+        out = np.empty((obs.shape[0], 5), dtype=np.int64)
+        out[:, 0] = step
+        out[:, 1:4] = cells
+        out[:, 4] = pitch_index
+        return out
+
+
+def make_curriculum(config: CurriculumConfig, *, case: landing.TrainingCase, **_: object) -> CurriculumDiscretizer:
+    return CurriculumDiscretizer(case, config)
+
+
+@landing.hookimpl
+def landing_register_discretizers(register):  # type: ignore[no-untyped-def]
+    register("curriculum", CurriculumConfig, make_curriculum,
+             summary="the paper's multi-resolution curriculum discretization (3 cells per observation)")

@@ -1,0 +1,259 @@
+"""The simulated vehicle: simulator + platform motion + flight-controller emulation + observer.
+
+One class drives every simulator with the same timing (METHOD.md 7.6): physics at
+``1 / timestep_s`` (500 Hz), the attitude controller and motor model at the physics rate,
+sensing, the v_z and yaw PIDs and the touchdown test at ``sensing_rate_hz`` (100 Hz), and the
+agent or controller at its own rate. All N environments advance together, one agent interval
+per :meth:`SimulatedVehicle.advance` call; each keeps its own episode clock.
+
+Touchdown (METHOD.md A13), identical for every simulator: the vehicle's collision bottom
+reaches the platform top while its footprint (body box or a rotor disc) overlaps the platform
+square. The state at that sensing tick is latched for the success test and the metrics. A
+simulator with contact physics reports its own contact too, so the two can be compared.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+
+from .errors import ConfigError
+from .flight import FlightController, FlightControllerConfig
+from .observer import Observer, ObserverConfig, relative_state
+from .types import PlatformGeometry, PlatformState, RelativeState, Setpoints, Simulator, VehicleParams, VehicleState
+
+__all__ = ["VehicleConfig", "SimulatedVehicle", "Touchdown"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class VehicleConfig:
+    """Timing and low-level stack of the simulated vehicle.
+
+    Attributes:
+        timestep_s: physics step (paper: 0.002 s, Gazebo's max step size).
+        sensing_rate_hz: relative-state sensing, PIDs and touchdown test (paper: 100 Hz).
+        gravity_m_s2: gravity of the dynamics (Gazebo world: 9.8; the formulas use 9.81, A17).
+        settle_s: simulated time after a reset before the first observation (paper: 0.1 s);
+            rounded to whole agent intervals, at least one.
+        flight: the flight-controller emulation.
+        observer: the observation pipeline (noise, latency, filter reset).
+    """
+
+    timestep_s: float = 0.002
+    sensing_rate_hz: float = 100.0
+    gravity_m_s2: float = 9.8
+    settle_s: float = 0.1
+    flight: FlightControllerConfig = field(default_factory=FlightControllerConfig)
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.timestep_s, (int, float)) and math.isfinite(self.timestep_s)
+                and self.timestep_s > 0):
+            raise ConfigError(f"timestep_s = {self.timestep_s!r} must be a finite number > 0 (paper: 0.002)")
+        ratio = 1.0 / (self.sensing_rate_hz * self.timestep_s)
+        if not (self.sensing_rate_hz > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
+            raise ConfigError(f"sensing_rate_hz = {self.sensing_rate_hz} must divide the physics rate "
+                              f"1/timestep_s = {1 / self.timestep_s:g} Hz")
+        if not self.gravity_m_s2 > 0:
+            raise ConfigError(f"gravity_m_s2 = {self.gravity_m_s2} must be > 0")
+        if self.settle_s < 0:
+            raise ConfigError(f"settle_s = {self.settle_s} must be >= 0")
+
+    @property
+    def physics_per_sensing(self) -> int:
+        return int(round(1.0 / (self.sensing_rate_hz * self.timestep_s)))
+
+
+@dataclass
+class Touchdown:
+    """Latched at the first sensing tick of touchdown, per environment (N,)."""
+
+    happened: np.ndarray
+    time_s: np.ndarray
+    vehicle_position_m: np.ndarray
+    platform_position_m: np.ndarray
+    relative_velocity_m_s: np.ndarray
+    engine_contact: np.ndarray  # the simulator reported a contact at some tick of the episode
+
+
+@numba.njit(cache=True)
+def _footprint_overlap(veh_pos, veh_quat, plat_pos, half_edge, rotor_pos, rotor_r, body_half):
+    n = veh_pos.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        w, x, y, z = veh_quat[i, 0], veh_quat[i, 1], veh_quat[i, 2], veh_quat[i, 3]
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        c, s = math.cos(yaw), math.sin(yaw)
+        dx0 = veh_pos[i, 0] - plat_pos[i, 0]
+        dy0 = veh_pos[i, 1] - plat_pos[i, 1]
+        # body box: its centre within half_edge + body half-width (square approximation)
+        if abs(dx0) <= half_edge + body_half and abs(dy0) <= half_edge + body_half:
+            out[i] = True
+            continue
+        for r in range(rotor_pos.shape[0]):
+            rx = dx0 + c * rotor_pos[r, 0] - s * rotor_pos[r, 1]
+            ry = dy0 + s * rotor_pos[r, 0] + c * rotor_pos[r, 1]
+            ex = max(abs(rx) - half_edge, 0.0)
+            ey = max(abs(ry) - half_edge, 0.0)
+            if ex * ex + ey * ey <= rotor_r * rotor_r:
+                out[i] = True
+                break
+    return out
+
+
+class SimulatedVehicle:
+    """N simulated vehicles over N platforms, advanced one agent interval at a time."""
+
+    def __init__(self, simulator: Simulator, motion: object, *, vehicle: VehicleParams,
+                 platform: PlatformGeometry, agent_rate_hz: float, config: VehicleConfig = VehicleConfig(),
+                 seed: int = 0) -> None:
+        if not agent_rate_hz > 0:
+            raise ConfigError(f"agent_rate_hz = {agent_rate_hz} must be > 0")
+        self.sim, self.motion, self.vehicle, self.platform, self.config = simulator, motion, vehicle, platform, config
+        self.n = n = simulator.n_envs
+        self.dt = config.timestep_s
+        self.agent_dt = 1.0 / agent_rate_hz
+        self.rng = np.random.default_rng(seed)
+        self.fc = FlightController(vehicle, n, self.dt, config.flight, config.gravity_m_s2)
+        self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
+        self.setpoints = Setpoints.hold(n)
+        self.t_local = np.zeros(n)  # episode clock of each env (s)
+        self._global_steps = 0
+        self._agent_steps = 0
+        self.settle_intervals = max(1, int(round(config.settle_s * agent_rate_hz)))
+        self.touchdown = Touchdown(np.zeros(n, bool), np.full(n, np.nan), np.zeros((n, 3)), np.zeros((n, 3)),
+                                   np.zeros((n, 3)), np.zeros(n, bool))
+        self.diverged = np.zeros(n, dtype=bool)
+        self.clean_rel = (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
+        self._rotor_pos = vehicle.rotor_positions_body_m
+        self._state = simulator.vehicle_state()
+
+    # ------------------------------------------------------------------ episode control
+    def reset(self, mask: np.ndarray, position_m: np.ndarray, yaw_rad: np.ndarray | float = 0.0,
+              setpoints: Setpoints | None = None) -> None:
+        """Start new episodes in the masked environments: vehicle at rest and level at
+        ``position_m`` rows, at hover thrust; platform phase redrawn; observer restarted."""
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (self.n,):
+            raise ConfigError(f"reset mask must have shape ({self.n},), got {mask.shape}")
+        if not mask.any():
+            return
+        if hasattr(self.motion, "reset"):
+            self.motion.reset(mask, self.rng)
+        self.t_local[mask] = 0.0
+        vs = VehicleState.at_rest(np.asarray(position_m, dtype=float).reshape(self.n, 3),
+                                  np.broadcast_to(np.asarray(yaw_rad, dtype=float), (self.n,)))
+        self.sim.reset(mask, vs, self.motion.state(self.t_local))
+        self.fc.reset(mask)
+        self.observer.reset(mask)
+        if setpoints is not None:
+            self.set_setpoints(setpoints, mask)
+        td = self.touchdown
+        td.happened[mask] = False
+        td.time_s[mask] = np.nan
+        td.engine_contact[mask] = False
+        self.diverged[mask] = False
+        self._state = self.sim.vehicle_state()
+
+    def set_setpoints(self, setpoints: Setpoints, mask: np.ndarray | None = None) -> None:
+        rows = slice(None) if mask is None else np.asarray(mask, dtype=bool)
+        for name in ("roll_rad", "pitch_rad", "v_z_m_s", "yaw_rel_rad"):
+            value = np.broadcast_to(np.asarray(getattr(setpoints, name), dtype=float), (self.n,))
+            if not np.all(np.isfinite(value[rows])):
+                raise ConfigError(f"set-point {name} must be finite (got NaN or inf)")
+            getattr(self.setpoints, name)[rows] = value[rows]
+
+    # ------------------------------------------------------------------ stepping
+    @property
+    def observation(self) -> RelativeState:
+        """The newest delivered observation (noise, delay and drops applied)."""
+        return self.observer.latest
+
+    def vehicle_state(self) -> VehicleState:
+        return self._state
+
+    def platform_state(self) -> PlatformState:
+        return self.motion.state(self.t_local)
+
+    def advance(self, setpoints: Setpoints | None = None, duration_s: float | None = None) -> None:
+        """Hold ``setpoints`` and simulate one agent interval (or ``duration_s``) for all N."""
+        if setpoints is not None:
+            self.set_setpoints(setpoints)
+        if duration_s is None:
+            self._agent_steps += 1
+            target = int(round(self._agent_steps * self.agent_dt / self.dt))
+            n_phys = max(0, target - self._global_steps)
+        else:
+            n_phys = int(round(duration_s / self.dt))
+        self._run(n_phys)
+
+    def _run(self, n_phys: int) -> None:
+        if n_phys <= 0:
+            return
+        cfg, sim, fc = self.config, self.sim, self.fc
+        fc.set_attitude(self.setpoints.roll_rad, self.setpoints.pitch_rad)
+        k_sense = cfg.physics_per_sensing
+        times = self.t_local[None, :] + self.dt * np.arange(n_phys + 1)[:, None]
+        plat = self.motion.state(times)  # (n_phys + 1, N, 3): the prescribed platform per step
+        state = self._state
+        for k in range(n_phys):
+            if (self._global_steps + k) % k_sense == 0:
+                self._sense(state, PlatformState(plat.position_m[k], plat.velocity_m_s[k],
+                                                 plat.acceleration_m_s2[k]), times[k])
+            wrench = fc.physics_step(state)
+            sim.step(wrench, PlatformState(plat.position_m[k], plat.velocity_m_s[k], plat.acceleration_m_s2[k]))
+            state = sim.vehicle_state()
+        self._global_steps += n_phys
+        self.t_local += n_phys * self.dt
+        self._state = state
+
+    def _sense(self, state: VehicleState, plat: PlatformState, t_local: np.ndarray) -> None:
+        """A sensing tick: observer sample, v_z and yaw PIDs, touchdown test, divergence."""
+        finite = np.isfinite(state.position_m).all(axis=1) & np.isfinite(state.velocity_m_s).all(axis=1)
+        if not finite.all():
+            self._handle_divergence(~finite, state, plat)
+        p, v, yaw = relative_state(state, plat)
+        self.clean_rel = (p, v, yaw)
+        self.observer.sample(p, v, yaw, t_local)
+        sp = self.setpoints
+        self.fc.update_pids(sp.v_z_m_s, -v[:, 2], sp.yaw_rel_rad, yaw, 1.0 / self.config.sensing_rate_hz)
+        self._check_touchdown(state, plat, v, t_local)
+
+    def _check_touchdown(self, state: VehicleState, plat: PlatformState, rel_v: np.ndarray,
+                         t_local: np.ndarray) -> None:
+        td = self.touchdown
+        contact = self.sim.contacts()
+        td.engine_contact |= contact
+        bottom = state.position_m[:, 2] - self.vehicle.collision_bottom_m
+        low = bottom <= plat.position_m[:, 2] + self.platform.top_height_m
+        if not low.any():
+            return
+        new = low & ~td.happened
+        if not new.any():
+            return
+        half_edge = self.platform.size_xy_m / 2
+        overlap = _footprint_overlap(np.ascontiguousarray(state.position_m),
+                                     np.ascontiguousarray(state.quaternion_wxyz),
+                                     np.ascontiguousarray(plat.position_m), half_edge, self._rotor_pos,
+                                     self.vehicle.rotor_radius_m, self.vehicle.collision_box_m[0] / 2)
+        new &= overlap
+        if new.any():
+            td.happened |= new
+            td.time_s[new] = t_local[new]
+            td.vehicle_position_m[new] = state.position_m[new]
+            td.platform_position_m[new] = plat.position_m[new]
+            td.relative_velocity_m_s[new] = rel_v[new]
+
+    def _handle_divergence(self, bad: np.ndarray, state: VehicleState, plat: PlatformState) -> None:
+        """End diverged environments cleanly: park them at rest so the others keep running."""
+        self.diverged |= bad
+        park = np.where(bad[:, None], 0.0, state.position_m)
+        park[:, 2] = np.where(bad, 10.0, park[:, 2])
+        self.sim.reset(bad, VehicleState.at_rest(np.nan_to_num(park)), plat)
+        self.fc.reset(bad)
+        state_now = self.sim.vehicle_state()
+        for name in ("position_m", "quaternion_wxyz", "velocity_m_s", "angular_velocity_rad_s"):
+            getattr(state, name)[bad] = getattr(state_now, name)[bad]

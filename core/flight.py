@@ -1,0 +1,251 @@
+"""Flight-controller emulation, once for every simulator, vectorised over N vehicles.
+
+The chain of the paper's simulation (METHOD.md section 7): set-points (roll, pitch, v_z,
+relative yaw) -> vertical-velocity PID and yaw PID at 100 Hz (thrust and yaw-rate commands)
+-> RotorS roll-pitch-yawrate-thrust attitude controller at the physics rate -> rotor
+allocation -> first-order motor model -> rotor forces and torques (thrust, drag torque, rotor
+drag, rolling moment), handed to the simulator as a :class:`landing.BodyWrench`.
+
+The per-physics-step part is one numba kernel: per-step Python work, not arithmetic, sets the
+speed of a 500 Hz loop (``bench/bench_kernels.py`` measures the compiled kernel against the same
+code interpreted).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .errors import ConfigError
+from .pid import PID, PIDGains
+from .types import BodyWrench, VehicleParams, VehicleState
+
+__all__ = ["AttitudeGains", "FlightControllerConfig", "FlightController", "allocation_matrix"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class AttitudeGains:
+    """RotorS roll-pitch-yawrate-thrust controller gains (hummingbird yaml)."""
+
+    attitude: tuple[float, float, float] = (0.7, 0.7, 0.035)
+    angular_rate: tuple[float, float, float] = (0.1, 0.1, 0.025)
+
+
+@dataclass(frozen=True, kw_only=True)
+class FlightControllerConfig:
+    """The low-level stack's gains, limits and rates (METHOD.md 7.2-7.5, A20, A23).
+
+    Attributes:
+        attitude: RotorS attitude gains.
+        v_z: vertical-velocity PID (output total thrust, N).
+        yaw: yaw PID (output yaw-rate command, rad/s).
+        pid_rate_hz: rate of the v_z and yaw PIDs and of sensing.
+        attitude_decimation: run the attitude controller every k-th physics step (1 = at the
+            physics rate, as RotorS does; larger values hold its rotor commands in between).
+    """
+
+    attitude: AttitudeGains = AttitudeGains()
+    v_z: PIDGains = PIDGains(kp=5.0, ki=10.0, windup=10.0, lower=0.0, upper=10.0)
+    yaw: PIDGains = PIDGains(kp=8.0, ki=1.0, windup=5.0, lower=-math.pi, upper=math.pi)
+    pid_rate_hz: float = 100.0
+    attitude_decimation: int = 1
+
+    def __post_init__(self) -> None:
+        if not self.pid_rate_hz > 0:
+            raise ConfigError(f"flight controller: pid_rate_hz = {self.pid_rate_hz} must be > 0")
+        if not (isinstance(self.attitude_decimation, int) and self.attitude_decimation >= 1):
+            raise ConfigError("flight controller: attitude_decimation must be an integer >= 1")
+
+
+def allocation_matrix(vehicle: VehicleParams) -> np.ndarray:
+    """RotorS allocation A (4 x n_rotors): rows roll torque, pitch torque, yaw torque, thrust."""
+    a = np.asarray(vehicle.rotor_angles_rad)
+    d = np.asarray(vehicle.rotor_directions, dtype=float)
+    kf, km, arm = vehicle.rotor_force_constant_n_s2, vehicle.rotor_moment_constant_m, vehicle.arm_length_m
+    return np.stack([np.sin(a) * arm * kf, -np.cos(a) * arm * kf, -d * kf * km, np.full_like(a, kf)])
+
+
+@numba.njit(cache=True, fastmath=False)
+def _attitude_motor_kernel(quat, omega_b, vel_w, roll_ref, pitch_ref, yaw_rate_cmd, thrust_cmd,
+                           rotor_speed, speed_cmd, run_attitude, dt, gain_r, gain_w, acc_to_speed2,
+                           max_speed, tau_up, tau_down, kf, km, directions, cd, cr, rotor_pos,
+                           out_rotor_f, out_rotor_t, out_f, out_t, out_fw, out_tw):
+    """One physics step of attitude control, motor lag and rotor forces for N vehicles."""
+    n = quat.shape[0]
+    nr = rotor_speed.shape[1]
+    alpha_up = math.exp(-dt / tau_up)
+    alpha_down = math.exp(-dt / tau_down)
+    R = np.empty((3, 3))
+    Rd = np.empty((3, 3))
+    for i in range(n):
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - w * z); R[0, 2] = 2 * (x * z + w * y)
+        R[1, 0] = 2 * (x * y + w * z); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - w * x)
+        R[2, 0] = 2 * (x * z - w * y); R[2, 1] = 2 * (y * z + w * x); R[2, 2] = 1 - 2 * (x * x + y * y)
+        if run_attitude:
+            yaw = math.atan2(R[1, 0], R[0, 0])
+            cy, sy = math.cos(yaw), math.sin(yaw)
+            cr_, sr_ = math.cos(roll_ref[i]), math.sin(roll_ref[i])
+            cp, sp = math.cos(pitch_ref[i]), math.sin(pitch_ref[i])
+            # R_des = Rz(yaw) Rx(roll) Ry(pitch)
+            rxry00, rxry01, rxry02 = cp, 0.0, sp
+            rxry10, rxry11, rxry12 = sr_ * sp, cr_, -sr_ * cp
+            rxry20, rxry21, rxry22 = -cr_ * sp, sr_, cr_ * cp
+            Rd[0, 0] = cy * rxry00 - sy * rxry10; Rd[0, 1] = cy * rxry01 - sy * rxry11
+            Rd[0, 2] = cy * rxry02 - sy * rxry12
+            Rd[1, 0] = sy * rxry00 + cy * rxry10; Rd[1, 1] = sy * rxry01 + cy * rxry11
+            Rd[1, 2] = sy * rxry02 + cy * rxry12
+            Rd[2, 0] = rxry20; Rd[2, 1] = rxry21; Rd[2, 2] = rxry22
+            # E = 0.5 (Rd^T R - R^T Rd); e_R = vee(E)
+            e = np.zeros(3)
+            for (a, b, k) in ((2, 1, 0), (0, 2, 1), (1, 0, 2)):
+                m1 = 0.0
+                m2 = 0.0
+                for j in range(3):
+                    m1 += Rd[j, a] * R[j, b]
+                    m2 += R[j, a] * Rd[j, b]
+                e[k] = 0.5 * (m1 - m2)
+            # e_w = w - R^T Rd [0, 0, yaw_rate]
+            ew = np.empty(3)
+            for k in range(3):
+                s = 0.0
+                for j in range(3):
+                    s += R[j, k] * Rd[j, 2]
+                ew[k] = omega_b[i, k] - s * yaw_rate_cmd[i]
+            acc0 = -gain_r[0] * e[0] - gain_w[0] * ew[0]
+            acc1 = -gain_r[1] * e[1] - gain_w[1] * ew[1]
+            acc2 = -gain_r[2] * e[2] - gain_w[2] * ew[2]
+            for r in range(nr):
+                s2 = (acc_to_speed2[r, 0] * acc0 + acc_to_speed2[r, 1] * acc1
+                      + acc_to_speed2[r, 2] * acc2 + acc_to_speed2[r, 3] * thrust_cmd[i])
+                s = math.sqrt(s2) if s2 > 0.0 else 0.0
+                speed_cmd[i, r] = s if s < max_speed else max_speed
+        # body-frame air velocity (no wind): v_b = R^T v_w
+        vb0 = R[0, 0] * vel_w[i, 0] + R[1, 0] * vel_w[i, 1] + R[2, 0] * vel_w[i, 2]
+        vb1 = R[0, 1] * vel_w[i, 0] + R[1, 1] * vel_w[i, 1] + R[2, 1] * vel_w[i, 2]
+        fx = 0.0; fy = 0.0; fz = 0.0
+        tx = 0.0; ty = 0.0; tz = 0.0
+        px = 0.0; py = 0.0; pz = 0.0
+        for r in range(nr):
+            prev = rotor_speed[i, r]
+            cmd = speed_cmd[i, r]
+            al = alpha_up if cmd > prev else alpha_down
+            sp_ = al * prev + (1.0 - al) * cmd
+            rotor_speed[i, r] = sp_
+            thrust = kf * sp_ * sp_
+            dx = -sp_ * cd * vb0
+            dy = -sp_ * cd * vb1
+            out_rotor_f[i, r, 0] = dx
+            out_rotor_f[i, r, 1] = dy
+            out_rotor_f[i, r, 2] = thrust
+            fx += dx; fy += dy; fz += thrust
+            # pure torques: drag torque about z, rolling moment from perpendicular airspeed
+            pz += -directions[r] * km * thrust
+            px += -sp_ * cr * vb0
+            py += -sp_ * cr * vb1
+            rx, ry, rz = rotor_pos[r, 0], rotor_pos[r, 1], rotor_pos[r, 2]
+            tx += ry * thrust - rz * dy
+            ty += rz * dx - rx * thrust
+            tz += rx * dy - ry * dx
+        out_rotor_t[i, 0] = px; out_rotor_t[i, 1] = py; out_rotor_t[i, 2] = pz
+        out_f[i, 0] = fx; out_f[i, 1] = fy; out_f[i, 2] = fz
+        out_t[i, 0] = tx + px; out_t[i, 1] = ty + py; out_t[i, 2] = tz + pz
+        for k in range(3):
+            out_fw[i, k] = R[k, 0] * out_f[i, 0] + R[k, 1] * out_f[i, 1] + R[k, 2] * out_f[i, 2]
+            out_tw[i, k] = R[k, 0] * out_t[i, 0] + R[k, 1] * out_t[i, 1] + R[k, 2] * out_t[i, 2]
+
+
+class FlightController:
+    """The low-level stack of N vehicles: v_z and yaw PIDs, RotorS attitude control, motors.
+
+    Call :meth:`update_pids` at ``pid_rate_hz`` with the (noise-free) relative state and
+    :meth:`physics_step` every physics step; the latter returns the wrench to apply.
+    """
+
+    def __init__(self, vehicle: VehicleParams, n_envs: int, timestep_s: float,
+                 config: FlightControllerConfig = FlightControllerConfig(),
+                 gravity_m_s2: float = 9.8) -> None:
+        if n_envs < 1:
+            raise ConfigError(f"n_envs = {n_envs} must be >= 1")
+        if not timestep_s > 0:
+            raise ConfigError(f"timestep_s = {timestep_s} must be > 0")
+        self.vehicle, self.config, self.n_envs, self.dt = vehicle, config, n_envs, float(timestep_s)
+        self.gravity_m_s2 = gravity_m_s2
+        inertia = np.asarray(vehicle.inertia_kg_m2, dtype=float)
+        alloc = allocation_matrix(vehicle)
+        scale = np.diag(np.concatenate([inertia, [1.0]]))
+        self._acc_to_speed2 = alloc.T @ np.linalg.inv(alloc @ alloc.T) @ scale
+        self._gain_r = np.asarray(config.attitude.attitude) / inertia
+        self._gain_w = np.asarray(config.attitude.angular_rate) / inertia
+        self._directions = np.asarray(vehicle.rotor_directions, dtype=float)
+        self._rotor_pos = vehicle.rotor_positions_body_m
+        nr = len(vehicle.rotor_angles_rad)
+        self.rotor_speed = np.zeros((n_envs, nr))
+        self._speed_cmd = np.zeros((n_envs, nr))
+        self.roll_ref = np.zeros(n_envs)
+        self.pitch_ref = np.zeros(n_envs)
+        self.thrust_cmd = np.zeros(n_envs)
+        self.yaw_rate_cmd = np.zeros(n_envs)
+        self.v_z_pid = PID(config.v_z, n_envs)
+        self.yaw_pid = PID(config.yaw, n_envs)
+        self._wrench = BodyWrench(np.zeros((n_envs, nr, 3)), np.zeros((n_envs, 3)),
+                                  np.zeros((n_envs, 3)), np.zeros((n_envs, 3)),
+                                  np.zeros((n_envs, 3)), np.zeros((n_envs, 3)))
+        self._step_count = 0
+
+    @property
+    def hover_thrust_n(self) -> float:
+        return self.vehicle.mass_kg * self.gravity_m_s2
+
+    @property
+    def hover_rotor_speed_rad_s(self) -> float:
+        nr = self.rotor_speed.shape[1]
+        return math.sqrt(self.hover_thrust_n / (nr * self.vehicle.rotor_force_constant_n_s2))
+
+    def reset(self, mask: np.ndarray) -> None:
+        """Start the masked vehicles at hover (METHOD.md A23): rotors at hover speed, the v_z
+        integrator carrying the hover thrust, the yaw integrator empty."""
+        mask = np.asarray(mask, dtype=bool)
+        self.rotor_speed[mask] = self.hover_rotor_speed_rad_s
+        self._speed_cmd[mask] = self.hover_rotor_speed_rad_s
+        self.v_z_pid.reset(mask, integral=self.hover_thrust_n / self.config.v_z.ki)
+        self.yaw_pid.reset(mask)
+        self.thrust_cmd[mask] = self.hover_thrust_n
+        self.yaw_rate_cmd[mask] = 0.0
+        self.roll_ref[mask] = 0.0
+        self.pitch_ref[mask] = 0.0
+
+    def set_attitude(self, roll_rad: np.ndarray, pitch_rad: np.ndarray) -> None:
+        if not (np.all(np.isfinite(roll_rad)) and np.all(np.isfinite(pitch_rad))):
+            raise ConfigError("attitude set-points must be finite (got NaN or inf)")
+        self.roll_ref[:] = roll_rad
+        self.pitch_ref[:] = pitch_rad
+
+    def update_pids(self, v_z_ref_m_s: np.ndarray, v_z_m_s: np.ndarray, yaw_rel_ref_rad: np.ndarray,
+                    yaw_rel_rad: np.ndarray, dt_s: float) -> None:
+        """100 Hz: thrust from the vertical-velocity error, yaw rate from the relative-yaw error.
+
+        ``v_z_m_s`` is the vehicle's vertical velocity relative to the platform (= -rel v_z).
+        """
+        self.thrust_cmd[:] = self.v_z_pid(v_z_ref_m_s - v_z_m_s, dt_s)
+        self.yaw_rate_cmd[:] = self.yaw_pid(yaw_rel_ref_rad - yaw_rel_rad, dt_s)
+
+    def physics_step(self, state: VehicleState) -> BodyWrench:
+        """Attitude control, motor lag and rotor forces for one physics step."""
+        run_att = (self._step_count % self.config.attitude_decimation) == 0
+        self._step_count += 1
+        v = self.vehicle
+        w = self._wrench
+        _attitude_motor_kernel(
+            np.ascontiguousarray(state.quaternion_wxyz), np.ascontiguousarray(state.angular_velocity_rad_s),
+            np.ascontiguousarray(state.velocity_m_s), self.roll_ref, self.pitch_ref, self.yaw_rate_cmd,
+            self.thrust_cmd, self.rotor_speed, self._speed_cmd, run_att, self.dt, self._gain_r,
+            self._gain_w, self._acc_to_speed2, v.max_rotor_speed_rad_s, v.motor_time_constant_up_s,
+            v.motor_time_constant_down_s, v.rotor_force_constant_n_s2, v.rotor_moment_constant_m,
+            self._directions, v.rotor_drag_coefficient, v.rolling_moment_coefficient, self._rotor_pos,
+            w.rotor_forces_body_n, w.rotor_torques_body_nm, w.force_body_n, w.torque_body_nm,
+            w.force_world_n, w.torque_world_nm)
+        return w

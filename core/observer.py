@@ -1,0 +1,185 @@
+"""The observer: relative state of the platform w.r.t. the vehicle, at the sensing rate.
+
+METHOD.md 1.1-1.2: relative position and velocity are platform minus vehicle rotated into the
+stability frame (vehicle yaw only); the platform position is its origin on the ground, so
+p_z = -altitude. The relative acceleration is a 0.3 Hz first-order low-pass (exponential
+discretisation) of the backward-difference derivative of the (possibly noisy) relative
+velocity. Timing is explicit: a sample is taken at every sensing tick (100 Hz), optionally
+dropped (rate drops) and delivered ``delay_samples`` ticks late (latency).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+from .errors import ConfigError
+from .types import PlatformState, RelativeState, VehicleState
+
+__all__ = ["FilterReset", "ObserverConfig", "Observer", "relative_state"]
+
+
+class FilterReset(enum.Enum):
+    """How the acceleration filter restarts at an episode reset (METHOD.md A12)."""
+
+    ORIGINAL = "original"  # the authors' artefact: first velocity sample forced to 0 -> spike
+    CLEAN = "clean"  # a = 0 and v_prev = the first real sample: no spike
+
+
+@dataclass(frozen=True, kw_only=True)
+class ObserverConfig:
+    """Observation pipeline settings.
+
+    Attributes:
+        accel_cutoff_hz: cutoff of the acceleration low-pass (paper: 0.3 Hz).
+        filter_reset: acceleration-filter reset at episode start (original artefact by default,
+            FINDINGS.md: it moves success rates by several points).
+        noise_position_m, noise_velocity_m_s: std of zero-mean Gaussian noise added to every
+            relative position / velocity sample, all axes (paper's noisy runs: 0.1 m, 0.25 m/s).
+        delay_samples: extra sensing ticks between sampling and delivery (latency).
+        drop_probability: chance that a sensing tick produces no sample (rate drops; the real
+            flights saw ~60 Hz of 100 Hz, i.e. 0.4).
+    """
+
+    accel_cutoff_hz: float = 0.3
+    filter_reset: FilterReset = FilterReset.ORIGINAL
+    noise_position_m: float = 0.0
+    noise_velocity_m_s: float = 0.0
+    delay_samples: int = 0
+    drop_probability: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.accel_cutoff_hz > 0:
+            raise ConfigError(f"observer: accel_cutoff_hz = {self.accel_cutoff_hz} must be > 0")
+        if self.noise_position_m < 0 or self.noise_velocity_m_s < 0:
+            raise ConfigError("observer: noise_position_m and noise_velocity_m_s must be >= 0")
+        if not (isinstance(self.delay_samples, int) and self.delay_samples >= 0):
+            raise ConfigError(f"observer: delay_samples = {self.delay_samples!r} must be an integer >= 0")
+        if not (0.0 <= self.drop_probability < 1.0):
+            raise ConfigError(f"observer: drop_probability = {self.drop_probability} must be in [0, 1)")
+
+    @property
+    def noisy(self) -> bool:
+        return self.noise_position_m > 0 or self.noise_velocity_m_s > 0
+
+
+PAPER_NOISE = {"noise_position_m": 0.1, "noise_velocity_m_s": 0.25}
+
+
+@numba.njit(cache=True)
+def _relative_kernel(veh_pos, veh_quat, veh_vel, plat_pos, plat_vel, out_p, out_v, out_yaw):
+    for i in range(veh_pos.shape[0]):
+        w, x, y, z = veh_quat[i, 0], veh_quat[i, 1], veh_quat[i, 2], veh_quat[i, 3]
+        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+        c, s = math.cos(yaw), math.sin(yaw)
+        dx, dy = plat_pos[i, 0] - veh_pos[i, 0], plat_pos[i, 1] - veh_pos[i, 1]
+        out_p[i, 0] = c * dx + s * dy
+        out_p[i, 1] = -s * dx + c * dy
+        out_p[i, 2] = plat_pos[i, 2] - veh_pos[i, 2]
+        dvx, dvy = plat_vel[i, 0] - veh_vel[i, 0], plat_vel[i, 1] - veh_vel[i, 1]
+        out_v[i, 0] = c * dvx + s * dvy
+        out_v[i, 1] = -s * dvx + c * dvy
+        out_v[i, 2] = plat_vel[i, 2] - veh_vel[i, 2]
+        out_yaw[i] = yaw  # the platform does not rotate: psi_rel = psi_uav - 0
+
+
+def relative_state(vehicle: VehicleState, platform: PlatformState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(p, v, yaw): platform minus vehicle in the stability frame, (N,3), (N,3), (N,)."""
+    n = vehicle.position_m.shape[0]
+    p, v, yaw = np.empty((n, 3)), np.empty((n, 3)), np.empty(n)
+    _relative_kernel(np.ascontiguousarray(vehicle.position_m), np.ascontiguousarray(vehicle.quaternion_wxyz),
+                     np.ascontiguousarray(vehicle.velocity_m_s), np.ascontiguousarray(platform.position_m),
+                     np.ascontiguousarray(platform.velocity_m_s), p, v, yaw)
+    return p, v, yaw
+
+
+@numba.njit(cache=True)
+def _filter_kernel(v, valid, t, prev_v, prev_t, accel, zero_next, cutoff_rad_s):
+    for i in range(v.shape[0]):
+        if not valid[i]:
+            continue
+        if zero_next[i] == 1:  # original artefact: this sample is replaced by 0
+            for k in range(3):
+                v[i, k] = 0.0
+                accel[i, k] = 0.0
+                prev_v[i, k] = 0.0
+            prev_t[i] = t[i]
+            zero_next[i] = 0
+            continue
+        if zero_next[i] == 2:  # clean: start from the first real sample
+            for k in range(3):
+                accel[i, k] = 0.0
+                prev_v[i, k] = v[i, k]
+            prev_t[i] = t[i]
+            zero_next[i] = 0
+            continue
+        dt = t[i] - prev_t[i]
+        if dt <= 0.0:
+            continue
+        alpha = math.exp(-cutoff_rad_s * dt)
+        for k in range(3):
+            accel[i, k] = alpha * accel[i, k] + (1.0 - alpha) * (v[i, k] - prev_v[i, k]) / dt
+            prev_v[i, k] = v[i, k]
+        prev_t[i] = t[i]
+
+
+class Observer:
+    """Relative-state observer of N environments (see module docstring)."""
+
+    def __init__(self, config: ObserverConfig, n_envs: int, rng: np.random.Generator) -> None:
+        self.config, self.n, self.rng = config, n_envs, rng
+        self._cutoff = 2.0 * math.pi * config.accel_cutoff_hz
+        self._prev_v = np.zeros((n_envs, 3))
+        self._prev_t = np.zeros(n_envs)
+        self._accel = np.zeros((n_envs, 3))
+        self._zero_next = np.zeros(n_envs, dtype=np.int64)
+        self._pending: deque[RelativeState] = deque()
+        self.latest = RelativeState(np.zeros((n_envs, 3)), np.zeros((n_envs, 3)), np.zeros((n_envs, 3)),
+                                    np.zeros(n_envs), np.zeros(n_envs))
+        self.samples_taken = np.zeros(n_envs, dtype=np.int64)
+
+    def reset(self, mask: np.ndarray) -> None:
+        """Restart the masked environments' filter at an episode reset."""
+        mask = np.asarray(mask, dtype=bool)
+        self._zero_next[mask] = 1 if self.config.filter_reset is FilterReset.ORIGINAL else 2
+        self._accel[mask] = 0.0
+        for sample in self._pending:  # a delayed sample of the previous episode is stale
+            sample.time_s[mask] = np.nan
+        self.samples_taken[mask] = 0
+
+    def sample(self, p: np.ndarray, v: np.ndarray, yaw: np.ndarray, t_s: float | np.ndarray) -> RelativeState:
+        """One sensing tick from noise-free relative p, v (N, 3) and yaw (N,) at time t_s.
+
+        Returns the sample delivered now (after drops and delay): the newest observation.
+        """
+        cfg, n = self.config, self.n
+        t = np.broadcast_to(np.asarray(t_s, dtype=float), (n,)).copy()
+        p = p.copy()
+        v = v.copy()
+        if cfg.noise_position_m > 0:
+            p += self.rng.normal(0.0, cfg.noise_position_m, (n, 3))
+        if cfg.noise_velocity_m_s > 0:
+            v += self.rng.normal(0.0, cfg.noise_velocity_m_s, (n, 3))
+        valid = np.ones(n, dtype=np.bool_)
+        if cfg.drop_probability > 0:
+            valid = self.rng.random(n) >= cfg.drop_probability
+        _filter_kernel(v, valid, t, self._prev_v, self._prev_t, self._accel, self._zero_next, self._cutoff)
+        self.samples_taken += valid
+        new = RelativeState(p, v, self._accel.copy(), np.asarray(yaw, dtype=float).copy(), t)
+        new.valid = valid  # type: ignore[attr-defined]
+        self._pending.append(new)
+        if len(self._pending) <= cfg.delay_samples:
+            return self.latest
+        out = self._pending.popleft()
+        keep = out.valid & np.isfinite(out.time_s)  # type: ignore[attr-defined]
+        lt = self.latest
+        for name in ("position_m", "velocity_m_s", "acceleration_m_s2"):
+            getattr(lt, name)[keep] = getattr(out, name)[keep]
+        lt.yaw_rad[keep] = out.yaw_rad[keep]
+        lt.time_s[keep] = out.time_s[keep]
+        return lt
