@@ -165,6 +165,10 @@ class SimulatedVehicle:
             if not np.all(np.isfinite(value[rows])):
                 raise ConfigError(f"set-point {name} must be finite (got NaN or inf)")
             getattr(self.setpoints, name)[rows] = value[rows]
+        if setpoints.thrust_n is not None:
+            if self.setpoints.thrust_n is None:
+                self.setpoints.thrust_n = np.full(self.n, np.nan)
+            self.setpoints.thrust_n[rows] = np.broadcast_to(np.asarray(setpoints.thrust_n, float), (self.n,))[rows]
 
     # ------------------------------------------------------------------ stepping
     @property
@@ -220,6 +224,9 @@ class SimulatedVehicle:
         self.observer.sample(p, v, yaw, t_local)
         sp = self.setpoints
         self.fc.update_pids(sp.v_z_m_s, -v[:, 2], sp.yaw_rel_rad, yaw, 1.0 / self.config.sensing_rate_hz)
+        if sp.thrust_n is not None:
+            direct = np.isfinite(sp.thrust_n)
+            self.fc.thrust_cmd[direct] = sp.thrust_n[direct]
         self._check_touchdown(state, plat, v, t_local)
 
     def _check_touchdown(self, state: VehicleState, plat: PlatformState, rel_v: np.ndarray,

@@ -94,6 +94,16 @@ def landing_register_vehicle_ios(register: Register) -> None:
     """
 
 
+@hookspec
+def landing_register_commands(register: Register) -> None:
+    """Add commands to the ``landing`` CLI.
+
+    Call ``register(command)`` with a ``click.Command`` (its name is the sub-command's name,
+    e.g. ``sitl``). Called once per registry build; a name that a core command or another
+    plugin already uses is an error. Import heavy dependencies inside the command's callback.
+    """
+
+
 KINDS: dict[str, str] = {
     "simulator": "landing_register_simulators",
     "platform_motion": "landing_register_platform_motions",

@@ -63,6 +63,7 @@ class Registry:
 
     components: Mapping[str, Mapping[str, Component]]
     plugins: tuple[PluginInfo, ...]
+    commands: Mapping[str, Any] = field(default_factory=dict)
 
     def names(self, kind: str) -> list[str]:
         return sorted(self.components.get(kind, {}))
@@ -87,10 +88,6 @@ def _plugin_manager() -> pluggy.PluginManager:
     pm = pluggy.PluginManager(hookspecs.PROJECT)
     pm.add_hookspecs(hookspecs)
     return pm
-
-
-def _dist_of(module: ModuleType, dists: Mapping[str, tuple[str, str]]) -> tuple[str, str]:
-    return dists.get(module.__name__, ("", ""))
 
 
 def build_registry(entry_points: bool = True, plugins: Iterable[ModuleType | object] = ()) -> Registry:
@@ -156,6 +153,20 @@ def build_registry(entry_points: bool = True, plugins: Iterable[ModuleType | obj
 
             impl.function(register=register)
 
+    commands: dict[str, Any] = {}
+    for impl in pm.hook.landing_register_commands.get_hookimpls():
+        plugin_name = pm.get_name(impl.plugin) or repr(impl.plugin)
+
+        def register_command(command: Any, _plugin: str = plugin_name) -> None:
+            name = getattr(command, "name", None)
+            if not name:
+                raise PluginError(f"plugin {_plugin} registered a command without a name")
+            if name in commands:
+                raise PluginError(f"command '{name}' is registered twice: by {commands[name][0]} and by {_plugin}")
+            commands[name] = (_plugin, command)
+
+        impl.function(register=register_command)
+
     infos = []
     for name, plugin in pm.list_name_plugin():
         dist, version = dists.get(name, ("", ""))
@@ -164,7 +175,8 @@ def build_registry(entry_points: bool = True, plugins: Iterable[ModuleType | obj
             dist = dist or "landing"
         infos.append(PluginInfo(name, version, dist, tuple(owned.get(name, ()))))
     frozen = MappingProxyType({k: MappingProxyType(v) for k, v in tables.items()})
-    return Registry(frozen, tuple(sorted(infos, key=lambda i: i.name)))
+    return Registry(frozen, tuple(sorted(infos, key=lambda i: i.name)),
+                    MappingProxyType({k: v[1] for k, v in commands.items()}))
 
 
 def _own_version() -> str:

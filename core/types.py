@@ -174,12 +174,16 @@ class Setpoints:
     roll_rad, pitch_rad: attitude (RotorS convention R = Rz(yaw) Rx(roll) Ry(pitch)).
     v_z_m_s: vertical velocity relative to the platform (positive up).
     yaw_rel_rad: relative yaw to hold.
+
+    thrust_n: optional (N,) total thrust; where given and finite it replaces the output of the
+        vertical-velocity PID (controllers with their own vertical loop, e.g. the cascaded PI).
     """
 
     roll_rad: np.ndarray
     pitch_rad: np.ndarray
     v_z_m_s: np.ndarray
     yaw_rel_rad: np.ndarray
+    thrust_n: np.ndarray | None = None
 
     @classmethod
     def hold(cls, n: int, v_z_m_s: float = -0.1, yaw_rel_rad: float = 0.0) -> Setpoints:

@@ -1,0 +1,112 @@
+"""Run folders and atomic writes: nothing already written is lost when a run is killed.
+
+A run folder holds ``config.toml`` (the resolved config), ``seed_<k>.npz`` + ``seed_<k>.json``
+(each seed's tables with visit counts and metadata), ``episodes.csv`` (one row per finished
+training episode), ``progress.json`` (the checkpoint that ``--resume`` continues from),
+``validation.json``, ``evaluation.json`` and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+from pathlib import Path
+from typing import Any, Iterable
+
+from .errors import ArtifactError
+
+__all__ = ["RUN_FORMAT_VERSION", "atomic_write_text", "write_json", "read_json", "EpisodeLog", "RunDir"]
+
+RUN_FORMAT_VERSION = 1
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write via a temporary file in the same folder, then rename (atomic on POSIX)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def write_json(path: Path, data: Any) -> None:
+    atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def read_json(path: Path, what: str) -> Any:
+    try:
+        return json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ArtifactError(f"{what} {path} not found") from None
+    except ValueError as exc:
+        raise ArtifactError(f"{what} {path} is truncated or not JSON ({exc})") from None
+
+
+class EpisodeLog:
+    """Append-only per-episode CSV; on resume it is cut back to the checkpoint's row count."""
+
+    def __init__(self, path: Path, fields: Iterable[str], keep_rows: int | None = None) -> None:
+        self.path, self.fields = Path(path), list(fields)
+        if keep_rows is None or not self.path.exists():
+            atomic_write_text(self.path, ",".join(self.fields) + "\n")
+            self.rows = 0
+        else:
+            with open(self.path, newline="", encoding="utf-8") as fh:
+                rows = list(csv.reader(fh))
+            if not rows or rows[0] != self.fields:
+                raise ArtifactError(f"{self.path} has an unexpected header; the run folder is damaged")
+            if len(rows) - 1 < keep_rows:
+                raise ArtifactError(f"{self.path} has {len(rows) - 1} rows, the checkpoint expects {keep_rows}")
+            buf = io.StringIO()
+            csv.writer(buf, lineterminator="\n").writerows(rows[: keep_rows + 1])
+            atomic_write_text(self.path, buf.getvalue())
+            self.rows = keep_rows
+        self._fh = open(self.path, "a", newline="", encoding="utf-8")
+        self._writer = csv.DictWriter(self._fh, fieldnames=self.fields, lineterminator="\n")
+
+    def append(self, row: dict[str, Any]) -> None:
+        self._writer.writerow(row)
+        self.rows += 1
+
+    def flush(self) -> None:
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        self.flush()
+        self._fh.close()
+
+
+class RunDir:
+    """Paths of one run folder."""
+
+    def __init__(self, path: str | os.PathLike[str], create: bool = False) -> None:
+        self.path = Path(path)
+        if create:
+            self.path.mkdir(parents=True, exist_ok=True)
+        elif not self.path.is_dir():
+            raise ArtifactError(f"run folder {self.path} not found; pass the folder 'landing run' or "
+                                f"'landing train' wrote (see --out)")
+
+    config = property(lambda self: self.path / "config.toml")
+    episodes = property(lambda self: self.path / "episodes.csv")
+    progress = property(lambda self: self.path / "progress.json")
+    validation = property(lambda self: self.path / "validation.json")
+    evaluation = property(lambda self: self.path / "evaluation.json")
+    summary = property(lambda self: self.path / "summary.json")
+
+    def tables(self, seed: int) -> Path:
+        return self.path / f"seed_{seed}.npz"
+
+    def trained_seeds(self) -> list[int]:
+        seeds = []
+        for p in self.path.glob("seed_*.npz"):
+            try:
+                seeds.append(int(p.stem.split("_", 1)[1]))
+            except ValueError:
+                continue
+        return sorted(seeds)

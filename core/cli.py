@@ -1,0 +1,366 @@
+"""The ``landing`` command. Each command builds configs, calls one library function and prints.
+
+A :class:`landing.LandingError` prints as one line with exit code 1; anything else is a bug
+and shows its traceback.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+import click
+
+from .errors import ConfigError, LandingError
+
+__all__ = ["main", "cli"]
+
+
+class _Ctx:
+    def __init__(self) -> None:
+        self._registry: Any = None
+
+    @property
+    def registry(self) -> Any:
+        if self._registry is None:
+            from .registry import build_registry
+
+            self._registry = build_registry()
+        return self._registry
+
+
+def _registry(ctx: click.Context) -> Any:
+    return ctx.ensure_object(_Ctx).registry
+
+
+def _print_json(data: Any) -> None:
+    click.echo(json.dumps(data, indent=2, default=_json_default))
+
+
+def _json_default(o: Any) -> Any:
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
+class _LandingGroup(click.Group):
+    """The core's commands plus those plugins register (``landing_register_commands``)."""
+
+    def _plugin_commands(self, ctx: click.Context) -> dict[str, Any]:
+        obj = ctx.ensure_object(_Ctx)
+        try:
+            return dict(obj.registry.commands)
+        except LandingError:
+            return {}
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(set(super().list_commands(ctx)) | set(self._plugin_commands(ctx)))
+
+    def get_command(self, ctx: click.Context, name: str) -> Any:
+        cmd = super().get_command(ctx, name)
+        if cmd is None:
+            cmd = self._plugin_commands(ctx).get(name)
+        return cmd
+
+
+@click.group(cls=_LandingGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="landing")
+@click.pass_context
+def cli(ctx: click.Context) -> None:
+    """Train, evaluate and deploy controllers that land a multi-rotor on a moving platform.
+
+    Reproduces Goldschmid & Ahmad, "Reinforcement Learning based Autonomous Multi-Rotor
+    Landing on Moving Platforms", as a plugin framework (simulators, platform motions,
+    discretizers, agents, controllers and vehicle I/O are plugins).
+    """
+    ctx.ensure_object(_Ctx)
+
+
+# --------------------------------------------------------------------------- plugins, hparams
+@cli.command("plugins")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.pass_context
+def plugins_cmd(ctx: click.Context, as_json: bool) -> None:
+    """List the installed plugins and the components they register, by kind."""
+    from .registry import KIND_LABELS
+
+    reg = _registry(ctx)
+    data = {
+        "plugins": [{"name": p.name, "version": p.version, "distribution": p.distribution,
+                     "components": [{"kind": k, "name": n} for k, n in p.components]} for p in reg.plugins],
+        "components": {kind: [{"name": c.name, "plugin": c.plugin, "summary": c.summary}
+                              for c in sorted(table.values(), key=lambda c: c.name)]
+                       for kind, table in reg.components.items()},
+    }
+    if as_json:
+        _print_json(data)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="landing components")
+    for col in ("kind", "name", "plugin", "summary"):
+        table.add_column(col)
+    for kind, comps in data["components"].items():
+        for c in comps:
+            table.add_row(KIND_LABELS[kind], c["name"], c["plugin"], c["summary"])
+    Console().print(table)
+    for p in data["plugins"]:
+        click.echo(f"{p['name']} {p['version']} ({p['distribution']}): "
+                   f"{', '.join(c['name'] for c in p['components']) or '-'}")
+
+
+@cli.command("hparams")
+@click.option("--case", "case_name", default="simulation-rpm1.6", show_default=True, help="Training case preset.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def hparams_cmd(case_name: str, as_json: bool) -> None:
+    """Print every quantity the paper derives from a training case."""
+    from .case import get_case
+
+    h = get_case(case_name).hparams()
+    if as_json:
+        _print_json(h)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"derived quantities: {case_name}")
+    table.add_column("quantity")
+    table.add_column("value")
+    for k, v in h.items():
+        table.add_row(k, ", ".join(f"{x:.6g}" for x in v) if isinstance(v, list) else
+                      (f"{v:.6g}" if isinstance(v, float) else str(v)))
+    Console().print(table)
+
+
+# --------------------------------------------------------------------------- run, train, eval
+def _resolve(ctx: click.Context, config: str | None, choices: dict[str, str | None],
+             overrides: dict[str, Any]) -> Any:
+    from .config import load_run_config, load_toml
+
+    data = load_toml(config) if config else {}
+    return load_run_config(_registry(ctx), data, choices, overrides)
+
+
+def _common_run_options(f: Callable[..., Any]) -> Callable[..., Any]:
+    opts = [
+        click.option("--sim", default=None, help="Simulator (default mujoco)."),
+        click.option("--agent", default=None, help="Agent (default dq)."),
+        click.option("--controller", default=None, help="Controller to compare against (e.g. pi)."),
+        click.option("--platform", default=None, help="Training platform motion (default rpm)."),
+        click.option("--case", "case_name", default=None, help="Training case preset (default simulation-rpm1.6)."),
+        click.option("--config", type=click.Path(dir_okay=False), default=None, help="TOML run file."),
+        click.option("--seed", type=int, default=None, help="First seed (default 0)."),
+        click.option("--seeds", type=click.IntRange(min=1), default=None, help="Agents to train (default 4)."),
+        click.option("--envs", type=click.IntRange(min=1), default=None,
+                     help="Environments per seed sharing its tables (default 1: the paper's algorithm)."),
+        click.option("--curriculum", type=click.Choice(["sequential", "no-transfer", "simultaneous"]), default=None,
+                     help="Curriculum mode (the paper's ablation)."),
+        click.option("--out", type=click.Path(file_okay=False), default=None, help="Run folder (default runs/<time>)."),
+        click.option("--json", "as_json", is_flag=True, help="Print a JSON summary."),
+    ]
+    for opt in reversed(opts):
+        f = opt(f)
+    return f
+
+
+def _run_config(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
+                case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
+                curriculum: str | None, eval_over: dict[str, Any] | None = None) -> Any:
+    train = {}
+    if envs is not None:
+        train["envs_per_seed"] = envs
+    if curriculum is not None:
+        train["curriculum"] = curriculum
+    return _resolve(ctx, config, {"sim": sim, "agent": agent, "controller": controller, "platform": platform},
+                    {"case": case_name, "seed": seed, "seeds": seeds, "train": train, "eval": eval_over or {}})
+
+
+def _default_out(prefix: str) -> Path:
+    import time
+
+    return Path("runs") / f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+@cli.command("run")
+@_common_run_options
+@click.option("--resume", "resume_dir", type=click.Path(file_okay=False), default=None,
+              help="Continue a killed run in this folder.")
+@click.option("--trials", type=click.IntRange(min=1), default=None, help="Evaluation trials per scenario (150).")
+@click.pass_context
+def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
+            case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
+            curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None, trials: int | None) -> None:
+    """Train K seeds, keep the best on validation trials, evaluate it: the paper's pipeline."""
+    from . import run as runlib
+    from .progress import Progress
+
+    reg = _registry(ctx)
+    eval_over = {"trials": trials, "batch": trials} if trials else {}
+    if resume_dir:
+        cfg = _resume_config(ctx, resume_dir)
+        out_dir = Path(resume_dir)
+    else:
+        cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum,
+                          eval_over)
+        out_dir = Path(out) if out else _default_out("run")
+    with Progress(enabled=not as_json) as prog:
+        summary = runlib.run(reg, cfg, out_dir, resume=bool(resume_dir), on_progress=prog.training,
+                             on_batch=prog.evaluation)
+    if as_json:
+        _print_json(summary)
+    else:
+        _print_eval_table({f"dq (seed {summary['selected_seed']})": summary["eval"]}, cfg.case)
+        click.echo(f"train {summary['train']['wall_s']:.1f} s, total {summary['wall_s']:.1f} s; run folder {out_dir}")
+
+
+def _resume_config(ctx: click.Context, run_dir: str) -> Any:
+    from .artifacts import RunDir
+    from .config import load_run_config, load_toml
+
+    rd = RunDir(run_dir)
+    return load_run_config(_registry(ctx), load_toml(rd.config), {}, {})
+
+
+@cli.command("train")
+@_common_run_options
+@click.option("--resume", "resume_dir", type=click.Path(file_okay=False), default=None,
+              help="Continue a killed training in this folder.")
+@click.pass_context
+def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
+              case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
+              curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None) -> None:
+    """Train only (no validation or evaluation)."""
+    from . import run as runlib
+    from .progress import Progress
+
+    if resume_dir:
+        cfg = _resume_config(ctx, resume_dir)
+        out_dir = Path(resume_dir)
+    else:
+        cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum)
+        out_dir = Path(out) if out else _default_out("train")
+    with Progress(enabled=not as_json) as prog:
+        summary = runlib.train(_registry(ctx), cfg, out_dir, resume=bool(resume_dir), on_progress=prog.training)
+    summary["run_dir"] = str(out_dir)
+    if as_json:
+        _print_json(summary)
+    else:
+        for s in summary["seeds"]:
+            click.echo(f"seed {s['seed']}: {s['episodes']} episodes {s['episodes_per_step']}, "
+                       f"{s['unvisited_pairs']} unvisited pairs")
+        click.echo(f"train {summary['wall_s']:.1f} s; run folder {out_dir}")
+
+
+@cli.command("eval")
+@click.argument("run_dirs", nargs=-1, type=click.Path(file_okay=False))
+@click.option("--seed", "agent_seed", type=int, default=None, help="Which trained seed (default: the selected one).")
+@click.option("--controller", "controllers", multiple=True, help="Controller(s) to evaluate, e.g. pi.")
+@click.option("--sim", default=None, help="Simulator (default: the run's, else mujoco).")
+@click.option("--case", "case_name", default=None, help="Case for controllers (default simulation-rpm1.6).")
+@click.option("--scenarios", default=None, help="Comma-separated scenarios (default: all of the case).")
+@click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
+@click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="both", show_default=True)
+@click.option("--eval-seed", type=int, default=None, help="Seed of the trial draws (default: the final evaluation's).")
+@click.option("--out", type=click.Path(dir_okay=False), default=None, help="Also write the results JSON here.")
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | None, controllers: tuple[str, ...],
+             sim: str | None, case_name: str | None, scenarios: str | None, trials: int, noise: str,
+             eval_seed: int | None, out: str | None, as_json: bool) -> None:
+    """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
+    from . import run as runlib
+    from .artifacts import write_json
+    from .progress import Progress
+
+    if not run_dirs and not controllers:
+        raise ConfigError("nothing to evaluate: give a run folder and/or --controller NAME")
+    reg = _registry(ctx)
+    results: dict[str, Any] = {}
+    case = None
+    scen_list = [s for s in scenarios.split(",") if s] if scenarios else None
+    with Progress(enabled=not as_json) as prog:
+        for rd in run_dirs:
+            cfg, disc, agent, s = runlib.load_agent(reg, Path(rd), agent_seed)
+            if case_name and case_name != cfg.case.name:
+                raise ConfigError(f"{rd} was trained for case {cfg.case.name}, not {case_name}; drop --case")
+            case = cfg.case
+            names = runlib.check_scenarios(case, scen_list)
+            ev = _eval_config(cfg, trials, noise)
+            sim_pair = _sim_pair(reg, sim) if sim else None
+            res = runlib.evaluate_agent(reg, cfg, disc, agent, names, ev,
+                                        (eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET),
+                                        sim=sim_pair, on_batch=prog.evaluation)
+            results[f"{Path(rd).name} (seed {s})"] = {**res, "seed": s, "simulator": sim or cfg.component("sim")[0]}
+        for name in controllers:
+            cfg = _run_config(ctx, sim, None, name, None, case_name or (case.name if case else None), None, None,
+                              None, None, None)
+            if case is not None and cfg.case.name != case.name:
+                raise ConfigError("controllers and agents must be evaluated on the same case")
+            case = cfg.case
+            names = runlib.check_scenarios(case, scen_list)
+            ev = _eval_config(cfg, trials, noise)
+            res = runlib.evaluate_controller(reg, cfg, name, cfg.component("controller")[1], names, ev,
+                                             eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET,
+                                             on_batch=prog.evaluation)
+            results[name] = {**res, "simulator": cfg.component("sim")[0]}
+    payload = results[next(iter(results))] if len(results) == 1 else {"results": results}
+    payload = {**payload, **runlib.provenance()} if len(results) == 1 else {**payload, **runlib.provenance()}
+    if out:
+        write_json(Path(out), payload)
+    if as_json:
+        _print_json(payload)
+    else:
+        _print_eval_table(results, case)
+
+
+def _sim_pair(reg: Any, name: str) -> tuple[str, Any]:
+    comp = reg.get("simulator", name)
+    return name, comp.config_type()
+
+
+def _eval_config(cfg: Any, trials: int, noise: str) -> Any:
+    import dataclasses
+
+    return dataclasses.replace(cfg.eval, trials=trials, batch=min(cfg.eval.batch, trials), noise=noise)
+
+
+def _print_eval_table(results: dict[str, Any], case: Any) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    first = next(iter(results.values()))
+    scen = list(first["success_rate"])
+    table = Table(title=f"success rate [%], {case.name if case else ''}, {first.get('trials', '?')} trials per scenario")
+    table.add_column("controller")
+    table.add_column("noise")
+    for s in scen:
+        table.add_column(s, justify="right")
+    for name, res in results.items():
+        levels = list(next(iter(res["success_rate"].values())))
+        for level in levels:
+            table.add_row(name, level, *[f"{100 * res['success_rate'][s][level]:.0f}" for s in scen])
+    Console().print(table)
+
+
+def main(argv: list[str] | None = None) -> None:
+    try:
+        cli.main(args=argv, prog_name="landing", standalone_mode=False)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(130)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except KeyboardInterrupt:
+        click.echo("interrupted; the run folder keeps its last checkpoint (continue with --resume DIR)", err=True)
+        sys.exit(130)
+    except LandingError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(1)

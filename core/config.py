@@ -1,0 +1,256 @@
+"""Run configuration: TOML files with one table per chosen component, frozen dataclasses.
+
+Precedence: CLI flags > file > defaults. Unknown keys are errors that list the valid ones;
+types are checked against the dataclass annotations; values are validated by each
+dataclass's ``__post_init__`` (raising ConfigError). The resolved config is written back out
+as TOML into every run folder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .case import DEFAULT_CASE, TrainingCase, get_case
+from .env import VehicleConfig
+from .errors import ConfigError
+from .evaluation import EvalConfig
+from .training import TrainConfig
+
+__all__ = ["RunConfig", "from_dict", "to_dict", "load_toml", "dump_toml", "load_run_config"]
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(value: Any, tp: Any, where: str) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(value, arg, where)
+            except ConfigError as exc:
+                errors.append(str(exc))
+        raise ConfigError(errors[0] if errors else f"{where}: invalid value {value!r}")
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where} must be a table of {tp.__name__} settings, got {value!r}")
+        return from_dict(tp, value, where)
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        if isinstance(value, tp):
+            return value
+        try:
+            return tp(value)
+        except ValueError:
+            valid = ", ".join(repr(m.value) for m in tp)
+            raise ConfigError(f"{where} = {value!r} is invalid (valid: {valid})") from None
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be a list, got {value!r}")
+        args = typing.get_args(tp)
+        elem = args[0] if args else Any
+        return tuple(_coerce(v, elem, f"{where}[{i}]") for i, v in enumerate(value))
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be true or false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} must be an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"{where} must be a number, got {value!r}")
+        if not math.isfinite(value):
+            raise ConfigError(f"{where} must be finite, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {value!r}")
+        return value
+    return value
+
+
+def from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
+    """Build the dataclass ``cls`` from a TOML table; unknown keys and wrong types are errors."""
+    hints = typing.get_type_hints(cls)
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+    prefix = f"{where}." if where else ""
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ConfigError(f"unknown key '{prefix}{unknown[0]}' (valid keys{' in [' + where + ']' if where else ''}: "
+                          f"{', '.join(names)})")
+    kwargs = {k: _coerce(v, hints[k], prefix + k) for k, v in data.items()}
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        raise ConfigError(f"{where + ': ' if where else ''}{exc}") from None
+    except TypeError as exc:
+        raise ConfigError(f"{where or cls.__name__}: {exc}") from None
+
+
+def to_dict(obj: Any) -> Any:
+    """A dataclass (recursively) as plain TOML-ready values."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {f.name: to_dict(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+    if isinstance(obj, enum.Enum):
+        return obj.value
+    if isinstance(obj, (list, tuple)):
+        return [to_dict(v) for v in obj]
+    if isinstance(obj, dict):
+        return {k: to_dict(v) for k, v in obj.items()}
+    return obj
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise ConfigError(f"cannot write {v!r} to TOML")
+
+
+def dump_toml(data: dict[str, Any]) -> str:
+    """Minimal TOML writer for nested tables of scalars and lists (None values are left out)."""
+    lines: list[str] = []
+
+    def table(d: dict[str, Any], path: list[str]) -> None:
+        scalars = [(k, v) for k, v in d.items() if not isinstance(v, dict) and v is not None]
+        subs = [(k, v) for k, v in d.items() if isinstance(v, dict)]
+        if path and (scalars or not subs):
+            lines.append(f"\n[{'.'.join(path)}]")
+        for k, v in scalars:
+            lines.append(f"{k} = {_toml_value(v)}")
+        for k, v in subs:
+            table(v, path + [k])
+
+    table(data, [])
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def load_toml(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path} not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunConfig:
+    """Everything one run uses. Component tables live in ``components``:
+    ``{"sim": ("mujoco", MujocoConfig(...)), "agent": ("dq", DQConfig(...)), ...}``."""
+
+    case: TrainingCase
+    seed: int = 0
+    seeds: int = 4
+    validation_trials: int = 50
+    components: dict[str, tuple[str, Any]] = field(default_factory=dict)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+
+    def component(self, slot: str) -> tuple[str, Any]:
+        return self.components[slot]
+
+    def to_toml_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"case": self.case.name, "seed": self.seed, "seeds": self.seeds,
+                               "validation_trials": self.validation_trials}
+        base = get_case(self.case.name) if self.case.name in _preset_names() else TrainingCase()
+        over = {k: v for k, v in to_dict(self.case).items() if v != to_dict(getattr(base, k)) and k != "name"}
+        if over:
+            out["case_overrides"] = over
+        for slot, (name, cfg) in self.components.items():
+            out[slot] = {name: to_dict(cfg)}
+        out["train"] = to_dict(self.train)
+        out["eval"] = {k: v for k, v in to_dict(self.eval).items() if k != "vehicle"}
+        out["vehicle"] = to_dict(self.vehicle)
+        return out
+
+
+def _preset_names() -> list[str]:
+    from .case import PRESETS
+
+    return list(PRESETS)
+
+
+SLOTS = {"sim": "simulator", "agent": "agent", "controller": "controller", "platform": "platform_motion",
+         "discretizer": "discretizer", "io": "vehicle_io"}
+TOP_KEYS = {"case", "seed", "seeds", "validation_trials", "case_overrides", "train", "eval", "vehicle", *SLOTS}
+
+
+def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str | None],
+                    overrides: dict[str, Any]) -> RunConfig:
+    """Resolve a run config: defaults < ``data`` (a parsed TOML file) < CLI ``choices``/``overrides``.
+
+    Args:
+        choices: slot -> component name from the CLI (None: from the file, else the default).
+        overrides: top-level values from the CLI (case, seed, seeds).
+    """
+    unknown = sorted(set(data) - TOP_KEYS)
+    if unknown:
+        raise ConfigError(f"unknown key '{unknown[0]}' in the config file (valid: {', '.join(sorted(TOP_KEYS))})")
+    case_name = overrides.get("case") or data.get("case") or DEFAULT_CASE
+    if not isinstance(case_name, str):
+        raise ConfigError(f"case must be a string, got {case_name!r}")
+    case = get_case(case_name)
+    if "case_overrides" in data:
+        merged = {**to_dict(case), **data["case_overrides"]}
+        merged.pop("weights", None)
+        weights = data["case_overrides"].get("weights")
+        case = from_dict(TrainingCase, {k: v for k, v in merged.items() if k != "weights"}, "case_overrides")
+        if weights is not None:
+            from .case import RewardWeights
+
+            case = case.replace(weights=from_dict(RewardWeights, weights, "case_overrides.weights"))
+    defaults = {"sim": "mujoco", "agent": "dq", "platform": "rpm", "discretizer": "curriculum"}
+    components: dict[str, tuple[str, Any]] = {}
+    for slot, kind in SLOTS.items():
+        table = data.get(slot, {})
+        if not isinstance(table, dict):
+            raise ConfigError(f"[{slot}] must be a table like [{slot}.NAME]")
+        if len(table) > 1:
+            raise ConfigError(f"[{slot}] has several components ({', '.join(table)}); choose one")
+        name = choices.get(slot) or (next(iter(table)) if table else defaults.get(slot))
+        if name is None:
+            continue
+        comp = registry.get(kind, name)
+        section = table.get(name, {}) if table and next(iter(table)) == name else {}
+        components[slot] = (name, from_dict(comp.config_type, section, f"{slot}.{name}"))
+    top = {}
+    for key in ("seed", "seeds", "validation_trials"):
+        value = overrides.get(key) if overrides.get(key) is not None else data.get(key)
+        if value is not None:
+            top[key] = _coerce(value, int, key)
+    if top.get("seeds", 4) < 1:
+        raise ConfigError(f"seeds = {top['seeds']} must be >= 1")
+    if top.get("validation_trials", 50) < 1:
+        raise ConfigError(f"validation_trials = {top['validation_trials']} must be >= 1")
+    train = from_dict(TrainConfig, {**data.get("train", {}), **overrides.get("train", {})}, "train")
+    vehicle = from_dict(VehicleConfig, data.get("vehicle", {}), "vehicle")
+    ev = from_dict(EvalConfig, {**data.get("eval", {}), **overrides.get("eval", {})}, "eval")
+    ev = dataclasses.replace(ev, vehicle=vehicle)
+    return RunConfig(case=case, components=components, train=train, eval=ev, vehicle=vehicle, **top)

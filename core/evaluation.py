@@ -1,0 +1,242 @@
+"""The 2D landing evaluation (METHOD.md 8.1), one protocol for every controller and agent.
+
+Per scenario and noise level, ``trials`` landings run side by side: vehicle at
+(x0, y0, z_init_eval) with x0, y0 ~ U(-x_max, x_max), level, yaw 0, the relative-yaw set-point
+pi/4 reached by the yaw PID (the turn is part of the method, FINDINGS.md), v_z -0.1 m/s. An
+episode ends at touchdown, when the vehicle sinks below h_min (missed the platform), leaves
+the fly zone, or at t_max. Success iff touchdown with the vehicle centre within half the
+platform edge of the platform centre in world x and y.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable
+
+import numpy as np
+
+from .case import Scenario, TrainingCase
+from .env import SimulatedVehicle, VehicleConfig
+from .errors import ConfigError
+from .observer import PAPER_NOISE, ObserverConfig
+from .reward import End
+from .types import PlatformGeometry, RelativeState, Setpoints, VehicleParams
+
+__all__ = ["AgentController", "EvalConfig", "evaluate", "NOISE_LEVELS", "trial_seed"]
+
+NOISE_LEVELS = {"noiseless": {"noise_position_m": 0.0, "noise_velocity_m_s": 0.0}, "noisy": PAPER_NOISE}
+
+
+class AgentController:
+    """Two instances of one agent's tables as a controller (METHOD.md 8.1): the longitudinal
+    one commands pitch from the x observations, the lateral one roll from the negated y
+    observations; greedy, each with its own curriculum-step selection on the final step."""
+
+    def __init__(self, agent: Any, discretizer: Any, case: TrainingCase, n_envs: int) -> None:
+        self.agent, self.disc, self.case, self.n = agent, discretizer, case, n_envs
+        self.rate_hz = case.f_ag_hz
+        self.grid = case.pitch_grid_rad
+        self.final = case.n_cs
+        self.idx = np.full((2, n_envs), case.n_theta, dtype=np.int64)  # pitch, roll
+
+    def reset(self, mask: np.ndarray) -> None:
+        self.idx[:, np.asarray(mask, dtype=bool)] = self.case.n_theta
+
+    def _axis(self, rel: RelativeState, axis: int, sign: float, which: int) -> None:
+        c = self.case
+        p = np.clip(sign * rel.position_m[:, axis] / c.p_max_m, -1, 1)
+        v = np.clip(sign * rel.velocity_m_s[:, axis] / c.v_max_m_s, -1, 1)
+        a = np.clip(sign * rel.acceleration_m_s2[:, axis] / c.a_max_m_s2, -1, 1)
+        states = self.disc.discretize(p, v, a, self.idx[which], self.final)
+        action = self.agent.greedy(states)
+        delta = np.where(action == 0, 1, np.where(action == 1, -1, 0))
+        self.idx[which] = np.clip(self.idx[which] + delta, 0, 2 * c.n_theta)
+
+    def __call__(self, rel: RelativeState, setpoints: Setpoints) -> Setpoints:
+        self._axis(rel, 0, 1.0, 0)
+        self._axis(rel, 1, -1.0, 1)
+        return Setpoints(self.grid[self.idx[1]], self.grid[self.idx[0]], setpoints.v_z_m_s, setpoints.yaw_rel_rad)
+
+
+@dataclass(frozen=True, kw_only=True)
+class EvalConfig:
+    """Evaluation protocol settings.
+
+    Attributes:
+        trials: landings per scenario and noise level (paper: 150).
+        batch: environments simulated side by side (<= trials).
+        noise: which noise levels to run: "none", "paper" or "both".
+        vehicle: timing and low-level stack of the simulated vehicle (noise is set per level).
+    """
+
+    trials: int = 150
+    batch: int = 150
+    noise: str = "both"
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.trials, int) and self.trials >= 1):
+            raise ConfigError(f"eval: trials = {self.trials!r} must be an integer >= 1")
+        if not (isinstance(self.batch, int) and self.batch >= 1):
+            raise ConfigError(f"eval: batch = {self.batch!r} must be an integer >= 1")
+        if self.noise not in ("none", "paper", "both"):
+            raise ConfigError(f"eval: noise = {self.noise!r} must be one of none, paper, both")
+
+    @property
+    def levels(self) -> list[str]:
+        return {"none": ["noiseless"], "paper": ["noisy"], "both": ["noiseless", "noisy"]}[self.noise]
+
+
+def trial_seed(seed: int, scenario: str, level: str, batch_index: int) -> list[int]:
+    """Seed sequence of one batch of trials: disjoint streams per purpose and scenario."""
+    return [seed, sum(map(ord, scenario)) * 7919 + len(scenario), 0 if level == "noiseless" else 1, batch_index]
+
+
+def _jitter(history: np.ndarray, duration_s: np.ndarray) -> np.ndarray:
+    """Direction changes of the set-point per second: sign flips of its nonzero increments."""
+    d = np.diff(history, axis=0)
+    out = np.zeros(history.shape[1])
+    for j in range(history.shape[1]):
+        s = np.sign(d[:, j])
+        s = s[s != 0]
+        flips = np.count_nonzero(s[1:] != s[:-1]) if len(s) > 1 else 0
+        out[j] = flips / duration_s[j] if duration_s[j] > 0 else 0.0
+    return out
+
+
+def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[int], Any],
+               make_motion: Callable[[int], Any], case: TrainingCase, vehicle_params: VehicleParams,
+               platform: PlatformGeometry, vconfig: VehicleConfig, n: int, seed_seq: list[int],
+               record: bool = False) -> dict[str, Any]:
+    """Run ``n`` landings side by side; per-trial outcome arrays (and trajectories if ``record``)."""
+    controller = make_controller(n)
+    sim = make_simulator(n)
+    try:
+        veh = SimulatedVehicle(sim, make_motion(n), vehicle=vehicle_params, platform=platform,
+                               agent_rate_hz=controller.rate_hz, config=vconfig, seed=int(np.random.SeedSequence(
+                                   seed_seq).generate_state(1)[0]))
+        rng = np.random.default_rng(seed_seq)
+        x0 = rng.uniform(-case.x_max_m, case.x_max_m, n)
+        y0 = rng.uniform(-case.x_max_m, case.x_max_m, n)
+        pos = np.stack([x0, y0, np.full(n, case.z_init_eval_m)], axis=1)
+        sp = Setpoints.hold(n, case.v_z_ref_m_s, case.eval_yaw_rel_rad)
+        everyone = np.ones(n, dtype=bool)
+        veh.reset(everyone, pos, 0.0, sp)
+        controller.reset(everyone)
+        for _ in range(veh.settle_intervals):
+            veh.advance(sp)
+        max_steps = int(controller.rate_hz * case.t_max_eval_s)
+        end = np.zeros(n, dtype=np.int64)
+        end_time = np.full(n, np.nan)
+        end_pos = np.zeros((n, 3))
+        end_plat = np.zeros((n, 3))
+        history = np.zeros((max_steps + 1, 2, n))
+        traj: list[np.ndarray] = []
+        steps = 0
+        while steps < max_steps and (end == End.NONE).any():
+            sp = controller(veh.observation, sp)
+            history[steps + 1, 0], history[steps + 1, 1] = sp.pitch_rad, sp.roll_rad
+            veh.advance(sp)
+            steps += 1
+            state, plat = veh.vehicle_state(), veh.platform_state()
+            if record:
+                traj.append(np.concatenate([state.position_m, plat.position_m], axis=1).copy())
+            pos_now = state.position_m
+            live = end == End.NONE
+            reason = np.select(
+                [veh.diverged, veh.touchdown.happened, pos_now[:, 2] < case.h_min_eval_m,
+                 (np.abs(pos_now[:, 0]) >= case.x_max_m) | (np.abs(pos_now[:, 1]) >= case.x_max_m)],
+                [End.DIVERGED, End.TOUCHDOWN, End.MIN_ALTITUDE, End.FLY_ZONE], End.NONE)
+            new = live & (reason != End.NONE)
+            end[new] = reason[new]
+            end_time[new] = veh.t_local[new]
+            end_pos[new] = pos_now[new]
+            end_plat[new] = plat.position_m[new]
+        timeout = end == End.NONE
+        end[timeout] = End.TIMEOUT
+        end_time[timeout] = veh.t_local[timeout]
+        td = veh.touchdown
+        at_td = end == End.TOUCHDOWN
+        err_xy = np.where(at_td[:, None], td.vehicle_position_m[:, :2] - td.platform_position_m[:, :2],
+                          end_pos[:, :2] - end_plat[:, :2])
+        success = at_td & (np.abs(err_xy) <= platform.size_xy_m / 2).all(axis=1)
+        steps_per_trial = np.clip(np.round(np.nan_to_num(end_time) * controller.rate_hz).astype(int), 1, steps)
+        jit = np.zeros(n)
+        for axis in range(2):
+            h = history[: steps + 1, axis]
+            masked = np.where(np.arange(steps + 1)[:, None] <= steps_per_trial[None, :], h, h[steps_per_trial, np.arange(n)])
+            jit += _jitter(masked, np.nan_to_num(end_time))
+        out = {
+            "success": success, "end": end, "touchdown": at_td, "time_s": end_time,
+            "touchdown_error_m": np.where(at_td, np.linalg.norm(err_xy, axis=1), np.nan),
+            "touchdown_rel_speed_m_s": np.where(at_td, np.linalg.norm(td.relative_velocity_m_s, axis=1), np.nan),
+            "engine_contact": td.engine_contact.copy(), "jitter_per_s": jit / 2, "x0": x0, "y0": y0,
+        }
+        if record:
+            out["trajectory"] = np.stack(traj) if traj else np.zeros((0, n, 6))
+        return out
+    finally:
+        sim.close()
+
+
+def summarize(outcome: dict[str, Any]) -> dict[str, Any]:
+    """Means over trials of one scenario and noise level (JSON-ready)."""
+    end = outcome["end"]
+    td = outcome["touchdown"]
+
+    def mean(x: np.ndarray) -> float | None:
+        x = x[np.isfinite(x)]
+        return float(x.mean()) if len(x) else None
+
+    return {
+        "success_rate": float(outcome["success"].mean()),
+        "touchdown_rate": float(td.mean()),
+        "touchdown_error_m": mean(outcome["touchdown_error_m"]),
+        "touchdown_rel_speed_m_s": mean(outcome["touchdown_rel_speed_m_s"]),
+        "time_to_touchdown_s": mean(np.where(td, outcome["time_s"], np.nan)),
+        "fly_zone_exits": int((end == End.FLY_ZONE).sum()),
+        "timeouts": int((end == End.TIMEOUT).sum()),
+        "missed_platform": int((end == End.MIN_ALTITUDE).sum()),
+        "diverged": int((end == End.DIVERGED).sum()),
+        "engine_contact_agreement": float((outcome["engine_contact"] == td).mean()),
+        "jitter_per_s": mean(outcome["jitter_per_s"]),
+    }
+
+
+def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[int], Any],
+             make_motion: Callable[[Scenario, int], Any], case: TrainingCase, scenarios: list[str],
+             config: EvalConfig, seed: int, vehicle_params: VehicleParams,
+             on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
+    """Run the protocol over ``scenarios`` and the configured noise levels.
+
+    Returns ``{"success_rate": {scenario: {level: fraction}}, "metrics": {...}, "trials": n}``.
+    """
+    platform = PlatformGeometry(size_xy_m=case.platform_size_m)
+    rates: dict[str, dict[str, float]] = {}
+    metrics: dict[str, dict[str, Any]] = {}
+    for name in scenarios:
+        scen = case.scenario(name)
+        for level in config.levels:
+            obs = replace(config.vehicle.observer, **NOISE_LEVELS[level])
+            vconfig = replace(config.vehicle, observer=obs)
+            outcomes = []
+            done = 0
+            batch_index = 0
+            while done < config.trials:
+                n = min(config.batch, config.trials - done)
+                outcomes.append(run_trials(make_controller, make_simulator, lambda m: make_motion(scen, m), case,
+                                           vehicle_params, platform, vconfig, n,
+                                           trial_seed(seed, name, level, batch_index)))
+                done += n
+                batch_index += 1
+                if on_batch is not None:
+                    on_batch(name, level, n)
+            merged = {k: np.concatenate([o[k] for o in outcomes]) for k in outcomes[0]}
+            s = summarize(merged)
+            rates.setdefault(name, {})[level] = s["success_rate"]
+            metrics.setdefault(name, {})[level] = s
+    return {"success_rate": rates, "metrics": metrics, "trials": config.trials}
+
+
+def paper_table_order(case: TrainingCase) -> list[str]:
+    return [s.name for s in case.scenarios]

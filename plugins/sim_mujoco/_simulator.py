@@ -1,0 +1,202 @@
+"""The batched MuJoCo simulator: N vehicles and N platforms advanced by one mj_step.
+
+Hot paths (``step``, ``vehicle_state``, ``contacts``) touch MuJoCo memory only through numpy
+views created once at construction, so a step costs a handful of numpy calls whatever N is.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from landing.errors import ConfigError, PluginError
+from landing.types import BodyWrench, PlatformState, VehicleState
+
+__all__ = ["MujocoSimulator"]
+
+
+class MujocoSimulator:
+    """N landing environments in one MuJoCo model (see ``_mjcf`` for the layout).
+
+    Callers see env-local world coordinates (ENU): the grid offset of each environment is
+    added on the way in (reset) and removed on the way out (vehicle_state). Platform slide
+    joints are zero at the environment origin, so their qpos already is env-local.
+
+    Attributes:
+        n_envs: N.
+        timestep_s: physics step (s).
+        features: ``{"contact"}``.
+        env_offsets_m: (N, 3) world offset of each environment inside the MuJoCo model.
+    """
+
+    features = frozenset({"contact"})
+
+    def __init__(self, mujoco: Any, model: Any, *, n_envs: int, timestep_s: float,
+                 offsets_m: np.ndarray) -> None:
+        self._mj = mujoco
+        self._m = model
+        self._d = mujoco.MjData(model)
+        self.n_envs = n = int(n_envs)
+        self.timestep_s = float(timestep_s)
+        self.env_offsets_m = np.array(offsets_m, dtype=float)
+        self.env_offsets_m.setflags(write=False)
+        self._check_layout()
+        d = self._d
+        # Views into MuJoCo memory (slices of contiguous buffers, hence views, not copies).
+        self._qpos_veh = d.qpos[:7 * n].reshape(n, 7)
+        self._qvel_veh = d.qvel[:6 * n].reshape(n, 6)
+        self._qpos_plat = d.qpos[7 * n:10 * n].reshape(n, 3)
+        self._qvel_plat = d.qvel[6 * n:9 * n].reshape(n, 3)
+        self._xmat_veh = d.xmat[1:n + 1].reshape(n, 3, 3)
+        xfrc = d.xfrc_applied[1:n + 1]
+        self._xfrc_veh = xfrc
+        # (N, 3, 1) column views so that np.matmul writes the rotated wrench in place.
+        self._xfrc_force = xfrc[:, 0:3, None]
+        self._xfrc_torque = xfrc[:, 3:6, None]
+        self._warm_veh = d.qacc_warmstart[:6 * n].reshape(n, 6)
+        self._warm_plat = d.qacc_warmstart[6 * n:9 * n].reshape(n, 3)
+        # Contact lookup: geom id -> env index of the vehicle box / platform box (-1 otherwise).
+        self._geom_vehicle_env = np.full(model.ngeom, -1, dtype=np.int64)
+        self._geom_platform_env = np.full(model.ngeom, -1, dtype=np.int64)
+        for i in range(n):
+            self._geom_vehicle_env[model.geom(f"vehicle{i}_box").id] = i
+            self._geom_platform_env[model.geom(f"platform{i}_box").id] = i
+        # mj_step split in two so that the wrench is rotated with the attitude of *this* step:
+        # after a plain mj_step, d.xmat still holds the pre-integration attitude.
+        self._step1 = mujoco.mj_step1
+        self._step2 = mujoco.mj_step2
+        mujoco.mj_forward(self._m, self._d)
+
+    # ------------------------------------------------------------------ construction checks
+
+    def _check_layout(self) -> None:
+        """Guard the index arithmetic the views rely on (a bug, not a user error, if violated)."""
+        m, n = self._m, self.n_envs
+        ok = m.nbody == 2 * n + 1 and m.nq == 10 * n and m.nv == 9 * n
+        ok = ok and all(m.body(f"vehicle{i}").id == 1 + i and m.body(f"platform{i}").id == 1 + n + i
+                        for i in range(n))
+        ok = ok and all(m.jnt_qposadr[m.joint(f"vehicle{i}_free").id] == 7 * i and
+                        m.jnt_qposadr[m.joint(f"platform{i}_x").id] == 7 * n + 3 * i
+                        for i in range(n))
+        if not ok:
+            raise PluginError("sim_mujoco: generated model does not have the expected body/joint "
+                              "layout; this is a bug in landing.plugins.sim_mujoco")
+
+    # ------------------------------------------------------------------ Simulator protocol
+
+    def reset(self, mask: np.ndarray, vehicle: VehicleState, platform: PlatformState) -> None:
+        """Place the masked environments at the given states; the others are untouched.
+
+        Args:
+            mask: (N,) bool.
+            vehicle: rows of N; position env-local world ENU (m), quaternion w-first
+                (normalised here), world linear velocity (m/s), body angular velocity (rad/s).
+            platform: rows of N; position (m) and velocity (m/s) of the platform origin.
+        """
+        n = self.n_envs
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (n,):
+            raise ConfigError(f"reset mask must have shape ({n},), got {mask.shape}")
+        idx = np.flatnonzero(mask)
+        if idx.size:
+            for name, arr, width in (("vehicle.position_m", vehicle.position_m, 3),
+                                     ("vehicle.quaternion_wxyz", vehicle.quaternion_wxyz, 4),
+                                     ("vehicle.velocity_m_s", vehicle.velocity_m_s, 3),
+                                     ("vehicle.angular_velocity_rad_s",
+                                      vehicle.angular_velocity_rad_s, 3),
+                                     ("platform.position_m", platform.position_m, 3),
+                                     ("platform.velocity_m_s", platform.velocity_m_s, 3)):
+                if np.shape(arr) != (n, width):
+                    raise ConfigError(f"reset: {name} must have shape ({n}, {width}), "
+                                      f"got {np.shape(arr)}")
+            q = np.asarray(vehicle.quaternion_wxyz, dtype=float)[idx]
+            q = q / np.linalg.norm(q, axis=1, keepdims=True)
+            self._qpos_veh[idx, 0:3] = np.asarray(vehicle.position_m, float)[idx] + self.env_offsets_m[idx]
+            self._qpos_veh[idx, 3:7] = q
+            self._qvel_veh[idx, 0:3] = np.asarray(vehicle.velocity_m_s, float)[idx]
+            self._qvel_veh[idx, 3:6] = np.asarray(vehicle.angular_velocity_rad_s, float)[idx]
+            self._qpos_plat[idx] = np.asarray(platform.position_m, float)[idx]
+            self._qvel_plat[idx] = np.asarray(platform.velocity_m_s, float)[idx]
+            self._xfrc_veh[idx] = 0.0
+            # The solver warm start is the only history MuJoCo keeps; clearing it makes a reset
+            # environment's episode independent of its previous one.
+            self._warm_veh[idx] = 0.0
+            self._warm_plat[idx] = 0.0
+        self._mj.mj_forward(self._m, self._d)
+
+    def step(self, wrench: BodyWrench, platform: PlatformState) -> None:
+        """Advance all N environments by ``timestep_s`` with one MuJoCo step.
+
+        Args:
+            wrench: only the reduced form is used: ``force_world_n`` / ``torque_world_nm``
+                when both are given, else ``force_body_n`` / ``torque_body_nm`` (N, 3, body
+                frame FLU) rotated here; all about the body origin (the centre of mass).
+            platform: prescribed (N, 3) ``position_m`` and ``velocity_m_s`` at the start of the
+                step, written into the platform slide joints. The prescribed velocity is what
+                lets friction carry a vehicle resting on the platform.
+        """
+        self._qpos_plat[...] = platform.position_m
+        self._qvel_plat[...] = platform.velocity_m_s
+        m, d = self._m, self._d
+        self._step1(m, d)
+        force_world = getattr(wrench, "force_world_n", None)
+        torque_world = getattr(wrench, "torque_world_nm", None)
+        if force_world is not None and torque_world is not None:
+            # The core already rotated the wrench with the attitude of vehicle_state(), which is
+            # the attitude of this step: use it and skip two matmuls.
+            self._xfrc_veh[:, 0:3] = force_world
+            self._xfrc_veh[:, 3:6] = torque_world
+        else:
+            # xfrc_applied is a world-frame wrench at the body CoM: rotate body -> world with
+            # the attitude mj_step1 just computed.
+            np.matmul(self._xmat_veh, wrench.force_body_n[:, :, None], out=self._xfrc_force)
+            np.matmul(self._xmat_veh, wrench.torque_body_nm[:, :, None], out=self._xfrc_torque)
+        self._step2(m, d)
+
+    def vehicle_state(self) -> VehicleState:
+        """Current vehicle states (fresh arrays, env-local world ENU; angular velocity body FLU)."""
+        q, v = self._qpos_veh, self._qvel_veh
+        return VehicleState(q[:, 0:3] - self.env_offsets_m, q[:, 3:7].copy(),
+                            v[:, 0:3].copy(), v[:, 3:6].copy())
+
+    def contacts(self) -> np.ndarray:
+        """(N,) bool: vehicle box i touches platform box i.
+
+        MuJoCo detects contacts at the start of a step, so after ``step`` this reports the
+        contacts at the beginning of the last step (one physics step old); after ``reset`` it
+        reports the reset state.
+        """
+        out = np.zeros(self.n_envs, dtype=bool)
+        ncon = self._d.ncon
+        if ncon:
+            g = self._d.contact.geom[:ncon]
+            ve, pe = self._geom_vehicle_env[g], self._geom_platform_env[g]
+            hit_a = (ve[:, 0] >= 0) & (ve[:, 0] == pe[:, 1])
+            hit_b = (ve[:, 1] >= 0) & (ve[:, 1] == pe[:, 0])
+            out[ve[hit_a, 0]] = True
+            out[ve[hit_b, 1]] = True
+        return out
+
+    def close(self) -> None:
+        """Drop the MuJoCo model and data (views included); the simulator is unusable after."""
+        for name in ("_qpos_veh", "_qvel_veh", "_qpos_plat", "_qvel_plat", "_xmat_veh",
+                     "_xfrc_veh", "_xfrc_force", "_xfrc_torque", "_warm_veh", "_warm_plat",
+                     "_d", "_m"):
+            setattr(self, name, None)
+
+    # ------------------------------------------------------------------ extras
+
+    def platform_position_m(self) -> np.ndarray:
+        """(N, 3) platform origins as simulated (env-local world frame), for checks and viewers."""
+        return self._qpos_plat.copy()
+
+    @property
+    def mj_model(self) -> Any:
+        """The underlying ``mujoco.MjModel`` (read it, e.g. for a viewer; do not edit)."""
+        return self._m
+
+    @property
+    def mj_data(self) -> Any:
+        """The underlying ``mujoco.MjData`` (world coordinates include ``env_offsets_m``)."""
+        return self._d

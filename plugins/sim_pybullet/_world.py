@@ -1,0 +1,291 @@
+"""The PyBullet world: N vehicles and N platforms in one DIRECT client.
+
+All environments share one client so that one ``stepSimulation`` advances them all; per step
+the Python cost is then a handful of calls per environment (two for the vehicle wrench, three for
+the platform), which is what dominates at these body counts. Environments sit on a grid
+``env_spacing_m`` apart and collision filter bits keep them from touching even if a vehicle
+strays; the grid offsets are added and removed here, so callers only see env-local coordinates.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import weakref
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+
+from landing import BodyWrench, PlatformGeometry, PlatformState, VehicleParams, VehicleState
+from landing.errors import LandingError
+from landing.rotation import rotate, wxyz_to_xyzw, xyzw_to_wxyz
+
+from ._urdf import vehicle_urdf
+
+__all__ = ["PybulletSimulator"]
+
+# Collision filtering: env (row, col) gets bit (row % 5) * 6 + (col % 6), so two environments
+# sharing a bit are at least five grid cells apart; bit 30 is the ground. A platform's mask
+# leaves out the ground bit because the platform box stands on z = 0 and is held up by its
+# cancelled weight, not by ground contact (which would add friction against its motion).
+_GRID_ROWS, _GRID_COLS = 5, 6
+_GROUND_BIT = 1 << 30
+_IDENTITY_XYZW = (0.0, 0.0, 0.0, 1.0)
+_ZERO3 = (0.0, 0.0, 0.0)
+
+
+def _env_bit(index: int, columns: int) -> int:
+    row, col = divmod(index, columns)
+    return 1 << ((row % _GRID_ROWS) * _GRID_COLS + (col % _GRID_COLS))
+
+
+class PybulletSimulator:
+    """N vehicles and N platforms integrated by PyBullet (satisfies :class:`landing.Simulator`).
+
+    Built by ``make_simulator``; see that function for the arguments. Besides the Protocol it
+    offers :meth:`platform_state`, the platform bodies as the engine has them.
+    """
+
+    features = frozenset({"contact"})
+
+    def __init__(self, pb: ModuleType, *, n_envs: int, vehicle: VehicleParams,
+                 platform: PlatformGeometry, timestep_s: float, gravity_m_s2: float,
+                 solver_iterations: int, friction_coefficient: float, restitution: float,
+                 env_spacing_m: float) -> None:
+        self.n_envs = int(n_envs)
+        self.timestep_s = float(timestep_s)
+        self._pb = pb
+        self._client = pb.connect(pb.DIRECT)
+        if self._client < 0:
+            raise LandingError("pybullet could not open a DIRECT physics client")
+        # Disconnect even if close() is never called (the finalizer holds no reference to self).
+        self._finalizer = weakref.finalize(self, _disconnect, pb, self._client)
+        cid = self._client
+        pb.setPhysicsEngineParameter(fixedTimeStep=self.timestep_s, numSubSteps=0,
+                                     numSolverIterations=int(solver_iterations),
+                                     deterministicOverlappingPairs=1, physicsClientId=cid)
+        pb.setGravity(0.0, 0.0, -float(gravity_m_s2), physicsClientId=cid)
+
+        columns = int(np.ceil(np.sqrt(self.n_envs)))
+        rows, cols = np.divmod(np.arange(self.n_envs), columns)
+        self._offset = np.stack([cols * env_spacing_m, rows * env_spacing_m,
+                                 np.zeros(self.n_envs)], axis=1).astype(float)
+        # PyBullet places a body by its centre of mass: the platform box's is half-way up.
+        self._platform_com = self._offset + np.array([0.0, 0.0, platform.top_height_m / 2])
+        self._platform_mass_kg = float(platform.mass_kg)
+        self._gravity = np.array([0.0, 0.0, float(gravity_m_s2)])
+
+        self._ground = self._make_ground()
+        self._vehicles = self._load_vehicles(vehicle, friction_coefficient, restitution)
+        self._platforms = self._make_platforms(platform)
+        for i in range(self.n_envs):
+            bit = _env_bit(i, columns)
+            pb.setCollisionFilterGroupMask(self._vehicles[i], -1, bit, bit | _GROUND_BIT,
+                                           physicsClientId=cid)
+            pb.setCollisionFilterGroupMask(self._platforms[i], -1, bit, bit, physicsClientId=cid)
+        self._state: VehicleState | None = None  # cache; None = must read the engine
+        self._last_accel = np.zeros((self.n_envs, 3))
+        self._moved = np.zeros(self.n_envs, dtype=bool)  # reset since the last step
+
+    # ------------------------------------------------------------------ construction
+
+    def _make_ground(self) -> int:
+        pb, cid = self._pb, self._client
+        shape = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=cid)
+        ground = pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape,
+                                    physicsClientId=cid)
+        # Friction and restitution 1 on the ground and platforms, so that the vehicle's values are
+        # the pair's: Bullet multiplies the two bodies' coefficients.
+        pb.changeDynamics(ground, -1, lateralFriction=1.0, restitution=1.0, physicsClientId=cid)
+        pb.setCollisionFilterGroupMask(ground, -1, _GROUND_BIT, -1, physicsClientId=cid)
+        return ground
+
+    def _load_vehicles(self, vehicle: VehicleParams, friction: float, restitution: float) -> list[int]:
+        pb, cid = self._pb, self._client
+        ids = []
+        # The file is only needed while loading: PyBullet keeps the parsed model in memory.
+        with tempfile.TemporaryDirectory(prefix="landing_pybullet_") as tmp:
+            path = os.path.join(tmp, "hummingbird.urdf")
+            with open(path, "w", encoding="utf-8") as fh:
+                fh.write(vehicle_urdf(vehicle))
+            for i in range(self.n_envs):
+                body = pb.loadURDF(path, basePosition=(self._offset[i] + [0.0, 0.0, 1.0]).tolist(),
+                                   flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
+                # PyBullet's default damping (0.04) and sleeping would falsify free flight.
+                pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0,
+                                  lateralFriction=friction, restitution=restitution,
+                                  activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
+                                  physicsClientId=cid)
+                ids.append(body)
+        return ids
+
+    def _make_platforms(self, platform: PlatformGeometry) -> list[int]:
+        # A dynamic (heavy) body whose pose AND velocity are reset every step: only a body with a
+        # velocity gives the contact the surface velocity that carries a landed vehicle; a static
+        # body teleported with resetBasePositionAndOrientation slides out from under it.
+        pb, cid = self._pb, self._client
+        half = [platform.size_xy_m / 2, platform.size_xy_m / 2, platform.top_height_m / 2]
+        shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+        ids = []
+        for i in range(self.n_envs):
+            body = pb.createMultiBody(baseMass=float(platform.mass_kg), baseCollisionShapeIndex=shape,
+                                      basePosition=self._platform_com[i].tolist(),
+                                      physicsClientId=cid)
+            pb.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, lateralFriction=1.0,
+                              restitution=1.0,
+                              activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
+                              physicsClientId=cid)
+            ids.append(body)
+        return ids
+
+    # ------------------------------------------------------------------ Simulator Protocol
+
+    def reset(self, mask: np.ndarray, vehicle: VehicleState, platform: PlatformState) -> None:
+        """Place the environments where ``mask`` (N,) is True at the given env-local states."""
+        mask = np.asarray(mask, dtype=bool)
+        if mask.shape != (self.n_envs,):
+            raise ValueError(f"reset mask has shape {mask.shape}, expected ({self.n_envs},)")
+        idx = np.flatnonzero(mask)
+        if idx.size == 0:
+            return
+        pb, cid = self._pb, self._client
+        q = np.asarray(vehicle.quaternion_wxyz, dtype=float)[idx]
+        q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+        pos = (np.asarray(vehicle.position_m, dtype=float)[idx] + self._offset[idx]).tolist()
+        orn = wxyz_to_xyzw(q).tolist()
+        vel = np.asarray(vehicle.velocity_m_s, dtype=float)[idx].tolist()
+        # PyBullet takes the angular velocity in the world frame; ours is in the body frame.
+        omega = rotate(q, np.asarray(vehicle.angular_velocity_rad_s, dtype=float)[idx]).tolist()
+        ppos = (np.asarray(platform.position_m, dtype=float)[idx] + self._platform_com[idx]).tolist()
+        pvel = np.asarray(platform.velocity_m_s, dtype=float)[idx].tolist()
+        for k, i in enumerate(idx.tolist()):
+            pb.resetBasePositionAndOrientation(self._vehicles[i], pos[k], orn[k], physicsClientId=cid)
+            pb.resetBaseVelocity(self._vehicles[i], vel[k], omega[k], physicsClientId=cid)
+            pb.resetBasePositionAndOrientation(self._platforms[i], ppos[k], _IDENTITY_XYZW,
+                                               physicsClientId=cid)
+            pb.resetBaseVelocity(self._platforms[i], pvel[k], _ZERO3, physicsClientId=cid)
+        self._last_accel[idx] = np.asarray(platform.acceleration_m_s2, dtype=float)[idx]
+        # Their contact manifolds now describe the old placement. (performCollisionDetection
+        # would refresh them but can perturb the other environments' warm-started contacts.)
+        self._moved[idx] = True
+        self._state = None
+
+    def step(self, wrench: BodyWrench, platform: PlatformState) -> None:
+        """Advance all N environments by ``timestep_s`` under a body-frame wrench.
+
+        The reduced wrench (``force_body_n``, ``torque_body_nm`` about the body origin, which is
+        the centre of mass) is applied in the link frame; PyBullet clears external forces after
+        every ``stepSimulation``, so this applies them anew each step. Each platform is first set
+        to the prescribed pose and velocity.
+        """
+        n = self.n_envs
+        force = np.asarray(wrench.force_body_n, dtype=float).reshape(n, 3).tolist()
+        torque = np.asarray(wrench.torque_body_nm, dtype=float).reshape(n, 3).tolist()
+        ppos = (np.asarray(platform.position_m, dtype=float).reshape(n, 3)
+                + self._platform_com).tolist()
+        pvel = np.asarray(platform.velocity_m_s, dtype=float).reshape(n, 3).tolist()
+        self._last_accel = np.asarray(platform.acceleration_m_s2, dtype=float).reshape(n, 3)
+        # Cancel the platform's weight and give it the prescribed acceleration, so that within
+        # the step its surface moves as prescribed (to the solver's reaction to the vehicle).
+        drive = (self._platform_mass_kg * (self._last_accel + self._gravity)).tolist()
+        pb, cid = self._pb, self._client
+        # Bound methods and constants in locals: this loop is the per-step Python cost.
+        apply_force, apply_torque = pb.applyExternalForce, pb.applyExternalTorque
+        reset_pose, reset_vel = pb.resetBasePositionAndOrientation, pb.resetBaseVelocity
+        link, vehicles, platforms = pb.LINK_FRAME, self._vehicles, self._platforms
+        for i in range(n):
+            plat = platforms[i]
+            reset_pose(plat, ppos[i], _IDENTITY_XYZW, physicsClientId=cid)
+            reset_vel(plat, pvel[i], _ZERO3, physicsClientId=cid)
+            # The platform is never rotated, so its link frame has the world's axes.
+            apply_force(plat, -1, drive[i], _ZERO3, link, physicsClientId=cid)
+            apply_force(vehicles[i], -1, force[i], _ZERO3, link, physicsClientId=cid)
+            apply_torque(vehicles[i], -1, torque[i], link, physicsClientId=cid)
+        pb.stepSimulation(physicsClientId=cid)
+        self._state = None
+        self._moved[:] = False
+
+    def vehicle_state(self) -> VehicleState:
+        """Env-local vehicle states (read from the engine once per step, then cached)."""
+        if self._state is None:
+            pb, cid = self._pb, self._client
+            get_pose, get_vel = pb.getBasePositionAndOrientation, pb.getBaseVelocity
+            rows = []
+            for body in self._vehicles:
+                pos, orn = get_pose(body, physicsClientId=cid)
+                lin, ang = get_vel(body, physicsClientId=cid)
+                # getBaseVelocity gives the angular velocity in the world frame; rotating it per
+                # body in plain floats costs ~1 us, numpy's batched rotation ~25 us at small N.
+                rows.append((*pos, *orn, *lin, *_world_to_body(orn, ang)))
+            a = np.array(rows, dtype=float)
+            self._state = VehicleState(position_m=a[:, 0:3] - self._offset,
+                                       quaternion_wxyz=xyzw_to_wxyz(a[:, 3:7]),
+                                       velocity_m_s=a[:, 7:10], angular_velocity_rad_s=a[:, 10:13])
+        return self._state
+
+    def contacts(self) -> np.ndarray:
+        """(N,) bool: the vehicle touches its own platform now.
+
+        After a step these are the contact points Bullet found at the start of that step (it
+        detects collisions before integrating); after a reset, the geometry of the new placement.
+        """
+        pb, cid = self._pb, self._client
+        out = np.empty(self.n_envs, dtype=bool)
+        for i, (v, p) in enumerate(zip(self._vehicles, self._platforms)):
+            if self._moved[i]:
+                # A query that leaves the world's contact manifolds alone.
+                closest = pb.getClosestPoints(v, p, 0.0, physicsClientId=cid)
+                out[i] = any(pt[8] <= 0.0 for pt in closest)
+            else:
+                out[i] = _touching(pb.getContactPoints(v, p, physicsClientId=cid))
+        return out
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (idempotent)."""
+        self._finalizer()
+
+    # ------------------------------------------------------------------ extras
+
+    def platform_state(self) -> PlatformState:
+        """The platform bodies as the engine has them now, env-local.
+
+        Position and velocity are measured (after a step: the prescribed state advanced by one
+        step with the prescribed acceleration); acceleration is the last prescribed one, since
+        the engine does not report it.
+        """
+        pb, cid = self._pb, self._client
+        pos = np.array([pb.getBasePositionAndOrientation(b, physicsClientId=cid)[0]
+                        for b in self._platforms], dtype=float) - self._platform_com
+        vel = np.array([pb.getBaseVelocity(b, physicsClientId=cid)[0] for b in self._platforms],
+                       dtype=float)
+        return PlatformState(pos, vel, self._last_accel.copy())
+
+    def __repr__(self) -> str:
+        return f"PybulletSimulator(n_envs={self.n_envs}, timestep_s={self.timestep_s})"
+
+
+def _touching(points: tuple[tuple[Any, ...], ...]) -> bool:
+    """Whether getContactPoints' result holds a real contact.
+
+    PyBullet also reports predictive points (within the contact threshold, not yet touching);
+    only points with a normal force (index 9) or a non-positive distance (index 8) count.
+    """
+    return any(pt[9] > 0.0 or pt[8] <= 0.0 for pt in points)
+
+
+def _world_to_body(q_xyzw: tuple[float, ...], v: tuple[float, ...]) -> tuple[float, float, float]:
+    """Rotate a world vector into the body frame of unit quaternion (x, y, z, w).
+
+    The rotation by the conjugate (w, -u): v + w t - u x t with t = 2 v x u.
+    """
+    ux, uy, uz, w = q_xyzw
+    vx, vy, vz = v
+    tx, ty, tz = 2 * (vy * uz - vz * uy), 2 * (vz * ux - vx * uz), 2 * (vx * uy - vy * ux)
+    return (vx + w * tx - (uy * tz - uz * ty), vy + w * ty - (uz * tx - ux * tz),
+            vz + w * tz - (ux * ty - uy * tx))
+
+
+def _disconnect(pb: ModuleType, client: int) -> None:
+    if pb.isConnected(physicsClientId=client):
+        pb.disconnect(physicsClientId=client)
