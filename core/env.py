@@ -165,10 +165,13 @@ class SimulatedVehicle:
             if not np.all(np.isfinite(value[rows])):
                 raise ConfigError(f"set-point {name} must be finite (got NaN or inf)")
             getattr(self.setpoints, name)[rows] = value[rows]
-        if setpoints.thrust_n is not None:
-            if self.setpoints.thrust_n is None:
-                self.setpoints.thrust_n = np.full(self.n, np.nan)
-            self.setpoints.thrust_n[rows] = np.broadcast_to(np.asarray(setpoints.thrust_n, float), (self.n,))[rows]
+        for name in ("thrust_n", "yaw_rate_rad_s"):
+            value = getattr(setpoints, name)
+            if value is None:
+                continue
+            if getattr(self.setpoints, name) is None:
+                setattr(self.setpoints, name, np.full(self.n, np.nan))
+            getattr(self.setpoints, name)[rows] = np.broadcast_to(np.asarray(value, float), (self.n,))[rows]
 
     # ------------------------------------------------------------------ stepping
     @property
@@ -227,6 +230,9 @@ class SimulatedVehicle:
         if sp.thrust_n is not None:
             direct = np.isfinite(sp.thrust_n)
             self.fc.thrust_cmd[direct] = sp.thrust_n[direct]
+        if sp.yaw_rate_rad_s is not None:
+            direct = np.isfinite(sp.yaw_rate_rad_s)
+            self.fc.yaw_rate_cmd[direct] = sp.yaw_rate_rad_s[direct]
         self._check_touchdown(state, plat, v, t_local)
 
     def _check_touchdown(self, state: VehicleState, plat: PlatformState, rel_v: np.ndarray,

@@ -177,6 +177,8 @@ class Setpoints:
 
     thrust_n: optional (N,) total thrust; where given and finite it replaces the output of the
         vertical-velocity PID (controllers with their own vertical loop, e.g. the cascaded PI).
+    yaw_rate_rad_s: optional (N,) body yaw-rate command; where given and finite it replaces the
+        output of the yaw PID (an autopilot fed raw attitude targets, e.g. the MAVLink SITL).
     """
 
     roll_rad: np.ndarray
@@ -184,6 +186,7 @@ class Setpoints:
     v_z_m_s: np.ndarray
     yaw_rel_rad: np.ndarray
     thrust_n: np.ndarray | None = None
+    yaw_rate_rad_s: np.ndarray | None = None
 
     @classmethod
     def hold(cls, n: int, v_z_m_s: float = -0.1, yaw_rel_rad: float = 0.0) -> Setpoints:

@@ -145,12 +145,14 @@ def aircraft_xml(vehicle: VehicleParams) -> str:
 
 def planet_xml(gravity_m_s2: float, radius_m: float, origin_altitude_m: float) -> str:
     """A non-rotating sphere whose gravity at ``origin_altitude_m`` is ``gravity_m_s2``."""
-    r_ft = float(m_to_ft(radius_m + origin_altitude_m))
-    gm_ft3_s2 = gravity_m_s2 / FT_M * r_ft**2
+    # Feet, converted here: JSBSim's own M -> FT factor (3.2808399) is rounded, which at the
+    # planet's radius would move the ground by 1 cm.
+    radius_ft = float(m_to_ft(radius_m))
+    gm_ft3_s2 = gravity_m_s2 / FT_M * float(m_to_ft(radius_m + origin_altitude_m))**2
     return f"""<?xml version="1.0"?>
 <planet name="landing-sphere">
-  <semimajor_axis unit="M">{radius_m!r}</semimajor_axis>
-  <semiminor_axis unit="M">{radius_m!r}</semiminor_axis>
+  <semimajor_axis unit="FT">{radius_ft!r}</semimajor_axis>
+  <semiminor_axis unit="FT">{radius_ft!r}</semiminor_axis>
   <rotation_rate unit="RAD/SEC">0</rotation_rate>
   <GM unit="FT3/SEC2">{gm_ft3_s2!r}</GM>
   <J2>0</J2>

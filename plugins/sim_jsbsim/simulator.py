@@ -14,23 +14,27 @@ import difflib
 import shutil
 import tempfile
 import weakref
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
 import numpy as np
 
 from landing import BodyWrench, PlatformState, PluginError, VehicleParams, VehicleState
+
 from . import model
 from .frames import (
+    FT_M,
     LBF_FT_N_M,
     LBF_N,
-    FT_M,
     LocalTangentPlane,
     flu_to_frd,
     frd_to_flu,
     ned_euler_from_quat_enu_flu,
     ned_to_enu,
     quat_enu_flu_from_ned_euler,
+    slug_ft2_to_kg_m2,
+    slug_to_kg,
 )
 
 __all__ = ["JsbsimSimulator", "EnvironmentSettings", "check_properties", "EARTH_RADIUS_M"]
@@ -42,8 +46,8 @@ STATE_PROPS = ("position/ecef-x-ft", "position/ecef-y-ft", "position/ecef-z-ft",
                "attitude/phi-rad", "attitude/theta-rad", "attitude/psi-rad",
                "velocities/v-north-fps", "velocities/v-east-fps", "velocities/v-down-fps",
                "velocities/p-rad_sec", "velocities/q-rad_sec", "velocities/r-rad_sec")
-# Latitude and longitude before altitude (JSBSim keeps the last-set altitude when the
-# position moves), attitude before the NED velocity (which JSBSim then rotates into body axes).
+# FGInitialCondition derives some values from others as they are set: in this order (attitude
+# before the NED velocity, which it stores in body axes) a state round-trips (tested).
 IC_PROPS = ("ic/lat-gc-rad", "ic/long-gc-rad", "ic/h-sl-ft",
             "ic/phi-rad", "ic/theta-rad", "ic/psi-true-rad",
             "ic/vn-fps", "ic/ve-fps", "ic/vd-fps",
@@ -71,11 +75,13 @@ INTEGRATORS = {"simulation/integrator/rate/rotational": 1.0,
                "simulation/integrator/position/rotational": 3.0,
                "simulation/integrator/position/translational": 3.0,
                "simulation/gravity-model": 0.0}  # spherical GM / r^2: the planet has no J2
-WRITTEN_PROPS = (STEP_PROPS + IC_PROPS + WIND_PROPS + (GEAR_ENABLED_PROP, WINDS_ENABLED_PROP) + tuple(INTEGRATORS) + model.ROTOR_MAGNITUDE_PROPS
+WRITTEN_PROPS = (STEP_PROPS + IC_PROPS + WIND_PROPS + tuple(INTEGRATORS) + model.ROTOR_MAGNITUDE_PROPS
                  + (model.TORQUE_MAGNITUDE_PROP, model.DRAG_COEFFICIENT_PROP, TURBULENCE_TYPE_PROP,
-                    TURBULENCE_SEVERITY_PROP, TURBULENCE_W20_PROP, TURBULENCE_SEED_PROP, TERRAIN_PROP))
+                    TURBULENCE_SEVERITY_PROP, TURBULENCE_W20_PROP, TURBULENCE_SEED_PROP, TERRAIN_PROP,
+                    GEAR_ENABLED_PROP, WINDS_ENABLED_PROP))
 READ_PROPS = STATE_PROPS + ("accelerations/gravity-ft_sec2", "inertia/mass-slugs",
-                            "inertia/ixx-slugs_ft2", "inertia/iyy-slugs_ft2", "inertia/izz-slugs_ft2")
+                            "inertia/ixx-slugs_ft2", "inertia/iyy-slugs_ft2", "inertia/izz-slugs_ft2",
+                            "inertial/sea-level-radius_ft")
 
 
 def check_properties(catalog: Iterable[str], names: Iterable[str], access: str) -> None:
@@ -104,6 +110,7 @@ def check_properties(catalog: Iterable[str], names: Iterable[str], access: str) 
                           "pin jsbsim to a tested version (1.3.x) or report the plugin bug")
 
 
+@dataclass(frozen=True)
 class EnvironmentSettings:
     """Wind, turbulence and drag in JSBSim units, as prepared from the plugin's config.
 
@@ -115,13 +122,11 @@ class EnvironmentSettings:
         drag_lbs_per_fps: linear drag coefficient on the air-relative velocity.
     """
 
-    def __init__(self, wind_ned_fps=(0.0, 0.0, 0.0), turbulence_type=0, turbulence_severity=0,
-                 turbulence_w20_fps=0.0, drag_lbs_per_fps=0.0) -> None:
-        self.wind_ned_fps = tuple(float(v) for v in wind_ned_fps)
-        self.turbulence_type = int(turbulence_type)
-        self.turbulence_severity = int(turbulence_severity)
-        self.turbulence_w20_fps = float(turbulence_w20_fps)
-        self.drag_lbs_per_fps = float(drag_lbs_per_fps)
+    wind_ned_fps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    turbulence_type: int = 0
+    turbulence_severity: int = 0
+    turbulence_w20_fps: float = 0.0
+    drag_lbs_per_fps: float = 0.0
 
 
 class JsbsimSimulator:
@@ -184,10 +189,10 @@ class JsbsimSimulator:
         if idx.size == 0:
             return
         lat, lon, alt = self._ltp.from_enu(np.asarray(vehicle.position_m, dtype=float)[idx])
-        roll, pitch, yaw = ned_euler_from_quat_enu_flu(np.asarray(vehicle.quaternion_wxyz, dtype=float)[idx])
+        phi, theta, psi = ned_euler_from_quat_enu_flu(np.asarray(vehicle.quaternion_wxyz, dtype=float)[idx])
         v_ned_fps = ned_to_enu(np.asarray(vehicle.velocity_m_s, dtype=float)[idx]) / FT_M
         pqr = flu_to_frd(np.asarray(vehicle.angular_velocity_rad_s, dtype=float)[idx])
-        rows = np.column_stack([lat, lon, alt / FT_M, roll, pitch, yaw, v_ned_fps, pqr]).tolist()
+        rows = np.column_stack([lat, lon, alt / FT_M, phi, theta, psi, v_ned_fps, pqr]).tolist()
         for i, row in zip(idx.tolist(), rows):
             for set_value, value in zip(self._ic_setters[i], row):
                 set_value(value)
@@ -288,14 +293,16 @@ class JsbsimSimulator:
     def _check_model(self, gravity_m_s2: float) -> None:
         # JSBSim converts every unit itself; check that what it built is the vehicle we meant.
         fdm, v = self._fdms[0], self._vehicle
-        got = {"mass (kg)": fdm["inertia/mass-slugs"] * LBF_N / FT_M,
-               "Ixx (kg m^2)": fdm["inertia/ixx-slugs_ft2"] * LBF_N * FT_M,
-               "Iyy (kg m^2)": fdm["inertia/iyy-slugs_ft2"] * LBF_N * FT_M,
-               "Izz (kg m^2)": fdm["inertia/izz-slugs_ft2"] * LBF_N * FT_M,
+        got = {"mass (kg)": float(slug_to_kg(fdm["inertia/mass-slugs"])),
+               "Ixx (kg m^2)": float(slug_ft2_to_kg_m2(fdm["inertia/ixx-slugs_ft2"])),
+               "Iyy (kg m^2)": float(slug_ft2_to_kg_m2(fdm["inertia/iyy-slugs_ft2"])),
+               "Izz (kg m^2)": float(slug_ft2_to_kg_m2(fdm["inertia/izz-slugs_ft2"])),
                # at the start height, a few cm above the origin: 1e-8 relative
-               "gravity (m/s^2)": fdm["accelerations/gravity-ft_sec2"] * FT_M}
-        want = dict(zip(got, (v.mass_kg, *v.inertia_kg_m2, gravity_m_s2)))
-        bad = [f"{k} {got[k]:.9g} != {want[k]:.9g}" for k in got
-               if not np.isclose(got[k], want[k], rtol=1e-6, atol=0.0)]
+               "gravity (m/s^2)": fdm["accelerations/gravity-ft_sec2"] * FT_M,
+               "planet radius (m)": fdm["inertial/sea-level-radius_ft"] * FT_M}
+        want = dict(zip(got, (v.mass_kg, *v.inertia_kg_m2, gravity_m_s2, EARTH_RADIUS_M)))
+        # 1e-12 relative: the planet radius must be right to ~1e-5 m (see model.planet_xml)
+        bad = [f"{k} {got[k]:.12g} != {want[k]:.12g}" for k in got
+               if not np.isclose(got[k], want[k], rtol=1e-12 if "radius" in k else 1e-6, atol=0.0)]
         if bad:
             raise PluginError("the generated JSBSim model does not match the vehicle: " + ", ".join(bad))
