@@ -6,9 +6,9 @@ sensing, the v_z and yaw PIDs and the touchdown test at ``sensing_rate_hz`` (100
 agent or controller at its own rate. All N environments advance together, one agent interval
 per :meth:`SimulatedVehicle.advance` call; each keeps its own episode clock.
 
-Touchdown (METHOD.md A13), identical for every simulator: the vehicle's collision bottom
-reaches the platform top while its footprint (body box or a rotor disc) overlaps the platform
-square. The state at that sensing tick is latched for the success test and the metrics. A
+Touchdown (METHOD.md A13), identical for every simulator: a point of the vehicle's collision
+geometry (a corner of the body box, or the lowest rim point of a rotor disc, so a tilted
+vehicle counts too) reaches the platform top while it lies over the platform square. The state at that sensing tick is latched for the success test and the metrics. A
 simulator with contact physics reports its own contact too, so the two can be compared.
 """
 
@@ -38,6 +38,8 @@ class VehicleConfig:
         gravity_m_s2: gravity of the dynamics (Gazebo world: 9.8; the formulas use 9.81, A17).
         settle_s: simulated time after a reset before the first observation (paper: 0.1 s);
             rounded to whole agent intervals, at least one.
+        touchdown_tolerance_m: a point of the collision geometry within this height above the
+            platform top counts as touching (a contact sensor fires before penetration).
         flight: the flight-controller emulation.
         observer: the observation pipeline (noise, latency, filter reset).
     """
@@ -46,6 +48,7 @@ class VehicleConfig:
     sensing_rate_hz: float = 100.0
     gravity_m_s2: float = 9.8
     settle_s: float = 0.1
+    touchdown_tolerance_m: float = 0.005
     flight: FlightControllerConfig = field(default_factory=FlightControllerConfig)
     observer: ObserverConfig = field(default_factory=ObserverConfig)
 
@@ -80,27 +83,47 @@ class Touchdown:
 
 
 @numba.njit(cache=True)
-def _footprint_overlap(veh_pos, veh_quat, plat_pos, half_edge, rotor_pos, rotor_r, body_half):
+def _touchdown_kernel(veh_pos, veh_quat, plat_pos, half_edge, top_z, tol, box_half, rotor_pos, rotor_r):
+    """True where a point of the vehicle's collision geometry (the 8 box corners, the lowest
+    rim point of each rotor disc) lies over the platform square at or below its top (+ tol)."""
     n = veh_pos.shape[0]
     out = np.zeros(n, dtype=np.bool_)
+    R = np.empty((3, 3))
     for i in range(n):
         w, x, y, z = veh_quat[i, 0], veh_quat[i, 1], veh_quat[i, 2], veh_quat[i, 3]
-        yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-        c, s = math.cos(yaw), math.sin(yaw)
-        dx0 = veh_pos[i, 0] - plat_pos[i, 0]
-        dy0 = veh_pos[i, 1] - plat_pos[i, 1]
-        # body box: its centre within half_edge + body half-width (square approximation)
-        if abs(dx0) <= half_edge + body_half and abs(dy0) <= half_edge + body_half:
-            out[i] = True
-            continue
-        for r in range(rotor_pos.shape[0]):
-            rx = dx0 + c * rotor_pos[r, 0] - s * rotor_pos[r, 1]
-            ry = dy0 + s * rotor_pos[r, 0] + c * rotor_pos[r, 1]
-            ex = max(abs(rx) - half_edge, 0.0)
-            ey = max(abs(ry) - half_edge, 0.0)
-            if ex * ex + ey * ey <= rotor_r * rotor_r:
-                out[i] = True
-                break
+        R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - w * z); R[0, 2] = 2 * (x * z + w * y)
+        R[1, 0] = 2 * (x * y + w * z); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - w * x)
+        R[2, 0] = 2 * (x * z - w * y); R[2, 1] = 2 * (y * z + w * x); R[2, 2] = 1 - 2 * (x * x + y * y)
+        limit = plat_pos[i, 2] + top_z + tol
+        hit = False
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                for sz in (-1.0, 1.0):
+                    bx, by, bz = sx * box_half[0], sy * box_half[1], sz * box_half[2]
+                    pz = veh_pos[i, 2] + R[2, 0] * bx + R[2, 1] * by + R[2, 2] * bz
+                    if pz > limit:
+                        continue
+                    px = veh_pos[i, 0] + R[0, 0] * bx + R[0, 1] * by + R[0, 2] * bz - plat_pos[i, 0]
+                    py = veh_pos[i, 1] + R[1, 0] * bx + R[1, 1] * by + R[1, 2] * bz - plat_pos[i, 1]
+                    if abs(px) <= half_edge and abs(py) <= half_edge:
+                        hit = True
+        if not hit:
+            # lowest rim point of a disc with normal n = R e_z: centre - r (e_z - n_z n) / |e_z - n_z n|
+            nx, ny, nz = R[0, 2], R[1, 2], R[2, 2]
+            dx, dy, dz = -nz * nx, -nz * ny, 1.0 - nz * nz
+            norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+            for r in range(rotor_pos.shape[0]):
+                cx = veh_pos[i, 0] + R[0, 0] * rotor_pos[r, 0] + R[0, 1] * rotor_pos[r, 1] + R[0, 2] * rotor_pos[r, 2]
+                cy = veh_pos[i, 1] + R[1, 0] * rotor_pos[r, 0] + R[1, 1] * rotor_pos[r, 1] + R[1, 2] * rotor_pos[r, 2]
+                cz = veh_pos[i, 2] + R[2, 0] * rotor_pos[r, 0] + R[2, 1] * rotor_pos[r, 1] + R[2, 2] * rotor_pos[r, 2]
+                if norm > 1e-9:
+                    lx, ly, lz = cx - rotor_r * dx / norm, cy - rotor_r * dy / norm, cz - rotor_r * dz / norm
+                else:
+                    lx, ly, lz = cx, cy, cz
+                if lz <= limit and abs(lx - plat_pos[i, 0]) <= half_edge and abs(ly - plat_pos[i, 1]) <= half_edge:
+                    hit = True
+                    break
+        out[i] = hit
     return out
 
 
@@ -129,6 +152,9 @@ class SimulatedVehicle:
         self.diverged = np.zeros(n, dtype=bool)
         self.clean_rel = (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
         self._rotor_pos = vehicle.rotor_positions_body_m
+        self._box_half = np.asarray(vehicle.collision_box_m, dtype=float) / 2
+        self._reach_m = float(max(np.linalg.norm(self._box_half),
+                                  np.linalg.norm(self._rotor_pos, axis=1).max() + vehicle.rotor_radius_m))
         self._state = simulator.vehicle_state()
 
     # ------------------------------------------------------------------ episode control
@@ -238,21 +264,18 @@ class SimulatedVehicle:
     def _check_touchdown(self, state: VehicleState, plat: PlatformState, rel_v: np.ndarray,
                          t_local: np.ndarray) -> None:
         td = self.touchdown
-        contact = self.sim.contacts()
-        td.engine_contact |= contact
-        bottom = state.position_m[:, 2] - self.vehicle.collision_bottom_m
-        low = bottom <= plat.position_m[:, 2] + self.platform.top_height_m
-        if not low.any():
-            return
+        td.engine_contact |= self.sim.contacts()
+        # cheap pre-filter: nothing of the vehicle reaches lower than its reach below the centre
+        low = state.position_m[:, 2] - self._reach_m <= plat.position_m[:, 2] + self.platform.top_height_m \
+            + self.config.touchdown_tolerance_m
         new = low & ~td.happened
         if not new.any():
             return
-        half_edge = self.platform.size_xy_m / 2
-        overlap = _footprint_overlap(np.ascontiguousarray(state.position_m),
-                                     np.ascontiguousarray(state.quaternion_wxyz),
-                                     np.ascontiguousarray(plat.position_m), half_edge, self._rotor_pos,
-                                     self.vehicle.rotor_radius_m, self.vehicle.collision_box_m[0] / 2)
-        new &= overlap
+        hit = _touchdown_kernel(np.ascontiguousarray(state.position_m), np.ascontiguousarray(state.quaternion_wxyz),
+                                np.ascontiguousarray(plat.position_m), self.platform.size_xy_m / 2,
+                                self.platform.top_height_m, self.config.touchdown_tolerance_m, self._box_half,
+                                self._rotor_pos, self.vehicle.rotor_radius_m)
+        new &= hit
         if new.any():
             td.happened |= new
             td.time_s[new] = t_local[new]

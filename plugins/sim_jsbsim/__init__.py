@@ -14,12 +14,18 @@ as JSBSim external forces. What differs from the other backends, and why:
   ground (the episode normally ends first, at 0.1 m altitude).
 * Wind: optional mean wind and MIL-F-8785C turbulence from JSBSim's atmosphere, felt through
   a linear drag on the air-relative velocity that is active only when wind is enabled.
+* Timing: JSBSim integrates with the derivatives of the previous frame, so each step first
+  re-evaluates them under the new wrench at zero time step; with Euler rates and
+  Adams-Bashforth-2 positions the wrench then acts over exactly its own step.
+* Frames: positions are exact ENU about the configured origin on the sphere; attitude and
+  velocity come from JSBSim's vehicle-local NED, which turns by d / R (2e-6 rad at 10 m).
 """
 
 from __future__ import annotations
 
 import enum
 import math
+import numbers
 from dataclasses import dataclass
 
 import landing
@@ -91,7 +97,8 @@ class JsbsimConfig:
             raise ConfigError(f"turbulence must be a Turbulence, got {self.turbulence!r}")
         _check_range("wind_speed_m_s", self.wind_speed_m_s, 0.0, 20.0)
         _check_range("wind_direction_rad", self.wind_direction_rad, -2 * math.pi, 2 * math.pi)
-        if (isinstance(self.turbulence_severity, bool) or not isinstance(self.turbulence_severity, int)
+        if (isinstance(self.turbulence_severity, bool)
+                or not isinstance(self.turbulence_severity, numbers.Integral)
                 or not 1 <= self.turbulence_severity <= 7):
             raise ConfigError(f"turbulence_severity must be an integer in 1..7, got "
                               f"{self.turbulence_severity!r} (use turbulence = \"none\" to disable)")
@@ -102,7 +109,7 @@ class JsbsimConfig:
 
 
 def _check_range(name: str, value: object, low: float, high: float) -> None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) \
             or not low <= value <= high:
         raise ConfigError(f"{name} must be a number in [{low:g}, {high:g}], got {value!r}")
 
@@ -117,7 +124,7 @@ def make_simulator(config: JsbsimConfig, *, n_envs: int, vehicle: landing.Vehicl
         n_envs: number of independent environments N (one JSBSim executive each), >= 1.
         vehicle: the quadrotor; the JSBSim model is generated from it.
         platform: unused (the platform is kinematic and known to the core only).
-        timestep_s: physics step, s, in (0, 0.05].
+        timestep_s: physics step, s, in (0, 0.01] (the ground springs are tuned for 1-2 ms).
         gravity_m_s2: gravity magnitude, m/s^2, in (0, 100]; JSBSim is given a planet with
             exactly this gravity at the origin.
         seed: seeds the turbulence streams (drawn afresh at every reset).
@@ -126,11 +133,12 @@ def make_simulator(config: JsbsimConfig, *, n_envs: int, vehicle: landing.Vehicl
         ConfigError: an argument is out of range.
         MissingDependencyError: the ``jsbsim`` package is not installed.
     """
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+    if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
         raise ConfigError(f"n_envs must be an integer >= 1, got {n_envs!r}")
-    _check_range("timestep_s", timestep_s, 0.0, 0.05)
+    # The explicitly integrated ground springs (10 Hz) need omega * dt well below 1.
+    _check_range("timestep_s", timestep_s, 0.0, 0.01)
     if timestep_s == 0.0:
-        raise ConfigError("timestep_s must be a number in (0, 0.05], got 0")
+        raise ConfigError("timestep_s must be a number in (0, 0.01], got 0")
     _check_range("gravity_m_s2", gravity_m_s2, 0.0, 100.0)
     if gravity_m_s2 == 0.0:
         raise ConfigError("gravity_m_s2 must be a number in (0, 100], got 0")
@@ -154,7 +162,7 @@ def make_simulator(config: JsbsimConfig, *, n_envs: int, vehicle: landing.Vehicl
     else:
         environment = EnvironmentSettings()
     return JsbsimSimulator(
-        jsbsim, n_envs=n_envs, vehicle=vehicle, timestep_s=float(timestep_s),
+        jsbsim, n_envs=int(n_envs), vehicle=vehicle, timestep_s=float(timestep_s),
         gravity_m_s2=float(gravity_m_s2), seed=int(seed),
         origin_lat_rad=math.radians(config.origin_latitude_deg),
         origin_lon_rad=math.radians(config.origin_longitude_deg),

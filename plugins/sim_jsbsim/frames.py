@@ -164,7 +164,10 @@ def euler_zyx_from_quat(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
 # P Rz(psi) Ry(theta) Rx(phi) F = Rz(pi/2 - psi) Ry(-theta) Rx(phi), because P = Rz(pi/2) Rx(pi)
 # and a half turn about x flips the sign of the following y and z rotations. So JSBSim's
-# Euler angles map to the ENU/FLU ones without a quaternion product.
+# Euler angles map to the ENU/FLU ones without a quaternion product; these turn them into
+# the ENU half angles (roll, pitch, yaw) / 2.
+_HALF_SIGN = np.array([0.5, -0.5, -0.5])
+_HALF_OFFSET = np.array([0.0, 0.0, np.pi / 4])
 
 
 def quat_enu_flu_from_ned_euler(phi, theta, psi) -> np.ndarray:
@@ -183,9 +186,6 @@ def quat_enu_flu_from_ned_euler(phi, theta, psi) -> np.ndarray:
     q[:, 3] = crcp * sy - srsp * cy
     return q
 
-
-_HALF_SIGN = np.array([0.5, -0.5, -0.5])
-_HALF_OFFSET = np.array([0.0, 0.0, np.pi / 4])
 
 
 def ned_euler_from_quat_enu_flu(q_enu_flu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

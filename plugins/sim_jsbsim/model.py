@@ -27,12 +27,12 @@ from .frames import (
     kg_m2_to_slug_ft2,
     kg_to_slug,
     m_to_ft,
-    n_to_lbf,
 )
 
 __all__ = [
-    "MODEL_NAME", "N_ROTORS", "ROTOR_FORCE_PROPS", "TORQUE_PROPS", "DRAG_COEFFICIENT_PROP",
-    "CONTACT_STIFFNESS_HZ", "aircraft_xml", "planet_xml", "write_model",
+    "MODEL_NAME", "N_ROTORS", "ROTOR_FORCE_PROPS", "ROTOR_MAGNITUDE_PROPS", "TORQUE_PROPS",
+    "TORQUE_MAGNITUDE_PROP", "DRAG_COEFFICIENT_PROP", "CONTACT_STIFFNESS_HZ", "aircraft_xml",
+    "planet_xml", "write_model",
 ]
 
 MODEL_NAME = "landing_quad"
@@ -47,7 +47,8 @@ TORQUE_MAGNITUDE_PROP = "external_reactions/pure_torque/magnitude-lbsft"
 DRAG_COEFFICIENT_PROP = "aero/linear-drag-lbs_per_fps"
 # Ground contact springs: vertical natural frequency and damping ratio of the vehicle
 # resting on its four contacts. 10 Hz keeps omega * dt = 0.13 at the 500 Hz physics step
-# (explicitly integrated springs go unstable near 2) and sinks ~2.5 mm under the weight.
+# (0.63 at the largest accepted step, 10 ms; explicit springs go unstable near 2) and sinks
+# ~2.5 mm under the weight.
 CONTACT_STIFFNESS_HZ = 10.0
 CONTACT_DAMPING_RATIO = 0.7
 

@@ -143,7 +143,6 @@ class JsbsimSimulator:
         self._env = environment
         self._ltp = LocalTangentPlane(origin_lat_rad, origin_lon_rad, origin_alt_m, EARTH_RADIUS_M)
         self._rng = np.random.default_rng(seed)
-        self._cached: VehicleState | None = None
         self._root = Path(tempfile.mkdtemp(prefix="landing-jsbsim-"))
         # Removes the model files even if close() is never called.
         self._cleanup = weakref.finalize(self, shutil.rmtree, self._root, True)
@@ -211,7 +210,6 @@ class JsbsimSimulator:
             fdm[TURBULENCE_TYPE_PROP] = 0.0
             self._reevaluate(i, winds=True)
             fdm[TURBULENCE_TYPE_PROP] = float(self._env.turbulence_type)
-        self._cached = None
 
     def step(self, wrench: BodyWrench, platform: PlatformState | None = None) -> None:
         """Advance every environment by one timestep under ``wrench`` (held over the step)."""
@@ -230,17 +228,18 @@ class JsbsimSimulator:
             self._reevaluate(i, winds=False)
             if not fdm.run():
                 raise PluginError(f"JSBSim stopped environment {i} (FGFDMExec.run returned false)")
-        self._cached = None
 
     def vehicle_state(self) -> VehicleState:
-        """Vehicle states in env-local ENU about the configured origin, body FLU rates."""
-        if self._cached is None:
-            raw = np.array([[get() for get in getters] for getters in self._getters])
-            position = self._ltp.ecef_to_enu(raw[:, 0:3] * FT_M)
-            quat = quat_enu_flu_from_ned_euler(raw[:, 3], raw[:, 4], raw[:, 5])
-            velocity = raw[:, _VEL_NED_AS_ENU] * _VEL_FPS_NED_TO_M_S_ENU
-            self._cached = VehicleState(position, quat, velocity, frd_to_flu(raw[:, 9:12]))
-        return self._cached
+        """Vehicle states in env-local ENU about the configured origin, body FLU rates.
+
+        Fresh arrays on every call (the caller may modify them), read from JSBSim's ECEF
+        position, Euler angles, local NED velocity and body rates.
+        """
+        raw = np.array([[get() for get in getters] for getters in self._getters])
+        position = self._ltp.ecef_to_enu(raw[:, 0:3] * FT_M)
+        quat = quat_enu_flu_from_ned_euler(raw[:, 3], raw[:, 4], raw[:, 5])
+        velocity = raw[:, _VEL_NED_AS_ENU] * _VEL_FPS_NED_TO_M_S_ENU
+        return VehicleState(position, quat, velocity, frd_to_flu(raw[:, 9:12]))
 
     def contacts(self) -> np.ndarray:
         """All False: JSBSim has no platform body to touch (the core tests touchdown)."""

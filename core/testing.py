@@ -1,0 +1,307 @@
+"""Conformance checks for plugin authors (and for the in-tree plugins, through the registry).
+
+Each ``check_*`` builds the component, exercises it the way the core does, and raises
+:class:`ConformanceError` naming what is wrong; on success it returns the measured figures.
+
+    from landing.registry import build_registry
+    from landing.testing import check_simulator
+    check_simulator(build_registry().get("simulator", "mysim"))
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import numpy as np
+
+from .case import TrainingCase, get_case
+from .env import SimulatedVehicle, VehicleConfig
+from .errors import PluginError
+from .rotation import quat_to_matrix
+from .types import HUMMINGBIRD, PlatformGeometry, PlatformState, RelativeState, Setpoints, VehicleState
+
+__all__ = ["ConformanceError", "check_simulator", "check_platform_motion", "check_discretizer", "check_agent",
+           "check_controller", "check_vehicle_io", "step_response"]
+
+
+class ConformanceError(PluginError, AssertionError):
+    """A component violates its contract; the message names the check and the measured value."""
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ConformanceError(message)
+
+
+def _vehicle(component: Any, motion: Any, n: int, case: TrainingCase, rate_hz: float | None = None,
+             config: Any = None, vconfig: VehicleConfig = VehicleConfig(), seed: int = 0) -> SimulatedVehicle:
+    geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
+    sim = component.build(config, n_envs=n, vehicle=HUMMINGBIRD, platform=geometry, timestep_s=vconfig.timestep_s,
+                          gravity_m_s2=vconfig.gravity_m_s2, seed=seed)
+    return SimulatedVehicle(sim, motion, vehicle=HUMMINGBIRD, platform=geometry,
+                            agent_rate_hz=rate_hz or case.f_ag_hz, config=vconfig, seed=seed)
+
+
+class _Fixed:
+    """A platform at a fixed place, or moving at constant velocity (for the checks)."""
+
+    def __init__(self, n: int, velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 offset_m: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        self.n, self.v, self.o = n, np.asarray(velocity_m_s, float), np.asarray(offset_m, float)
+
+    def state(self, t_s: np.ndarray) -> PlatformState:
+        t = np.asarray(t_s, dtype=float)[..., None]
+        pos = self.o + self.v * t
+        return PlatformState(pos, np.broadcast_to(self.v, pos.shape).copy(), np.zeros(pos.shape))
+
+
+def step_response(component: Any, pitch_deg: float = 10.0, duration_s: float = 1.0, config: Any = None,
+                  vconfig: VehicleConfig = VehicleConfig()) -> tuple[np.ndarray, np.ndarray]:
+    """Measured pitch (rad) after a pitch set-point step from hover, sampled every physics step."""
+    case = get_case("simulation-rpm1.6")
+    veh = _vehicle(component, _Fixed(1, offset_m=(50.0, 0.0, 0.0)), 1, case, config=config, vconfig=vconfig)
+    try:
+        veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, 4.0]]), 0.0, Setpoints.hold(1, 0.0, 0.0))
+        sp = Setpoints.hold(1, 0.0, 0.0)
+        sp.pitch_rad[:] = math.radians(pitch_deg)
+        veh.set_setpoints(sp)
+        steps = int(round(duration_s / veh.dt))
+        pitch, t = np.zeros(steps), np.arange(1, steps + 1) * veh.dt
+        for k in range(steps):
+            veh.advance(duration_s=veh.dt)
+            r = quat_to_matrix(veh.vehicle_state().quaternion_wxyz[0])
+            pitch[k] = math.asin(np.clip(r[0, 2], -1, 1))
+        return t, pitch
+    finally:
+        veh.sim.close()
+
+
+def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -> dict[str, float]:
+    """The simulator behaves like a rigid body under the core's flight-controller emulation.
+
+    Checks: hover holds altitude within 2 cm for ``hover_s``; a 10 deg pitch step rises like
+    the RotorS loop (second order, omega_n ~10 rad/s, zeta ~0.7: 10-90 % rise 0.08-0.30 s,
+    overshoot < 25 %); at constant pitch the horizontal acceleration is g tan(pitch) within 5 %
+    (measured near zero speed, before rotor drag matters); the platform follows its motion law
+    within 1 mm; the same inputs give the same trajectory; a vertical descent onto the platform
+    is detected as touchdown at the platform top; with the "contact" feature, a vehicle resting
+    on a moving platform is carried and the engine reports the contact.
+    """
+    case = get_case("simulation-rpm1.6")
+    out: dict[str, float] = {}
+    # hover
+    veh = _vehicle(component, _Fixed(2, offset_m=(50.0, 0.0, 0.0)), 2, case, config=config)
+    try:
+        _require(veh.sim.n_envs == 2, f"n_envs is {veh.sim.n_envs}, 2 were asked for")
+        start = np.array([[0.0, 0.0, 4.0], [1.0, -1.0, 3.0]])
+        veh.reset(np.ones(2, bool), start, 0.0, Setpoints.hold(2, 0.0, 0.0))
+        dev = 0.0
+        for _ in range(int(hover_s * case.f_ag_hz)):
+            veh.advance()
+            dev = max(dev, float(np.abs(veh.vehicle_state().position_m - start).max()))
+        out["hover_max_deviation_m"] = dev
+        _require(dev < 0.02, f"hover drifted {dev:.4f} m from its start within {hover_s} s (limit 0.02 m)")
+    finally:
+        veh.sim.close()
+    # pitch step response
+    t, pitch = step_response(component, 10.0, 1.0, config)
+    target = math.radians(10.0)
+    rise = t[np.argmax(pitch >= 0.9 * target)] - t[np.argmax(pitch >= 0.1 * target)]
+    overshoot = pitch.max() / target - 1.0
+    out.update(pitch_rise_10_90_s=float(rise), pitch_overshoot=float(overshoot), pitch_final_rad=float(pitch[-1]))
+    _require(0.08 <= rise <= 0.30, f"pitch 10-90 % rise time {rise:.3f} s outside 0.08-0.30 s")
+    _require(overshoot < 0.25, f"pitch overshoot {overshoot:.1%} above 25 %")
+    _require(abs(pitch[-1] - target) < math.radians(1.0), f"pitch settles at {math.degrees(pitch[-1]):.2f} deg, not 10")
+    # horizontal acceleration at constant pitch, from rest, before drag builds up
+    veh = _vehicle(component, _Fixed(1, offset_m=(50.0, 0.0, 0.0)), 1, case, config=config)
+    try:
+        veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, 4.0]]), 0.0, Setpoints.hold(1, 0.0, 0.0))
+        sp = Setpoints.hold(1, 0.0, 0.0)
+        sp.pitch_rad[:] = target
+        veh.advance(sp, duration_s=0.5)
+        v0 = veh.vehicle_state().velocity_m_s[0, 0]
+        r = quat_to_matrix(veh.vehicle_state().quaternion_wxyz[0])
+        theta = math.asin(np.clip(r[0, 2], -1, 1))
+        veh.advance(sp, duration_s=0.2)
+        acc = (veh.vehicle_state().velocity_m_s[0, 0] - v0) / 0.2
+        expected = veh.config.gravity_m_s2 * math.tan(theta)
+        drag = 0.146 / HUMMINGBIRD.mass_kg * (v0 + 0.1 * acc)  # rotor drag at hover, 1/s (METHOD.md 9)
+        out.update(accel_at_pitch_m_s2=float(acc), g_tan_pitch_m_s2=float(expected))
+        _require(abs(acc + drag - expected) <= 0.05 * expected,
+                 f"horizontal acceleration {acc:.3f} m/s^2 (+{drag:.3f} rotor drag) vs g tan(pitch) {expected:.3f}")
+    finally:
+        veh.sim.close()
+    # platform follows the law; determinism
+    trajectories = []
+    for _ in range(2):
+        motion = _Periodic(2)
+        veh = _vehicle(component, motion, 2, case, config=config)
+        try:
+            veh.reset(np.ones(2, bool), np.array([[0.5, 0.0, 2.0], [-1.0, 1.0, 2.5]]), 0.0,
+                      Setpoints.hold(2, -0.1, math.pi / 4))
+            sp = Setpoints.hold(2, -0.1, math.pi / 4)
+            sp.pitch_rad[:] = [0.05, -0.05]
+            sp.roll_rad[:] = [0.02, 0.0]
+            err, rows = 0.0, []
+            for _ in range(int(3 * case.f_ag_hz)):
+                veh.advance(sp)
+                plat_engine = getattr(veh.sim, "platform_position_m", None)
+                if callable(plat_engine):
+                    err = max(err, float(np.abs(plat_engine() - veh.platform_state().position_m).max()))
+                rows.append(veh.vehicle_state().position_m.copy())
+            trajectories.append(np.array(rows))
+            out["platform_tracking_error_m"] = err
+            _require(err <= 1e-3, f"platform deviates {err * 1000:.2f} mm from its motion law (limit 1 mm)")
+        finally:
+            veh.sim.close()
+    diff = float(np.abs(trajectories[0] - trajectories[1]).max())
+    _require(diff == 0.0 or diff < 1e-9, f"same inputs gave trajectories {diff:.3g} m apart")
+    # vertical descent onto a static platform: touchdown at the platform top
+    veh = _vehicle(component, _Fixed(1), 1, case, config=config)
+    try:
+        veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, 1.0]]), 0.0, Setpoints.hold(1, -0.3, 0.0))
+        for _ in range(int(6 * case.f_ag_hz)):
+            veh.advance()
+            if veh.touchdown.happened[0]:
+                break
+        _require(bool(veh.touchdown.happened[0]), "no touchdown detected descending onto a static platform")
+        z_td = veh.touchdown.vehicle_position_m[0, 2]
+        expected_z = 0.305 + HUMMINGBIRD.collision_bottom_m
+        out["touchdown_height_m"] = float(z_td)
+        _require(abs(z_td - expected_z) < 0.01, f"touchdown at z = {z_td:.3f} m, platform top + box half "
+                                                 f"height is {expected_z:.3f} m")
+    finally:
+        veh.sim.close()
+    if "contact" in veh.sim.features:
+        out.update(_check_carried(component, case, config))
+    return out
+
+
+class _Periodic:
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def state(self, t_s: np.ndarray) -> PlatformState:
+        t = np.asarray(t_s, dtype=float)
+        pos, vel, acc = np.zeros(t.shape + (3,)), np.zeros(t.shape + (3,)), np.zeros(t.shape + (3,))
+        pos[..., 0], vel[..., 0], acc[..., 0] = 2 * np.sin(0.8 * t), 1.6 * np.cos(0.8 * t), -1.28 * np.sin(0.8 * t)
+        return PlatformState(pos, vel, acc)
+
+
+def _check_carried(component: Any, case: TrainingCase, config: Any) -> dict[str, float]:
+    motion = _Fixed(1, velocity_m_s=(1.0, 0.0, 0.0))
+    veh = _vehicle(component, motion, 1, case, config=config)
+    try:
+        z_rest = 0.305 + HUMMINGBIRD.collision_bottom_m + 0.002
+        veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, z_rest]]), 0.0, Setpoints.hold(1, -0.5, 0.0))
+        sp = Setpoints.hold(1, -0.5, 0.0)
+        sp.thrust_n = np.zeros(1)  # motors off: the vehicle rests on the platform
+        veh.advance(sp, duration_s=1.5)
+        v = veh.vehicle_state().velocity_m_s[0, 0]
+        _require(abs(v - 1.0) < 0.05, f"a vehicle resting on a platform moving at 1 m/s moves at {v:.3f} m/s")
+        _require(bool(veh.touchdown.engine_contact[0]), "the engine reported no contact for a vehicle resting "
+                                                        "on the platform")
+        return {"carried_speed_m_s": float(v)}
+    finally:
+        veh.sim.close()
+
+
+def check_platform_motion(component: Any, case: TrainingCase | None = None, config: Any = None) -> dict[str, float]:
+    """Velocity and acceleration are the time derivatives of position (central differences),
+    shapes are (..., N, 3), and a reset redraws the phase of the masked envs only."""
+    case = case or get_case("simulation-rpm1.6")
+    n = 3
+    motion = component.build(config, n_envs=n, case=case)
+    rng = np.random.default_rng(0)
+    if hasattr(motion, "reset"):
+        motion.reset(np.ones(n, bool), rng)
+    t = np.linspace(0.0, 20.0, 401)[:, None] * np.ones(n)
+    s = motion.state(t)
+    _require(s.position_m.shape == (401, n, 3), f"state() shape {s.position_m.shape}, expected (401, {n}, 3)")
+    h = 1e-4
+    sp, sm = motion.state(t + h), motion.state(t - h)
+    dv = float(np.abs((sp.position_m - sm.position_m) / (2 * h) - s.velocity_m_s).max())
+    da = float(np.abs((sp.velocity_m_s - sm.velocity_m_s) / (2 * h) - s.acceleration_m_s2).max())
+    _require(dv < 1e-5, f"velocity differs from d(position)/dt by {dv:.3g} m/s")
+    _require(da < 1e-5, f"acceleration differs from d(velocity)/dt by {da:.3g} m/s^2")
+    _require(bool(np.all(np.isfinite(s.position_m))), "non-finite platform position")
+    return {"velocity_error_m_s": dv, "acceleration_error_m_s2": da}
+
+
+def check_discretizer(component: Any, case: TrainingCase | None = None, config: Any = None) -> dict[str, int]:
+    """States are integer tuples inside ``state_shape`` for any normalised observation."""
+    case = case or get_case("simulation-rpm1.6")
+    disc = component.build(config, case=case)
+    rng = np.random.default_rng(0)
+    n = 2000
+    obs = rng.uniform(-1, 1, (3, n))
+    obs[:, :10] = [[-1, 1, 0, 1, -1, 0.5, -0.5, 1e-9, 0.2, 1]] * 3
+    idx = rng.integers(0, disc.state_shape[-1], n)
+    for latest in range(disc.n_steps):
+        s = disc.discretize(obs[0], obs[1], obs[2], idx, latest)
+        _require(s.shape == (n, len(disc.state_shape)), f"discretize returned shape {s.shape}")
+        _require(bool(np.all((s >= 0) & (s < np.asarray(disc.state_shape)))), "a state index is out of range")
+        _require(bool(np.all(s[:, 0] <= latest)), "a state's curriculum step exceeds the latest step")
+    return {"states_per_step": int(np.prod(disc.state_shape[1:]))}
+
+
+def check_agent(component: Any, case: TrainingCase | None = None, discretizer: Any = None,
+                config: Any = None, path: Any = None) -> dict[str, int]:
+    """Actions are valid, updates change the acted-on values, save/load round-trips."""
+    case = case or get_case("simulation-rpm1.6")
+    agent = component.build(config, case=case, discretizer=discretizer, seed=0)
+    shape = discretizer.state_shape
+    rng = np.random.default_rng(0)
+    s = np.stack([rng.integers(0, k, 64) for k in shape], axis=1)
+    a = agent.act(s, 1.0, rng)
+    _require(a.shape == (64,) and bool(np.all((a >= 0) & (a < case.n_actions))), "act() returned invalid actions")
+    before = {k: v.copy() for k, v in agent.state_dict().items()}
+    agent.update(s, a, np.ones(64), s, np.ones(64, bool), rng)
+    _require(any(not np.array_equal(before[k], v) for k, v in agent.state_dict().items()), "update() changed nothing")
+    if path is not None:
+        agent.save(path)
+        loaded = component.factory.load(path)
+        for k, v in agent.state_dict().items():
+            _require(np.array_equal(loaded.state_dict()[k], v), f"save/load changed '{k}'")
+    return {"actions": case.n_actions}
+
+
+def check_controller(component: Any, case: TrainingCase | None = None, config: Any = None) -> dict[str, float]:
+    """Returns finite set-points of the right shape and attitudes within the case's theta_max."""
+    case = case or get_case("simulation-rpm1.6")
+    n = 16
+    ctrl = component.build(config, case=case, n_envs=n)
+    _require(getattr(ctrl, "rate_hz", 0) > 0, "controller has no positive rate_hz")
+    ctrl.reset(np.ones(n, bool))
+    rng = np.random.default_rng(0)
+    sp = Setpoints.hold(n, case.v_z_ref_m_s, case.eval_yaw_rel_rad)
+    worst = 0.0
+    for _ in range(50):
+        rel = RelativeState(rng.uniform(-4, 4, (n, 3)), rng.uniform(-3, 3, (n, 3)), rng.uniform(-1, 1, (n, 3)),
+                            rng.uniform(-1, 1, n), np.zeros(n))
+        sp = ctrl(rel, sp)
+        for name in ("roll_rad", "pitch_rad", "v_z_m_s", "yaw_rel_rad"):
+            v = np.asarray(getattr(sp, name))
+            _require(v.shape == (n,) and bool(np.all(np.isfinite(v))), f"set-point {name} is not a finite ({n},) array")
+        worst = max(worst, float(np.abs(sp.roll_rad).max()), float(np.abs(sp.pitch_rad).max()))
+    _require(worst <= case.theta_max_rad + 1e-9, f"attitude set-point {math.degrees(worst):.2f} deg exceeds "
+                                                 f"theta_max {math.degrees(case.theta_max_rad):.2f} deg")
+    return {"max_attitude_rad": worst}
+
+
+def check_vehicle_io(make: Callable[[], Any], steps: int = 20) -> dict[str, float]:
+    """``read()`` returns consistent states with a non-decreasing time stamp; ``write()`` accepts set-points."""
+    io = make()
+    try:
+        last = -math.inf
+        for _ in range(steps):
+            vs, ps, t = io.read()
+            _require(isinstance(vs, VehicleState) and isinstance(ps, PlatformState), "read() must return states")
+            _require(vs.position_m.shape[-1] == 3 and vs.quaternion_wxyz.shape[-1] == 4, "state shapes are wrong")
+            _require(t >= last, f"time stamp went backwards ({t} < {last})")
+            last = t
+            io.write(Setpoints.hold(vs.position_m.shape[0], -0.1, math.pi / 4))
+        return {"last_time_s": float(last)}
+    finally:
+        io.close()
