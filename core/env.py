@@ -167,6 +167,8 @@ class SimulatedVehicle:
             raise ConfigError(f"reset mask must have shape ({self.n},), got {mask.shape}")
         if not mask.any():
             return
+        if mask.all():  # a full reset restarts the shared clock, so episodes replay exactly
+            self._global_steps = self._agent_steps = 0
         if hasattr(self.motion, "reset"):
             self.motion.reset(mask, self.rng)
         self.t_local[mask] = 0.0

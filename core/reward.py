@@ -20,7 +20,7 @@ import numpy as np
 
 from .case import TrainingCase
 
-__all__ = ["End", "Reward"]
+__all__ = ["End", "Reward", "basis_end"]
 
 
 class End(enum.IntEnum):
@@ -81,3 +81,22 @@ class Reward:
         self.prev[upd, 2] = H[upd]
         self.r_max_prev[upd] = r_max_new[upd]
         return np.where(mask, reward, 0.0)
+
+
+def basis_end(case: TrainingCase, n_step: np.ndarray, position_m: np.ndarray, success: np.ndarray,
+              touchdown: np.ndarray, diverged: np.ndarray) -> np.ndarray:
+    """End codes of the 1D basis task, checked in the authors' order (METHOD.md 5.6): timeout,
+    fly-zone exit in x then y (the vehicle's absolute position), success, minimum altitude,
+    platform contact. A diverged simulation ends first."""
+    return np.select(
+        [diverged, n_step >= case.steps_per_train_episode, np.abs(position_m[:, 0]) >= case.x_max_m,
+         np.abs(position_m[:, 1]) >= case.x_max_m, success, position_m[:, 2] < case.h_min_train_m, touchdown],
+        [End.DIVERGED, End.TIMEOUT, End.FLY_ZONE, End.FLY_ZONE, End.SUCCESS, End.MIN_ALTITUDE, End.TOUCHDOWN],
+        End.NONE)
+
+
+def basis_success(case: TrainingCase, counter: np.ndarray, state: np.ndarray, latest_step: np.ndarray | int) -> np.ndarray:
+    """Success of the basis task: more than int(f_ag * 1 s) consecutive transitions without a
+    step change, in the latest step, and now in its goal cell (p_d = v_d = 1) (A8)."""
+    return ((counter > case.success_counter_threshold) & (state[:, 0] == latest_step)
+            & (state[:, 1] == 1) & (state[:, 2] == 1))

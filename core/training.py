@@ -23,7 +23,7 @@ import numpy as np
 from .case import TrainingCase
 from .env import SimulatedVehicle
 from .errors import ConfigError
-from .reward import End, Reward
+from .reward import End, Reward, basis_end, basis_success
 from .types import Setpoints
 
 __all__ = ["CurriculumMode", "TrainConfig", "SeedProgress", "Trainer", "EPISODE_FIELDS"]
@@ -293,15 +293,10 @@ class Trainer:
         prev_step, step_new = self.state[:, 0], new_state[:, 0]
         same = prev_step == step_new
         self.counter = np.where(ready, np.where(same, self.counter + 1, 0), self.counter)
-        pos = veh.vehicle_state().position_m
         latest = np.array([self.latest_step(g) for g in self.group])
-        success = ((self.counter > c.success_counter_threshold) & (step_new == latest)
-                   & (new_state[:, 1] == 1) & (new_state[:, 2] == 1))
-        end = np.select(
-            [veh.diverged, self.n_step >= self.n_ep, np.abs(pos[:, 0]) >= c.x_max_m, np.abs(pos[:, 1]) >= c.x_max_m,
-             success, pos[:, 2] < c.h_min_train_m, veh.touchdown.happened | veh.touchdown.engine_contact],
-            [End.DIVERGED, End.TIMEOUT, End.FLY_ZONE, End.FLY_ZONE, End.SUCCESS, End.MIN_ALTITUDE, End.TOUCHDOWN],
-            End.NONE)
+        success = basis_success(c, self.counter, new_state, latest)
+        end = basis_end(c, self.n_step, veh.vehicle_state().position_m, success,
+                        veh.touchdown.happened | veh.touchdown.engine_contact, veh.diverged)
         end = np.where(ready, end, End.NONE)
         r = self.reward(p_x, v_x, h, prev_step, step_new, end, ready)
         done = end != End.NONE
