@@ -189,10 +189,14 @@ class SimulatedVehicle:
     def set_setpoints(self, setpoints: Setpoints, mask: np.ndarray | None = None) -> None:
         rows = slice(None) if mask is None else np.asarray(mask, dtype=bool)
         for name in ("roll_rad", "pitch_rad", "v_z_m_s", "yaw_rel_rad"):
-            value = np.broadcast_to(np.asarray(getattr(setpoints, name), dtype=float), (self.n,))
-            if not np.all(np.isfinite(value[rows])):
+            value = getattr(setpoints, name)
+            if not (isinstance(value, np.ndarray) and value.shape == (self.n,)):
+                value = np.broadcast_to(np.asarray(value, dtype=float), (self.n,))
+            if not np.isfinite(value[rows].sum()):
                 raise ConfigError(f"set-point {name} must be finite (got NaN or inf)")
-            getattr(self.setpoints, name)[rows] = value[rows]
+        for name in ("roll_rad", "pitch_rad", "v_z_m_s", "yaw_rel_rad"):
+            value = getattr(setpoints, name)
+            getattr(self.setpoints, name)[rows] = value[rows] if np.ndim(value) else value
         for name in ("thrust_n", "yaw_rate_rad_s"):
             value = getattr(setpoints, name)
             if value is None:
@@ -233,24 +237,31 @@ class SimulatedVehicle:
         k_sense = cfg.physics_per_sensing
         times = self.t_local[None, :] + self.dt * np.arange(n_phys + 1)[:, None]
         plat = self.motion.state(times)  # (n_phys + 1, N, 3): the prescribed platform per step
+        pos_k, vel_k, acc_k = plat.position_m, plat.velocity_m_s, plat.acceleration_m_s2
+        ps = PlatformState(pos_k[0], vel_k[0], acc_k[0])
         state = self._state
+        phase = self._global_steps % k_sense
+        sim_step, read, control, sense = sim.step, sim.vehicle_state, fc.physics_step, self._sense
         for k in range(n_phys):
-            if (self._global_steps + k) % k_sense == 0:
-                self._sense(state, PlatformState(plat.position_m[k], plat.velocity_m_s[k],
-                                                 plat.acceleration_m_s2[k]), times[k])
-            wrench = fc.physics_step(state)
-            sim.step(wrench, PlatformState(plat.position_m[k], plat.velocity_m_s[k], plat.acceleration_m_s2[k]))
-            state = sim.vehicle_state()
+            ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]
+            if phase == 0:
+                sense(state, ps, times[k])
+            phase += 1
+            if phase == k_sense:
+                phase = 0
+            sim_step(control(state), ps)
+            state = read()
         self._global_steps += n_phys
         self.t_local += n_phys * self.dt
         self._state = state
 
     def _sense(self, state: VehicleState, plat: PlatformState, t_local: np.ndarray) -> None:
         """A sensing tick: observer sample, v_z and yaw PIDs, touchdown test, divergence."""
-        finite = np.isfinite(state.position_m).all(axis=1) & np.isfinite(state.velocity_m_s).all(axis=1)
-        if not finite.all():
-            self._handle_divergence(~finite, state, plat)
         p, v, yaw = relative_state(state, plat)
+        if not (np.isfinite(p.sum()) and np.isfinite(v.sum())):
+            finite = np.isfinite(state.position_m).all(axis=1) & np.isfinite(state.velocity_m_s).all(axis=1)
+            self._handle_divergence(~finite, state, plat)
+            p, v, yaw = relative_state(state, plat)
         self.clean_rel = (p, v, yaw)
         self.observer.sample(p, v, yaw, t_local)
         sp = self.setpoints

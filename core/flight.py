@@ -69,11 +69,20 @@ def allocation_matrix(vehicle: VehicleParams) -> np.ndarray:
 
 
 @numba.njit(cache=True, fastmath=False)
-def _attitude_motor_kernel(quat, omega_b, vel_w, roll_ref, pitch_ref, yaw_rate_cmd, thrust_cmd,
-                           rotor_speed, speed_cmd, run_attitude, dt, gain_r, gain_w, acc_to_speed2,
-                           max_speed, tau_up, tau_down, kf, km, directions, cd, cr, rotor_pos,
-                           out_rotor_f, out_rotor_t, out_f, out_t, out_fw, out_tw):
-    """One physics step of attitude control, motor lag and rotor forces for N vehicles."""
+def _attitude_motor_kernel(quat, omega_b, vel_w, cmd, rotor_speed, speed_cmd, run_attitude, params, gains,
+                           acc_to_speed2, directions, rotor_pos, out):
+    """One physics step of attitude control, motor lag and rotor forces for N vehicles.
+
+    cmd columns: roll_ref, pitch_ref, yaw_rate_cmd, thrust_cmd. params: dt, max_speed, tau_up,
+    tau_down, k_f, k_m, c_d, c_r. gains rows: K_R / J, K_omega / J. out columns: rotor forces
+    (n_rotors x 3), pure torques (3), force body (3), torque body (3), force world (3), torque world (3).
+    """
+    dt, max_speed, tau_up, tau_down = params[0], params[1], params[2], params[3]
+    kf, km, cd, cr = params[4], params[5], params[6], params[7]
+    gain_r = gains[0]
+    gain_w = gains[1]
+    nr_ = rotor_speed.shape[1]
+    o_t = 3 * nr_
     n = quat.shape[0]
     nr = rotor_speed.shape[1]
     alpha_up = math.exp(-dt / tau_up)
@@ -88,8 +97,8 @@ def _attitude_motor_kernel(quat, omega_b, vel_w, roll_ref, pitch_ref, yaw_rate_c
         if run_attitude:
             yaw = math.atan2(R[1, 0], R[0, 0])
             cy, sy = math.cos(yaw), math.sin(yaw)
-            cr_, sr_ = math.cos(roll_ref[i]), math.sin(roll_ref[i])
-            cp, sp = math.cos(pitch_ref[i]), math.sin(pitch_ref[i])
+            cr_, sr_ = math.cos(cmd[i, 0]), math.sin(cmd[i, 0])
+            cp, sp = math.cos(cmd[i, 1]), math.sin(cmd[i, 1])
             # R_des = Rz(yaw) Rx(roll) Ry(pitch)
             rxry00, rxry01, rxry02 = cp, 0.0, sp
             rxry10, rxry11, rxry12 = sr_ * sp, cr_, -sr_ * cp
@@ -114,13 +123,13 @@ def _attitude_motor_kernel(quat, omega_b, vel_w, roll_ref, pitch_ref, yaw_rate_c
                 s = 0.0
                 for j in range(3):
                     s += R[j, k] * Rd[j, 2]
-                ew[k] = omega_b[i, k] - s * yaw_rate_cmd[i]
+                ew[k] = omega_b[i, k] - s * cmd[i, 2]
             acc0 = -gain_r[0] * e[0] - gain_w[0] * ew[0]
             acc1 = -gain_r[1] * e[1] - gain_w[1] * ew[1]
             acc2 = -gain_r[2] * e[2] - gain_w[2] * ew[2]
             for r in range(nr):
                 s2 = (acc_to_speed2[r, 0] * acc0 + acc_to_speed2[r, 1] * acc1
-                      + acc_to_speed2[r, 2] * acc2 + acc_to_speed2[r, 3] * thrust_cmd[i])
+                      + acc_to_speed2[r, 2] * acc2 + acc_to_speed2[r, 3] * cmd[i, 3])
                 s = math.sqrt(s2) if s2 > 0.0 else 0.0
                 speed_cmd[i, r] = s if s < max_speed else max_speed
         # body-frame air velocity (no wind): v_b = R^T v_w
@@ -131,16 +140,16 @@ def _attitude_motor_kernel(quat, omega_b, vel_w, roll_ref, pitch_ref, yaw_rate_c
         px = 0.0; py = 0.0; pz = 0.0
         for r in range(nr):
             prev = rotor_speed[i, r]
-            cmd = speed_cmd[i, r]
-            al = alpha_up if cmd > prev else alpha_down
-            sp_ = al * prev + (1.0 - al) * cmd
+            target = speed_cmd[i, r]
+            al = alpha_up if target > prev else alpha_down
+            sp_ = al * prev + (1.0 - al) * target
             rotor_speed[i, r] = sp_
             thrust = kf * sp_ * sp_
             dx = -sp_ * cd * vb0
             dy = -sp_ * cd * vb1
-            out_rotor_f[i, r, 0] = dx
-            out_rotor_f[i, r, 1] = dy
-            out_rotor_f[i, r, 2] = thrust
+            out[i, 3 * r] = dx
+            out[i, 3 * r + 1] = dy
+            out[i, 3 * r + 2] = thrust
             fx += dx; fy += dy; fz += thrust
             # pure torques: drag torque about z, rolling moment from perpendicular airspeed
             pz += -directions[r] * km * thrust
@@ -150,12 +159,13 @@ def _attitude_motor_kernel(quat, omega_b, vel_w, roll_ref, pitch_ref, yaw_rate_c
             tx += ry * thrust - rz * dy
             ty += rz * dx - rx * thrust
             tz += rx * dy - ry * dx
-        out_rotor_t[i, 0] = px; out_rotor_t[i, 1] = py; out_rotor_t[i, 2] = pz
-        out_f[i, 0] = fx; out_f[i, 1] = fy; out_f[i, 2] = fz
-        out_t[i, 0] = tx + px; out_t[i, 1] = ty + py; out_t[i, 2] = tz + pz
+        out[i, o_t] = px; out[i, o_t + 1] = py; out[i, o_t + 2] = pz
+        out[i, o_t + 3] = fx; out[i, o_t + 4] = fy; out[i, o_t + 5] = fz
+        ttx, tty, ttz = tx + px, ty + py, tz + pz
+        out[i, o_t + 6] = ttx; out[i, o_t + 7] = tty; out[i, o_t + 8] = ttz
         for k in range(3):
-            out_fw[i, k] = R[k, 0] * out_f[i, 0] + R[k, 1] * out_f[i, 1] + R[k, 2] * out_f[i, 2]
-            out_tw[i, k] = R[k, 0] * out_t[i, 0] + R[k, 1] * out_t[i, 1] + R[k, 2] * out_t[i, 2]
+            out[i, o_t + 9 + k] = R[k, 0] * fx + R[k, 1] * fy + R[k, 2] * fz
+            out[i, o_t + 12 + k] = R[k, 0] * ttx + R[k, 1] * tty + R[k, 2] * ttz
 
 
 class FlightController:
@@ -178,23 +188,31 @@ class FlightController:
         alloc = allocation_matrix(vehicle)
         scale = np.diag(np.concatenate([inertia, [1.0]]))
         self._acc_to_speed2 = alloc.T @ np.linalg.inv(alloc @ alloc.T) @ scale
-        self._gain_r = np.asarray(config.attitude.attitude) / inertia
-        self._gain_w = np.asarray(config.attitude.angular_rate) / inertia
+        self._gains = np.stack([np.asarray(config.attitude.attitude) / inertia,
+                                np.asarray(config.attitude.angular_rate) / inertia])
+        self._params = np.array([self.dt, vehicle.max_rotor_speed_rad_s, vehicle.motor_time_constant_up_s,
+                                 vehicle.motor_time_constant_down_s, vehicle.rotor_force_constant_n_s2,
+                                 vehicle.rotor_moment_constant_m, vehicle.rotor_drag_coefficient,
+                                 vehicle.rolling_moment_coefficient])
         self._directions = np.asarray(vehicle.rotor_directions, dtype=float)
         self._rotor_pos = vehicle.rotor_positions_body_m
         nr = len(vehicle.rotor_angles_rad)
         self.rotor_speed = np.zeros((n_envs, nr))
         self._speed_cmd = np.zeros((n_envs, nr))
-        self.roll_ref = np.zeros(n_envs)
-        self.pitch_ref = np.zeros(n_envs)
-        self.thrust_cmd = np.zeros(n_envs)
-        self.yaw_rate_cmd = np.zeros(n_envs)
+        self.cmd = np.zeros((n_envs, 4))  # roll_ref, pitch_ref, yaw_rate_cmd, thrust_cmd
         self.v_z_pid = PID(config.v_z, n_envs)
         self.yaw_pid = PID(config.yaw, n_envs)
-        self._wrench = BodyWrench(np.zeros((n_envs, nr, 3)), np.zeros((n_envs, 3)),
-                                  np.zeros((n_envs, 3)), np.zeros((n_envs, 3)),
-                                  np.zeros((n_envs, 3)), np.zeros((n_envs, 3)))
+        self._out = np.zeros((n_envs, 3 * nr + 15))
+        o = 3 * nr
+        self._wrench = BodyWrench(self._out[:, :o].reshape(n_envs, nr, 3), self._out[:, o:o + 3],
+                                  self._out[:, o + 3:o + 6], self._out[:, o + 6:o + 9],
+                                  self._out[:, o + 9:o + 12], self._out[:, o + 12:o + 15])
         self._step_count = 0
+
+    roll_ref = property(lambda self: self.cmd[:, 0])
+    pitch_ref = property(lambda self: self.cmd[:, 1])
+    yaw_rate_cmd = property(lambda self: self.cmd[:, 2])
+    thrust_cmd = property(lambda self: self.cmd[:, 3])
 
     @property
     def hover_thrust_n(self) -> float:
@@ -213,16 +231,13 @@ class FlightController:
         self._speed_cmd[mask] = self.hover_rotor_speed_rad_s
         self.v_z_pid.reset(mask, integral=self.hover_thrust_n / self.config.v_z.ki)
         self.yaw_pid.reset(mask)
-        self.thrust_cmd[mask] = self.hover_thrust_n
-        self.yaw_rate_cmd[mask] = 0.0
-        self.roll_ref[mask] = 0.0
-        self.pitch_ref[mask] = 0.0
+        self.cmd[mask] = (0.0, 0.0, 0.0, self.hover_thrust_n)
 
     def set_attitude(self, roll_rad: np.ndarray, pitch_rad: np.ndarray) -> None:
         if not (np.all(np.isfinite(roll_rad)) and np.all(np.isfinite(pitch_rad))):
             raise ConfigError("attitude set-points must be finite (got NaN or inf)")
-        self.roll_ref[:] = roll_rad
-        self.pitch_ref[:] = pitch_rad
+        self.cmd[:, 0] = roll_rad
+        self.cmd[:, 1] = pitch_rad
 
     def update_pids(self, v_z_ref_m_s: np.ndarray, v_z_m_s: np.ndarray, yaw_rel_ref_rad: np.ndarray,
                     yaw_rel_rad: np.ndarray, dt_s: float) -> None:
@@ -230,22 +245,14 @@ class FlightController:
 
         ``v_z_m_s`` is the vehicle's vertical velocity relative to the platform (= -rel v_z).
         """
-        self.thrust_cmd[:] = self.v_z_pid(v_z_ref_m_s - v_z_m_s, dt_s)
-        self.yaw_rate_cmd[:] = self.yaw_pid(yaw_rel_ref_rad - yaw_rel_rad, dt_s)
+        self.cmd[:, 3] = self.v_z_pid(v_z_ref_m_s - v_z_m_s, dt_s)
+        self.cmd[:, 2] = self.yaw_pid(yaw_rel_ref_rad - yaw_rel_rad, dt_s)
 
     def physics_step(self, state: VehicleState) -> BodyWrench:
         """Attitude control, motor lag and rotor forces for one physics step."""
         run_att = (self._step_count % self.config.attitude_decimation) == 0
         self._step_count += 1
-        v = self.vehicle
-        w = self._wrench
-        _attitude_motor_kernel(
-            np.ascontiguousarray(state.quaternion_wxyz), np.ascontiguousarray(state.angular_velocity_rad_s),
-            np.ascontiguousarray(state.velocity_m_s), self.roll_ref, self.pitch_ref, self.yaw_rate_cmd,
-            self.thrust_cmd, self.rotor_speed, self._speed_cmd, run_att, self.dt, self._gain_r,
-            self._gain_w, self._acc_to_speed2, v.max_rotor_speed_rad_s, v.motor_time_constant_up_s,
-            v.motor_time_constant_down_s, v.rotor_force_constant_n_s2, v.rotor_moment_constant_m,
-            self._directions, v.rotor_drag_coefficient, v.rolling_moment_coefficient, self._rotor_pos,
-            w.rotor_forces_body_n, w.rotor_torques_body_nm, w.force_body_n, w.torque_body_nm,
-            w.force_world_n, w.torque_world_nm)
-        return w
+        _attitude_motor_kernel(state.quaternion_wxyz, state.angular_velocity_rad_s, state.velocity_m_s, self.cmd,
+                               self.rotor_speed, self._speed_cmd, run_att, self._params, self._gains,
+                               self._acc_to_speed2, self._directions, self._rotor_pos, self._out)
+        return self._wrench

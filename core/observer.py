@@ -142,6 +142,7 @@ class Observer:
         self.latest = RelativeState(np.zeros((n_envs, 3)), np.zeros((n_envs, 3)), np.zeros((n_envs, 3)),
                                     np.zeros(n_envs), np.zeros(n_envs))
         self.samples_taken = np.zeros(n_envs, dtype=np.int64)
+        self._all_valid = np.ones(n_envs, dtype=np.bool_)
 
     def reset(self, mask: np.ndarray) -> None:
         """Restart the masked environments' filter at an episode reset."""
@@ -158,7 +159,19 @@ class Observer:
         Returns the sample delivered now (after drops and delay): the newest observation.
         """
         cfg, n = self.config, self.n
-        t = np.broadcast_to(np.asarray(t_s, dtype=float), (n,)).copy()
+        t = t_s.copy() if isinstance(t_s, np.ndarray) and t_s.shape == (n,) else np.full(n, t_s, dtype=float)
+        if not (cfg.noisy or cfg.drop_probability > 0 or cfg.delay_samples > 0):
+            # fast path: no noise, drops or delay -> the filter writes straight into `latest`
+            lt = self.latest
+            lt.position_m[:] = p
+            lt.velocity_m_s[:] = v
+            _filter_kernel(lt.velocity_m_s, self._all_valid, t, self._prev_v, self._prev_t, self._accel,
+                           self._zero_next, self._cutoff)
+            lt.acceleration_m_s2[:] = self._accel
+            lt.yaw_rad[:] = yaw
+            lt.time_s[:] = t
+            self.samples_taken += 1
+            return lt
         p = p.copy()
         v = v.copy()
         if cfg.noise_position_m > 0:

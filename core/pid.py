@@ -101,6 +101,7 @@ class PID:
     def __call__(self, error: np.ndarray, dt_s: float) -> np.ndarray:
         """One update with errors (N,) over dt_s seconds; returns the clamped outputs (N,)."""
         g = self.gains
-        err = np.ascontiguousarray(np.broadcast_to(np.asarray(error, dtype=float), self._out.shape))
-        _pid_kernel(self.state, err, float(dt_s), g.kp, g.ki, g.kd, g.windup, g.lower, g.upper, self._out)
+        if not (isinstance(error, np.ndarray) and error.shape == self._out.shape and error.dtype == np.float64):
+            error = np.ascontiguousarray(np.broadcast_to(np.asarray(error, dtype=float), self._out.shape))
+        _pid_kernel(self.state, error, float(dt_s), g.kp, g.ki, g.kd, g.windup, g.lower, g.upper, self._out)
         return self._out.copy()

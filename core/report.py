@@ -309,7 +309,11 @@ def plot_success(table: list[dict[str, Any]], scenarios: list[str], path: Path) 
         ax.set_xlabel("evaluation scenario (platform motion; rpmV = rectilinear periodic at V m/s)")
         ax.set_ylabel("success rate [%]")
         ax.set_ylim(0, 105)
-        ax.legend(fontsize=7, loc="upper right")
+        if groups:
+            ax.legend(fontsize=7, loc="upper right")
+        else:
+            ax.text(0.5, 0.5, "no validation or evaluation results in these runs yet", ha="center",
+                    transform=ax.transAxes)
     return _save(fig, path)
 
 
@@ -477,10 +481,10 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]], out: str
         out = run_dirs[0]
     if trials < 0:
         raise ConfigError(f"report: trials = {trials} must be >= 0")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     names = [Path(d).name for d in run_dirs]
     runs = [load_run(registry, d, n if names.count(n) == 1 else f"{n}-{i}") for i, (d, n) in enumerate(zip(run_dirs, names))]
+    out = Path(out)  # created only once every run folder has been read
+    out.mkdir(parents=True, exist_ok=True)
     plots: dict[str, Plot] = {}
     numbers: dict[str, Any] = {"runs": [], "success": success_table(runs)}
     for r in runs:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import enum
 
+import numba
 import numpy as np
 
 from .case import TrainingCase
@@ -35,6 +36,43 @@ class End(enum.IntEnum):
     DIVERGED = 6
 
 
+@numba.njit(cache=True)
+def _reward_kernel(p, v, h, step_prev, step_new, end, mask, prev, r_max_prev, v_lim, r_max_table, w, dt, out):
+    # w: w_p, w_v, w_theta, w_dur, w_suc, w_fail
+    for i in range(p.shape[0]):
+        if not mask[i]:
+            out[i] = 0.0
+            continue
+        e = end[i]
+        if e != 0:
+            if e == 1 or e == 2 or e == 6:  # timeout, fly-zone exit, diverged
+                out[i] = w[5] * r_max_prev[i]
+            elif e == 3:  # success
+                out[i] = w[4] * r_max_prev[i]
+            else:  # minimum altitude, touchdown
+                out[i] = 0.0
+            continue
+        lv = v_lim[step_new[i]]
+        r_max_new = r_max_table[step_new[i]]
+        P, V, H = abs(p[i]), abs(v[i]), abs(h[i])
+        lim_p = abs(w[0]) * lv * dt
+        r_p = min(max(w[0] * (P - prev[i, 0]), -lim_p), lim_p)
+        lim_v = abs(w[1]) * dt
+        r_v = min(max(w[1] * (V - prev[i, 1]), -lim_v), lim_v)
+        r_theta = lv * w[2] * (H - prev[i, 2])
+        r_dur = w[3] * dt * lv
+        r_cs = 0.0
+        if step_new[i] > step_prev[i]:
+            r_cs = w[4] * r_max_new
+        elif step_new[i] < step_prev[i]:
+            r_cs = w[5] * r_max_new
+        out[i] = r_p + r_v + r_theta + r_dur + r_cs
+        prev[i, 0] = P
+        prev[i, 1] = V
+        prev[i, 2] = H
+        r_max_prev[i] = r_max_new
+
+
 class Reward:
     """Stateful reward of N environments: keeps the t-1 values and r_max of the last call."""
 
@@ -42,11 +80,13 @@ class Reward:
         self.case = case
         w = case.weights
         self.w = w
+        self._w = np.array([w.w_p, w.w_v, w.w_theta, w.w_dur, w.w_suc, w.w_fail])
         self.dt = case.agent_dt_s
         self.v_lim = case.v_lim
         self.r_max_table = case.r_max
         self.prev = np.zeros((n_envs, 3))  # P, V, H of the previous call
         self.r_max_prev = np.zeros(n_envs)
+        self._out = np.zeros(n_envs)
 
     def start(self, mask: np.ndarray, p: np.ndarray, v: np.ndarray, h: np.ndarray, step: np.ndarray) -> None:
         """The call at the end of reset: stores the t-1 values, result discarded."""
@@ -59,28 +99,30 @@ class Reward:
                  step_new: np.ndarray, end: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Rewards (N,) for the masked environments; updates the stored values of the
         non-terminal ones. ``end`` holds :class:`End` codes."""
-        w, dt = self.w, self.dt
-        lv = self.v_lim[step_new]
-        r_max_new = self.r_max_table[step_new]
-        P, V, H = np.abs(p), np.abs(v), np.abs(h)
-        r_p = np.clip(w.w_p * (P - self.prev[:, 0]), -abs(w.w_p) * lv * dt, abs(w.w_p) * lv * dt)
-        r_v = np.clip(w.w_v * (V - self.prev[:, 1]), -abs(w.w_v) * dt, abs(w.w_v) * dt)
-        r_theta = lv * w.w_theta * (H - self.prev[:, 2])
-        r_dur = w.w_dur * dt * lv
-        r_cs = np.where(step_new > step_prev, w.w_suc * r_max_new,
-                        np.where(step_new < step_prev, w.w_fail * r_max_new, 0.0))
-        shaped = r_p + r_v + r_theta + r_dur + r_cs
-        terminal = np.select(
-            [end == End.TIMEOUT, end == End.FLY_ZONE, end == End.SUCCESS, end == End.DIVERGED],
-            [w.w_fail * self.r_max_prev, w.w_fail * self.r_max_prev, w.w_suc * self.r_max_prev,
-             w.w_fail * self.r_max_prev], 0.0)
-        reward = np.where(end == End.NONE, shaped, terminal)
-        upd = mask & (end == End.NONE)
-        self.prev[upd, 0] = P[upd]
-        self.prev[upd, 1] = V[upd]
-        self.prev[upd, 2] = H[upd]
-        self.r_max_prev[upd] = r_max_new[upd]
-        return np.where(mask, reward, 0.0)
+        f = np.ascontiguousarray
+        _reward_kernel(f(p, dtype=float), f(v, dtype=float), f(h, dtype=float), f(step_prev, dtype=np.int64),
+                       f(step_new, dtype=np.int64), f(end, dtype=np.int64), f(mask, dtype=np.bool_), self.prev,
+                       self.r_max_prev, self.v_lim, self.r_max_table, self._w, self.dt, self._out)
+        return self._out.copy()
+
+
+@numba.njit(cache=True)
+def _basis_end_kernel(n_step, n_ep, pos, success, touchdown, diverged, x_max, h_min, out):
+    for i in range(pos.shape[0]):
+        if diverged[i]:
+            out[i] = 6
+        elif n_step[i] >= n_ep:
+            out[i] = 1
+        elif abs(pos[i, 0]) >= x_max or abs(pos[i, 1]) >= x_max:
+            out[i] = 2
+        elif success[i]:
+            out[i] = 3
+        elif pos[i, 2] < h_min:
+            out[i] = 4
+        elif touchdown[i]:
+            out[i] = 5
+        else:
+            out[i] = 0
 
 
 def basis_end(case: TrainingCase, n_step: np.ndarray, position_m: np.ndarray, success: np.ndarray,
@@ -88,11 +130,12 @@ def basis_end(case: TrainingCase, n_step: np.ndarray, position_m: np.ndarray, su
     """End codes of the 1D basis task, checked in the authors' order (METHOD.md 5.6): timeout,
     fly-zone exit in x then y (the vehicle's absolute position), success, minimum altitude,
     platform contact. A diverged simulation ends first."""
-    return np.select(
-        [diverged, n_step >= case.steps_per_train_episode, np.abs(position_m[:, 0]) >= case.x_max_m,
-         np.abs(position_m[:, 1]) >= case.x_max_m, success, position_m[:, 2] < case.h_min_train_m, touchdown],
-        [End.DIVERGED, End.TIMEOUT, End.FLY_ZONE, End.FLY_ZONE, End.SUCCESS, End.MIN_ALTITUDE, End.TOUCHDOWN],
-        End.NONE)
+    out = np.zeros(len(n_step), dtype=np.int64)
+    f = np.ascontiguousarray
+    _basis_end_kernel(f(n_step, dtype=np.int64), case.steps_per_train_episode, f(position_m, dtype=float),
+                      f(success, dtype=np.bool_), f(touchdown, dtype=np.bool_), f(diverged, dtype=np.bool_),
+                      case.x_max_m, case.h_min_train_m, out)
+    return out
 
 
 def basis_success(case: TrainingCase, counter: np.ndarray, state: np.ndarray, latest_step: np.ndarray | int) -> np.ndarray:

@@ -124,6 +124,19 @@ def _job(cfg: SweepConfig, cell: Cell, root: Path) -> CellJob:
     return CellJob(cell, str(root / "cells" / cell.name), cfg.base, {"sim": cell.sim}, overrides)
 
 
+def _diff(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> str:
+    """The first few keys whose values differ, as 'key: old -> new' (empty if equal)."""
+    out = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            sub = _diff(a, b, f"{prefix}{key}.")
+            out += [sub] if sub else []
+        elif a != b:
+            out.append(f"{prefix}{key}: {a!r} -> {b!r}")
+    return "; ".join(out[:3])
+
+
 def cell_jobs(registry: Any, cfg: SweepConfig, root: Path) -> list[CellJob]:
     """The grid's cells in order; every config is resolved here first, so a bad option fails
     before anything runs. A finished cell made with another config is an error (its results
@@ -137,11 +150,11 @@ def cell_jobs(registry: Any, cfg: SweepConfig, root: Path) -> list[CellJob]:
                     run_cfg = load_run_config(registry, job.data, job.choices, job.overrides)
                     rd = Path(job.out)
                     if (rd / "config.toml").is_file():
-                        same = load_toml(rd / "config.toml") == tomllib.loads(dump_toml(run_cfg.to_toml_dict()))
-                        if not same and (rd / "summary.json").exists():
-                            raise ConfigError(f"sweep: cell {job.cell.name} in {root} was run with another config; "
-                                              f"use a new --out or delete {rd}")
-                        if not same:
+                        diff = _diff(load_toml(rd / "config.toml"), tomllib.loads(dump_toml(run_cfg.to_toml_dict())))
+                        if diff and (rd / "summary.json").exists():
+                            raise ConfigError(f"sweep: cell {job.cell.name} in {root} was run with another config "
+                                              f"({diff}); use a new --out or delete {rd}")
+                        if diff:
                             job = CellJob(job.cell, job.out, job.data, job.choices, job.overrides, may_resume=False)
                     jobs.append(job)
     return jobs

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 import landing
@@ -74,16 +75,36 @@ class CurriculumDiscretizer:
         """Normalised p, v, a (N,) and set-point indices (N,) -> (N, 5) int64 states."""
         if not 0 <= latest_step < self.n_steps:
             raise ConfigError(f"latest_step = {latest_step} outside 0..{self.n_steps - 1}")
-        obs = np.stack([np.asarray(p, float), np.asarray(v, float), np.asarray(a, float)], axis=1)
-        step = self.step_of(obs, latest_step)
-        goal, lim = self.goal_and_limit(step, latest_step)
-        # 0 on [-L, -G), 1 on [-G, +G], 2 on (+G, +L]; borders -G and +G belong to the goal cell
-        cells = np.where(obs < -goal, 0, np.where(obs > goal, 2, 1))
-        out = np.empty((obs.shape[0], 5), dtype=np.int64)
-        out[:, 0] = step
-        out[:, 1:4] = cells
-        out[:, 4] = pitch_index
+        f = np.ascontiguousarray
+        p, v, a = f(p, dtype=float), f(v, dtype=float), f(a, dtype=float)
+        out = np.empty((p.shape[0], 5), dtype=np.int64)
+        _discretize_kernel(p, v, a, f(pitch_index, dtype=np.int64), int(latest_step), self.lims, self._ratio, out)
         return out
+
+
+@numba.njit(cache=True)
+def _discretize_kernel(p, v, a, pitch_index, latest, lims, ratio, out):
+    for i in range(p.shape[0]):
+        obs = (p[i], v[i], a[i])
+        step = latest
+        for k in range(3):
+            # highest step whose closed interval contains the value (limits are nested)
+            c = -1
+            for j in range(latest + 1):
+                if abs(obs[k]) <= lims[k, j]:
+                    c = j
+            if c < step:
+                step = c
+        if step < 0:
+            step = 0
+        row = 1 if step == latest else 0
+        out[i, 0] = step
+        for k in range(3):
+            goal = ratio[row, k] * lims[k, step]
+            x = obs[k]
+            # 0 on [-L, -G), 1 on [-G, +G] (both borders inclusive), 2 on (+G, +L]
+            out[i, 1 + k] = 0 if x < -goal else (2 if x > goal else 1)
+        out[i, 4] = pitch_index[i]
 
 
 def make_curriculum(config: CurriculumConfig, *, case: landing.TrainingCase, **_: object) -> CurriculumDiscretizer:

@@ -41,6 +41,7 @@ class MujocoSimulator:
         self.timestep_s = float(timestep_s)
         self.env_offsets_m = np.array(offsets_m, dtype=float)
         self.env_offsets_m.setflags(write=False)
+        self._has_offsets = bool(np.any(self.env_offsets_m))
         self._check_layout()
         d = self._d
         # Views into MuJoCo memory (slices of contiguous buffers, hence views, not copies).
@@ -140,8 +141,8 @@ class MujocoSimulator:
         self._qvel_plat[...] = platform.velocity_m_s
         m, d = self._m, self._d
         self._step1(m, d)
-        force_world = getattr(wrench, "force_world_n", None)
-        torque_world = getattr(wrench, "torque_world_nm", None)
+        force_world = wrench.force_world_n
+        torque_world = wrench.torque_world_nm
         if force_world is not None and torque_world is not None:
             # The core already rotated the wrench with the attitude of vehicle_state(), which is
             # the attitude of this step: use it and skip two matmuls.
@@ -157,8 +158,8 @@ class MujocoSimulator:
     def vehicle_state(self) -> VehicleState:
         """Current vehicle states (fresh arrays, env-local world ENU; angular velocity body FLU)."""
         q, v = self._qpos_veh, self._qvel_veh
-        return VehicleState(q[:, 0:3] - self.env_offsets_m, q[:, 3:7].copy(),
-                            v[:, 0:3].copy(), v[:, 3:6].copy())
+        pos = q[:, 0:3] - self.env_offsets_m if self._has_offsets else q[:, 0:3].copy()
+        return VehicleState(pos, q[:, 3:7].copy(), v[:, 0:3].copy(), v[:, 3:6].copy())
 
     def contacts(self) -> np.ndarray:
         """(N,) bool: vehicle box i touches platform box i.

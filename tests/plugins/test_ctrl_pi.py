@@ -259,9 +259,15 @@ def test_lands_on_a_static_platform_with_mujoco():
     assert np.all(out["time_s"] < SIM.t_max_eval_s)
 
 
-@pytest.mark.xfail(strict=True, reason="core touchdown test ignores the tilt of the collision box: a pitched "
-                   "vehicle rests on the moving platform on a box corner ~5 mm above the level-box threshold and "
-                   "times out (see the ctrl_pi report); remove this marker when env._check_touchdown is fixed")
 def test_lands_on_a_moving_platform_with_mujoco():
+    # the fastest rpm scenario: the vehicle lands pitched (the platform accelerates under it)
     out = _landings("rpm1.6", 2)
     assert out["success"].all(), out["end"]
+    assert np.all(out["time_s"] < SIM.t_max_eval_s)
+
+
+def test_hover_thrust_from_the_vehicle_and_gravity_in_the_context():
+    heavy = landing.VehicleParams(mass_kg=0.9)
+    ctrl = build_registry().build("controller", "pi", None, case=SIM, n_envs=2, vehicle=heavy, gravity_m_s2=9.81)
+    assert ctrl.inner[2].integral * -2.0 == pytest.approx(np.full(2, 0.9 * 9.81))
+    assert make(config=PIConfig(hover_thrust_n=0.0)).inner[2].integral[0] == 0.0
