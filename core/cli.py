@@ -349,6 +349,25 @@ def _print_eval_table(results: dict[str, Any], case: Any) -> None:
     Console().print(table)
 
 
+@cli.command("bench")
+@click.option("--sim", default="mujoco", show_default=True, help="Simulator to measure.")
+@click.option("--envs", type=int, default=1, show_default=True, help="Environments stepped together.")
+@click.option("--seconds", type=float, default=5.0, show_default=True, help="Simulated seconds to run.")
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def bench_cmd(ctx: click.Context, sim: str, envs: int, seconds: float, as_json: bool) -> None:
+    """Simulated seconds per wall second: full stack and physics alone, side by side."""
+    from .bench import bench
+
+    res = bench(_registry(ctx), sim, envs, seconds)
+    if as_json:
+        _print_json(res)
+    else:
+        click.echo(f"{sim}, {envs} env(s): full stack {res['realtime_factor']:.0f}x real time "
+                   f"(aggregate; {res['realtime_factor_per_env']:.1f}x per env), physics alone "
+                   f"{res['physics_realtime_factor']:.0f}x")
+
+
 def main(argv: list[str] | None = None) -> None:
     try:
         cli.main(args=argv, prog_name="landing", standalone_mode=False)

@@ -40,7 +40,10 @@ class ObserverConfig:
         filter_reset: acceleration-filter reset at episode start (original artefact by default,
             FINDINGS.md: it moves success rates by several points).
         noise_position_m, noise_velocity_m_s: std of zero-mean Gaussian noise added to every
-            relative position / velocity sample, all axes (paper's noisy runs: 0.1 m, 0.25 m/s).
+            relative position / velocity sample (paper's noisy runs: 0.1 m, 0.25 m/s).
+        noise_vertical: add the noise to the z axis too. Off by default: the RL stack's v_z PID
+            reads noise-free data (METHOD.md 8.2), and with this off a controller's own vertical
+            loop (the cascaded PI) is evaluated under the same condition.
         delay_samples: extra sensing ticks between sampling and delivery (latency).
         drop_probability: chance that a sensing tick produces no sample (rate drops; the real
             flights saw ~60 Hz of 100 Hz, i.e. 0.4).
@@ -50,6 +53,7 @@ class ObserverConfig:
     filter_reset: FilterReset = FilterReset.ORIGINAL
     noise_position_m: float = 0.0
     noise_velocity_m_s: float = 0.0
+    noise_vertical: bool = False
     delay_samples: int = 0
     drop_probability: float = 0.0
 
@@ -174,10 +178,11 @@ class Observer:
             return lt
         p = p.copy()
         v = v.copy()
+        axes = 3 if cfg.noise_vertical else 2
         if cfg.noise_position_m > 0:
-            p += self.rng.normal(0.0, cfg.noise_position_m, (n, 3))
+            p[:, :axes] += self.rng.normal(0.0, cfg.noise_position_m, (n, axes))
         if cfg.noise_velocity_m_s > 0:
-            v += self.rng.normal(0.0, cfg.noise_velocity_m_s, (n, 3))
+            v[:, :axes] += self.rng.normal(0.0, cfg.noise_velocity_m_s, (n, axes))
         valid = np.ones(n, dtype=np.bool_)
         if cfg.drop_probability > 0:
             valid = self.rng.random(n) >= cfg.drop_probability

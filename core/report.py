@@ -61,9 +61,10 @@ class RunData:
 
     @property
     def selected_seed(self) -> int:
-        for src in (self.summary, self.validation, self.evaluation):
-            if src and src.get("selected_seed", src.get("seed")) is not None:
-                return int(src.get("selected_seed", src.get("seed")))
+        """The seed validation selected; before validation, the first trained seed."""
+        for src in (self.summary, self.validation):
+            if src and src.get("selected_seed") is not None:
+                return int(src["selected_seed"])
         return min(self.episodes) if self.episodes else self.config.seed
 
     @property
@@ -83,7 +84,8 @@ class Report:
 # --------------------------------------------------------------------------- reading runs
 def _read_episodes(path: Path) -> dict[int, dict[str, np.ndarray]]:
     if not path.exists():
-        raise ArtifactError(f"{path} not found; report needs a trained run folder ('landing run' or 'landing train')")
+        raise ArtifactError(f"{path} not found; report needs a trained run folder "
+                            f"('landing run' or 'landing train')")
     with open(path, newline="", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
     out: dict[int, dict[str, np.ndarray]] = {}
@@ -91,9 +93,7 @@ def _read_episodes(path: Path) -> dict[int, dict[str, np.ndarray]]:
         mine = sorted((r for r in rows if int(r["seed"]) == seed), key=lambda r: int(r["episode"]))
         out[seed] = {"episode": np.array([int(r["episode"]) for r in mine]),
                      "curriculum_step": np.array([int(r["curriculum_step"]) for r in mine]),
-                     "return": np.array([float(r["return"]) for r in mine]),
-                     "success": np.array([int(r["success"]) for r in mine]),
-                     "sim_time_s": np.array([float(r["sim_time_s"]) for r in mine])}
+                     "return": np.array([float(r["return"]) for r in mine])}
     return out
 
 
@@ -102,15 +102,16 @@ def load_run(registry: Any, path: str | os.PathLike[str], label: str | None = No
     rd = RunDir(path)
     cfg = load_run_config(registry, load_toml(rd.config), {}, {})
     episodes = _read_episodes(rd.episodes)
-    opt = {k: read_json(p, k) if p.exists() else None
-           for k, p in (("summary", rd.summary), ("validation", rd.validation), ("evaluation", rd.evaluation))}
+    files = (("summary", rd.summary), ("validation", rd.validation), ("evaluation", rd.evaluation))
+    opt = {k: read_json(p, k) if p.exists() else None for k, p in files}
     if rd.progress.exists():  # the checkpoint knows which steps ended (the log cannot tell for the last one)
-        steps = {int(p["seed"]): list(p["episodes_per_step"]) for p in read_json(rd.progress, "checkpoint")["progress"]}
-    else:
-        steps = {s: [int((e["curriculum_step"] == k).sum()) for k in range(int(e["curriculum_step"].max(initial=0)))]
-                 for s, e in episodes.items()}
-    return RunData(path=rd.path, label=label or rd.path.name, config=cfg, episodes=episodes, completed_steps=steps,
-                   **opt)
+        progress = read_json(rd.progress, "checkpoint")["progress"]
+        steps = {int(p["seed"]): list(p["episodes_per_step"]) for p in progress}
+    else:  # no checkpoint: a step ended when a later one began
+        steps = {s: [int((e["curriculum_step"] == k).sum()) for k in range(int(e["curriculum_step"].max()))]
+                 for s, e in episodes.items() if len(e["curriculum_step"])}
+    return RunData(path=rd.path, label=label or rd.path.name, config=cfg, episodes=episodes,
+                   completed_steps=steps, **opt)
 
 
 # --------------------------------------------------------------------------- numbers
@@ -134,14 +135,16 @@ def success_table(runs: list[RunData]) -> list[dict[str, Any]]:
         if r.evaluation:
             for scen, levels in r.evaluation["success_rate"].items():
                 for level, rate in levels.items():
-                    samples.setdefault((g, "evaluation", level, scen), []).append((int(r.evaluation["seed"]), rate))
+                    samples.setdefault((g, "evaluation", level, scen), []).append((int(r.evaluation["seed"]),
+                                                                                    rate))
         if r.validation:
             for seed, res in r.validation["seeds"].items():
                 for scen, rate in res["success_rate"].items():
                     samples.setdefault((g, "validation", "noiseless", scen), []).append((int(seed), rate))
     return [{"group": g, "source": src, "noise": level, "scenario": scen, "n_seeds": len(v),
-             "seeds": [s for s, _ in v], "rates": [x for _, x in v], "mean": float(np.mean([x for _, x in v])),
-             "std": float(np.std([x for _, x in v]))} for (g, src, level, scen), v in samples.items()]
+             "seeds": [s for s, _ in v], "rates": [x for _, x in v],
+             "mean": float(np.mean([x for _, x in v])), "std": float(np.std([x for _, x in v]))}
+            for (g, src, level, scen), v in samples.items()]
 
 
 def _visits(run: RunData, seed: int) -> np.ndarray:
@@ -168,7 +171,7 @@ def visit_stats(run: RunData, seed: int, top: int = 3) -> list[dict[str, Any]]:
         total = float(per_state.sum())
         order = np.argsort(per_state, axis=None)[::-1][:top]
         tops = [{"state": _state_name(*np.unravel_index(i, per_state.shape), run.config.case),
-                 "visits": int(per_state.flat[i]), "share": float(per_state.flat[i] / total) if total else 0.0}
+                 "visits": int(per_state.flat[i]), "share": float(per_state.flat[i] / total)}
                 for i in order if per_state.flat[i] > 0]
         out.append({"step": k, "pairs": int(v.size), "unvisited": int((v == 0).sum()), "visits": int(total),
                     "top_states": tops})
@@ -187,15 +190,16 @@ def record_trajectories(registry: Any, run: RunData, trials: int, scenario: str 
     from .reward import End
     from .types import PlatformGeometry
 
-    cfg, disc, agent, seed = runlib.load_agent(registry, run.path, run.selected_seed if seed is None else seed)
+    cfg, disc, agent, seed = runlib.load_agent(registry, run.path, seed if seed is not None else run.selected_seed)
     case = cfg.case
     scenario = scenario or default_scenario(case)
     scen = case.scenario(scenario)
-    vconfig = dataclasses.replace(cfg.eval.vehicle, observer=dataclasses.replace(cfg.eval.vehicle.observer,
-                                                                                 **NOISE_LEVELS["noiseless"]))
-    make_motion = runlib.motion_factory(registry, case)
-    out = run_trials(lambda n: AgentController(agent, disc, case, n), runlib.simulator_factory(registry, cfg, case),
-                     lambda n: make_motion(scen, n), case, runlib.VEHICLE,
+    vehicle = cfg.eval.vehicle
+    noiseless = dataclasses.replace(vehicle.observer, **NOISE_LEVELS["noiseless"])
+    vconfig = dataclasses.replace(vehicle, observer=noiseless)
+    make_motion, make_sim = runlib.motion_factory(registry, case), runlib.simulator_factory(registry, cfg, case)
+    out = run_trials(lambda n: AgentController(agent, disc, case, n), make_sim, lambda n: make_motion(scen, n),
+                     case, runlib.VEHICLE,
                      PlatformGeometry(size_xy_m=case.platform_size_m), vconfig, trials,
                      trial_seed(cfg.seed + runlib.EVAL_SEED_OFFSET, scenario, "noiseless", 0), record=True)
     traj = out["trajectory"]
@@ -271,7 +275,8 @@ def plot_rewards(run: RunData, path: Path) -> Plot:
                     label=f"mean of the last {w} episodes")
         ends = np.cumsum(run.completed_steps.get(seed, []))
         for k, x in enumerate(ends):
-            ax.axvline(x - 0.5, color="red", lw=1.0, gid="boundary", label="end of a curriculum step" if k == 0 else None)
+            ax.axvline(x - 0.5, color="red", lw=1.0, gid="boundary",
+                       label="end of a curriculum step" if k == 0 else None)
         ax.set_title(f"{run.label}: seed {seed} ({run.config.train.curriculum.value}, "
                      f"{len(ends)} of {run.config.case.n_steps} curriculum steps completed)")
         ax.set_xlabel("training episode (all curriculum steps) [-]")
@@ -284,7 +289,8 @@ def plot_success(table: list[dict[str, Any]], scenarios: list[str], path: Path) 
     """Bars: mean success rate over seeds per scenario and group; error bars: std; dots: seeds."""
     panels = list(dict.fromkeys((r["source"], r["noise"]) for r in table)) or [("evaluation", "noiseless")]
     groups = list(dict.fromkeys(r["group"] for r in table))
-    fig, axes = _figure(len(panels), 1, (max(7.0, 1.3 * len(scenarios) * max(1, len(groups)) ** 0.5), 3.2 * len(panels)))
+    fig, axes = _figure(len(panels), 1, (max(7.0, 1.3 * len(scenarios) * max(1, len(groups)) ** 0.5),
+                                         3.2 * len(panels)))
     width = 0.8 / max(1, len(groups))
     for ax, (src, level) in zip(axes[:, 0], panels):
         rows = {(r["group"], r["scenario"]): r for r in table if (r["source"], r["noise"]) == (src, level)}
@@ -333,7 +339,7 @@ def plot_trajectories(rec: dict[str, Any], title: str, path: Path) -> Plot:
         top.plot(traj[live, j, 0], traj[live, j, 1], color=c, gid="vehicle")
         top.plot(traj[live, j, 3], traj[live, j, 4], color=c, ls="--", gid="platform")
         if live.any():
-            top.plot(traj[live, j, 0][-1:], traj[live, j, 1][-1:], "x" if not rec["success"][j] else "o", color=c)
+            top.plot(traj[live, j, 0][-1:], traj[live, j, 1][-1:], "o" if rec["success"][j] else "x", color=c)
     for ax, _, name in panels:
         ax.set_title(f"{name} position (solid: vehicle, dashed: platform)")
         ax.set_xlabel("time since reset [s]")
@@ -347,40 +353,41 @@ def plot_trajectories(rec: dict[str, Any], title: str, path: Path) -> Plot:
     return _save(fig, path)
 
 
-def plot_theta_max(cases: list[TrainingCase], path: Path) -> Plot:
-    """The paper's theta_max = atan(k_a a_mp,max / g) over a_mp,max for several k_a."""
+def _hparam_plot(path: Path, title: str, x: np.ndarray, curves: dict[str, np.ndarray], gid: str,
+                 points: list[tuple[str, float, float]], xlabel: str, ylabel: str) -> Plot:
     fig, axes = _figure(1, 1, (6.5, 4.2))
     ax = axes[0, 0]
-    a = np.linspace(0.0, max(3.0, 1.2 * max(c.a_mp_max_m_s2 for c in cases)), 200)
-    for k in sorted({*K_A_VALUES, *(c.k_a for c in cases)}):
-        ax.plot(a, np.degrees(theta_max_rad(a, k)), gid="k_a", label=f"k_a = {k:g}")
-    for c in cases:
-        ax.plot([c.a_mp_max_m_s2], [np.degrees(c.theta_max_rad)], "ko", gid="case")
-        ax.annotate(c.name, (c.a_mp_max_m_s2, np.degrees(c.theta_max_rad)), fontsize=7, xytext=(4, -10),
-                    textcoords="offset points")
-    ax.set_title("maximum pitch angle theta_max")
-    ax.set_xlabel("maximum platform acceleration a_mp,max [m/s^2]")
-    ax.set_ylabel("theta_max [deg]")
+    for label, y in curves.items():
+        ax.plot(x, y, gid=gid, label=label)
+    for name, px, py in points:  # the cases of the reported runs
+        ax.plot([px], [py], "ko", gid="case")
+        ax.annotate(name, (px, py), fontsize=7, xytext=(4, -10), textcoords="offset points")
+    ax.set_title(title)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.legend(fontsize=7)
     return _save(fig, path)
+
+
+def plot_theta_max(cases: list[TrainingCase], path: Path) -> Plot:
+    """The paper's theta_max = atan(k_a a_mp,max / g) over a_mp,max for several k_a."""
+    a = np.linspace(0.0, max(3.0, 1.2 * max(c.a_mp_max_m_s2 for c in cases)), 200)
+    curves = {f"k_a = {k:g}": np.degrees(theta_max_rad(a, k))
+              for k in sorted({*K_A_VALUES, *(c.k_a for c in cases)})}
+    points = [(c.name, c.a_mp_max_m_s2, float(np.degrees(c.theta_max_rad))) for c in cases]
+    return _hparam_plot(path, "maximum pitch angle theta_max", a, curves, "k_a", points,
+                        "maximum platform acceleration a_mp,max [m/s^2]", "theta_max [deg]")
 
 
 def plot_agent_frequency(cases: list[TrainingCase], path: Path) -> Plot:
     """The paper's f_ag = 4 n_theta k_man omega_mp / (2 pi) over omega_mp for several k_man."""
-    fig, axes = _figure(1, 1, (6.5, 4.2))
-    ax = axes[0, 0]
     w = np.linspace(0.0, max(1.5, 1.2 * max(c.omega_mp_rad_s for c in cases)), 200)
     n_theta = cases[0].n_theta
-    for k in sorted({*K_MAN_VALUES, *(c.k_man for c in cases)}):
-        ax.plot(w, agent_frequency_hz(w, n_theta, k), gid="k_man", label=f"k_man = {k:g}")
-    for c in cases:
-        ax.plot([c.omega_mp_rad_s], [c.f_ag_hz], "ko", gid="case")
-        ax.annotate(c.name, (c.omega_mp_rad_s, c.f_ag_hz), fontsize=7, xytext=(4, -10), textcoords="offset points")
-    ax.set_title(f"agent frequency f_ag (n_theta = {n_theta})")
-    ax.set_xlabel("platform angular frequency omega_mp [rad/s]")
-    ax.set_ylabel("f_ag [Hz]")
-    ax.legend(fontsize=7)
-    return _save(fig, path)
+    curves = {f"k_man = {k:g}": agent_frequency_hz(w, n_theta, k)
+              for k in sorted({*K_MAN_VALUES, *(c.k_man for c in cases)})}
+    points = [(c.name, c.omega_mp_rad_s, c.f_ag_hz) for c in cases]
+    return _hparam_plot(path, f"agent frequency f_ag (n_theta = {n_theta})", w, curves, "k_man", points,
+                        "platform angular frequency omega_mp [rad/s]", "f_ag [Hz]")
 
 
 def plot_visits(run: RunData, seed: int, path: Path) -> Plot:
@@ -394,7 +401,8 @@ def plot_visits(run: RunData, seed: int, path: Path) -> Plot:
     im = None
     for k, ax in enumerate(axes[0]):
         v = visits[k].reshape(27, -1)
-        im = ax.imshow(np.log10(1 + v), aspect="auto", cmap="viridis", vmin=0, vmax=vmax, interpolation="nearest")
+        im = ax.imshow(np.log10(1 + v), aspect="auto", cmap="viridis", vmin=0, vmax=vmax,
+                       interpolation="nearest")
         ax.set_title(f"step {k}: {int((v == 0).sum())} of {v.size} states unvisited", fontsize=8)
         ax.set_xticks(range(v.shape[1]), [f"{x:.0f}" for x in np.degrees(case.pitch_grid_rad)], fontsize=6)
         ax.set_xlabel("pitch set-point [deg]", fontsize=8)
@@ -407,8 +415,19 @@ def plot_visits(run: RunData, seed: int, path: Path) -> Plot:
 
 
 def _md_table(header: list[str], rows: list[list[Any]]) -> list[str]:
-    return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + \
-        ["| " + " | ".join(str(c) for c in row) + " |" for row in rows] + [""]
+    return (["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+            + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows] + [""])
+
+
+def _md_success(numbers: dict[str, Any]) -> list[str]:
+    scen = numbers["scenarios"]
+    cells = {(x["group"], x["source"], x["noise"], x["scenario"]): x for x in numbers["success"]}
+    rows = []
+    for key in dict.fromkeys(k[:3] for k in cells):
+        n = max(x["n_seeds"] for k, x in cells.items() if k[:3] == key)
+        rates = [cells.get((*key, s)) for s in scen]
+        rows.append([*key, n, *(f"{100 * c['mean']:.0f} +- {100 * c['std']:.0f}" if c else "" for c in rates)])
+    return _md_table(["group", "source", "noise", "n"] + scen, rows)
 
 
 def markdown(title: str, numbers: dict[str, Any], plots: dict[str, Plot], out: Path) -> str:
@@ -416,46 +435,38 @@ def markdown(title: str, numbers: dict[str, Any], plots: dict[str, Plot], out: P
     def img(key: str, alt: str) -> list[str]:
         return [f"![{alt}]({os.path.relpath(plots[key].path, out)})", ""] if key in plots else []
 
-    prov = numbers["provenance"]
-    lines = [f"# {title}", "", f"Written by landing {prov['landing_version']} (git {prov['git'] or 'unknown'}) "
-             f"on {prov['machine']}, Python {prov['python']}.", "", "## Runs", ""]
+    prov, runs = numbers["provenance"], numbers["runs"]
+    lines = [f"# {title}", "", f"Written by landing {prov['landing_version']} (git {prov['git'] or 'unknown'}) on "
+             f"{prov['machine']}, Python {prov['python']}.", "", "## Runs", ""]
     lines += _md_table(["run", "case", "curriculum", "simulator", "selected seed", "trained with"],
                        [[r["label"], r["case"], r["curriculum"], r["simulator"], r["selected_seed"],
-                         f"landing {r['provenance']['landing_version']} git {r['provenance']['git']}"]
-                        for r in numbers["runs"]])
-    lines += ["## Training: episodes per curriculum step", "",
-              "Red lines in the reward plots mark the end of a curriculum step; the blue curve is the mean "
-              "over the end-of-step window.", ""]
+                         f"landing {r['provenance']['landing_version']} git {r['provenance']['git']}"] for r in runs])
+    lines += ["## Training: episodes per curriculum step", "", "Red lines in the reward plots mark the end of a "
+              "curriculum step; the blue curve is the mean over the end-of-step window.", ""]
     lines += _md_table(["run", "seed", "episodes per completed step", "total"],
-                       [[r["label"], s, ", ".join(map(str, v)), sum(v)] for r in numbers["runs"]
+                       [[r["label"], s, ", ".join(map(str, v)), sum(v)] for r in runs
                         for s, v in r["episodes_per_step"].items()])
-    for r in numbers["runs"]:
+    for r in runs:
         lines += img(f"reward:{r['label']}", f"accumulated reward per episode, {r['label']}")
     lines += ["## Success rates", "", "Mean +- standard deviation (population, over seeds) in %; n = seeds.", ""]
-    scen = numbers["scenarios"]
-    keys = list(dict.fromkeys((x["group"], x["source"], x["noise"]) for x in numbers["success"]))
-    cells = {(x["group"], x["source"], x["noise"], x["scenario"]): x for x in numbers["success"]}
-    lines += _md_table(["group", "source", "noise", "n"] + scen, [
-        [g, src, lv, max(x["n_seeds"] for k, x in cells.items() if k[:3] == (g, src, lv))] +
-        [f"{100 * c['mean']:.0f} +- {100 * c['std']:.0f}" if (c := cells.get((g, src, lv, s))) else "" for s in scen]
-        for g, src, lv in keys])
-    lines += img("success", "success rates per scenario")
-    if any("trajectories" in r for r in numbers["runs"]):
+    lines += _md_success(numbers) + img("success", "success rates per scenario")
+    if any("trajectories" in r for r in runs):
         lines += ["## Landing trajectories", "", "Vehicle (solid) and platform (dashed) positions in the world "
                   "frame, re-run noiselessly with the selected agent.", ""]
-        for r in numbers["runs"]:
-            if "trajectories" in r:
-                t = r["trajectories"]
-                lines += [f"{r['label']}, seed {t['seed']}, {t['scenario']}: " + "; ".join(
-                    f"trial {i + 1} {e} at {x:.1f} s" for i, (e, x) in enumerate(zip(t["end"], t["end_time_s"]))), ""]
-                lines += img(f"trajectory:{r['label']}", f"landing trajectories, {r['label']}")
-    lines += ["## Hyper-parameters", "", "theta_max = atan(k_a a_mp,max / g) and f_ag = 4 n_theta k_man omega_mp "
-              "/ (2 pi), the points are the cases of these runs.", ""]
+    for r in runs:
+        if "trajectories" in r:
+            t = r["trajectories"]
+            ends = "; ".join(f"trial {i + 1} {e} at {x:.1f} s" for i, (e, x) in enumerate(zip(t["end"],
+                                                                                             t["end_time_s"])))
+            lines += [f"{r['label']}, seed {t['seed']}, {t['scenario']}: {ends}", ""]
+            lines += img(f"trajectory:{r['label']}", f"landing trajectories, {r['label']}")
+    lines += ["## Hyper-parameters", "", "theta_max = atan(k_a a_mp,max / g) and f_ag = 4 n_theta k_man "
+              "omega_mp / (2 pi); the points are the cases of these runs.", ""]
     lines += img("theta_max", "theta_max over a_mp,max") + img("f_ag", "f_ag over omega_mp")
-    lines += ["## State-action visits", "", "Per curriculum step: pairs (state x action), unvisited pairs and the "
-              "most visited states. In the sequential curriculum a new step's counts start as a copy of the "
-              "previous step's (METHOD.md A9).", ""]
-    for r in numbers["runs"]:
+    lines += ["## State-action visits", "", "Per curriculum step: pairs (state x action), unvisited pairs and "
+              "the most visited states. In the sequential curriculum a new step's counts start as a copy of "
+              "the previous step's (METHOD.md A9).", ""]
+    for r in runs:
         lines += _md_table(["run", "seed", "step", "pairs", "unvisited", "visits", "most visited states (share)"],
                            [[r["label"], s, v["step"], v["pairs"], v["unvisited"], v["visits"],
                              "; ".join(f"{t['state']} ({100 * t['share']:.0f}%)" for t in v["top_states"])]
@@ -469,8 +480,18 @@ def _slug(label: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in label)
 
 
-def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]], out: str | os.PathLike[str] | None = None,
-                 *, trials: int = 3, scenario: str | None = None, title: str | None = None) -> Report:
+def _run_numbers(r: RunData) -> dict[str, Any]:
+    source = r.evaluation or r.summary or {}
+    return {"label": r.label, "path": str(r.path), "case": r.group[0], "curriculum": r.group[1],
+            "simulator": r.group[2], "selected_seed": r.selected_seed,
+            "episodes_per_step": {str(s): v for s, v in r.completed_steps.items()},
+            "visits": {str(s): visit_stats(r, s) for s in sorted(r.episodes)},
+            "provenance": {k: source.get(k) for k in ("landing_version", "git", "machine")}}
+
+
+def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]],
+                 out: str | os.PathLike[str] | None = None, *, trials: int = 3, scenario: str | None = None,
+                 title: str | None = None) -> Report:
     """Write every plot, ``report.md`` and ``report.json`` for the runs; ``out`` defaults to the
     run folder (one run). ``trials`` landings per run are re-run for the trajectory plot (0: none)."""
     if not run_dirs:
@@ -482,7 +503,8 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]], out: str
     if trials < 0:
         raise ConfigError(f"report: trials = {trials} must be >= 0")
     names = [Path(d).name for d in run_dirs]
-    runs = [load_run(registry, d, n if names.count(n) == 1 else f"{n}-{i}") for i, (d, n) in enumerate(zip(run_dirs, names))]
+    runs = [load_run(registry, d, n if names.count(n) == 1 else f"{n}-{i}")
+            for i, (d, n) in enumerate(zip(run_dirs, names))]
     out = Path(out)  # created only once every run folder has been read
     out.mkdir(parents=True, exist_ok=True)
     plots: dict[str, Plot] = {}
@@ -492,15 +514,12 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]], out: str
         plots[f"reward:{r.label}"] = plot_rewards(r, out / f"reward_{slug}.png")
         seed = r.selected_seed if r.selected_seed in r.episodes else min(r.episodes)
         plots[f"visits:{r.label}"] = plot_visits(r, seed, out / f"visits_{slug}.png")
-        entry = {"label": r.label, "path": str(r.path), "case": r.group[0], "curriculum": r.group[1],
-                 "simulator": r.group[2], "selected_seed": r.selected_seed,
-                 "episodes_per_step": {str(s): v for s, v in r.completed_steps.items()},
-                 "visits": {str(s): visit_stats(r, s) for s in sorted(r.episodes)},
-                 "provenance": {k: (r.evaluation or r.summary or {}).get(k) for k in ("landing_version", "git", "machine")}}
+        entry = _run_numbers(r)
         if trials:
             rec = record_trajectories(registry, r, trials, scenario)
             plots[f"trajectory:{r.label}"] = plot_trajectories(
-                rec, f"{r.label}: seed {rec['seed']}, scenario {rec['scenario']}, noiseless", out / f"trajectory_{slug}.png")
+                rec, f"{r.label}: seed {rec['seed']}, scenario {rec['scenario']}, noiseless",
+                out / f"trajectory_{slug}.png")
             entry["trajectories"] = {"scenario": rec["scenario"], "seed": rec["seed"], "end": rec["end"],
                                      "end_time_s": rec["end_time_s"].tolist()}
         numbers["runs"].append(entry)
@@ -511,8 +530,7 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]], out: str
     plots["f_ag"] = plot_agent_frequency(cases, out / "agent_frequency.png")
     from .run import provenance
 
-    numbers["provenance"] = provenance()
-    numbers["scenarios"] = scenarios
+    numbers.update(provenance=provenance(), scenarios=scenarios)
     md = out / "report.md"
     atomic_write_text(md, markdown(title or f"Report: {', '.join(r.label for r in runs)}", numbers, plots, out))
     write_json(out / "report.json", numbers)

@@ -205,16 +205,24 @@ def _run_local(jobs: list[CellJob], workers: int, on_cell: Callable[[dict[str, A
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     # spawn: workers start clean (no forked threads, numba or simulator state of the parent)
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=multiprocessing.get_context("spawn"))
+    try:
         futures = {pool.submit(run_cell, job): job for job in jobs}
         for fut in as_completed(futures):
             try:
                 on_cell(fut.result())
             except Exception as exc:  # noqa: BLE001 - a worker that died (BrokenProcessPool) fails its cell
                 on_cell(_failed(futures[fut], exc))
+    except BaseException:
+        # Ctrl-C: queued cells must not start; running ones got the SIGINT too and checkpoint
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
 def _run_ray(jobs: list[CellJob], cfg: SweepConfig, on_cell: Callable[[dict[str, Any]], None]) -> None:
+    """Cells as Ray tasks. On a multi-node cluster every node needs ``landing`` installed and the
+    sweep folder on a shared file system: a task writes its run folder where it runs."""
     try:
         import ray
     except ImportError:
@@ -224,7 +232,9 @@ def _run_ray(jobs: list[CellJob], cfg: SweepConfig, on_cell: Callable[[dict[str,
         if cfg.address:
             ray.init(address=cfg.address)
         else:
-            ray.init(num_cpus=cfg.workers, include_dashboard=False, log_to_driver=False)
+            # "local": always a new private Ray, never a cluster another sweep or user left running
+            ray.init(address="local", num_cpus=cfg.workers, include_dashboard=False, log_to_driver=False)
+    pending: list[Any] = []
     try:
         # one CPU per cell, no retries: a crashed cell is reported and resumed by the next sweep
         task = ray.remote(num_cpus=1, max_retries=0)(run_cell)
@@ -237,6 +247,10 @@ def _run_ray(jobs: list[CellJob], cfg: SweepConfig, on_cell: Callable[[dict[str,
                     on_cell(ray.get(ref))
                 except Exception as exc:  # noqa: BLE001 - RayTaskError, WorkerCrashedError: the cell failed
                     on_cell(_failed(refs[ref], exc))
+    except BaseException:
+        for ref in pending:  # a cluster outlives this driver: do not leave its tasks running
+            ray.cancel(ref)
+        raise
     finally:
         if started:
             ray.shutdown()

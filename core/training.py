@@ -268,7 +268,7 @@ class Trainer:
             veh.advance(setpoints)
             for p in self.progress:
                 if not p.finished:
-                    p.sim_time_s += dt_ag
+                    p.sim_time_s += dt_ag * self.e  # every env of the seed flew this interval
             p_x, v_x, a_x = self._norm_x()
             new_state = self._discretize(p_x, v_x, a_x)
             h = self.grid[self.pitch_idx] / c.theta_max_rad

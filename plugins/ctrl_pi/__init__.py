@@ -248,4 +248,4 @@ def make_pi(config: PIConfig, *, case: TrainingCase, n_envs: int, vehicle: Vehic
 @landing.hookimpl
 def landing_register_controllers(register):  # type: ignore[no-untyped-def]
     register("pi", PIConfig, make_pi,
-             summary="cascaded PI baseline (position P -> velocity PI -> attitude/thrust), limits from the case")
+             summary="cascaded PI baseline (position P, velocity PI), limits from the case")

@@ -148,6 +148,7 @@ class JsbsimSimulator:
         self._cleanup = weakref.finalize(self, shutil.rmtree, self._root, True)
         planet = model.write_model(self._root, vehicle, gravity_m_s2, EARTH_RADIUS_M, origin_alt_m)
         self._fdms = []
+        jsbsim.FGJSBBase().debug_lvl = 0  # the static level: no start-up banner on stdout (breaks --json)
         for _ in range(n_envs):
             fdm = jsbsim.FGFDMExec(str(self._root), None)
             fdm.set_debug_level(0)

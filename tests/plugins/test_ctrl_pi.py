@@ -167,8 +167,9 @@ def test_platform_to_the_left_gives_negative_roll_toward_it():
 def test_velocity_loop_damps_closing_speed():
     ctrl = make(n=2)
     # at the set-point position but closing in on the platform at 1 m/s (rel. v = platform - vehicle < 0 in x)
-    sp = ctrl(landing.RelativeState(np.zeros((2, 3)), np.array([[-1.0, 0, 0], [0, -1.0, 0]]), np.zeros((2, 3)),
-                                    np.zeros(2), np.zeros(2)), hold(2))
+    closing = np.array([[-1.0, 0, 0], [0, -1.0, 0]])
+    rel = landing.RelativeState(np.zeros((2, 3)), closing, np.zeros((2, 3)), np.zeros(2), np.zeros(2))
+    sp = ctrl(rel, hold(2))
     assert sp.pitch_rad[0] < 0.0  # brakes: accelerates -x
     assert sp.roll_rad[1] > 0.0  # brakes: accelerates -y
 
@@ -247,8 +248,8 @@ def _landings(scenario: str, n: int, case=SIM):
     motions = motion_factory(reg, case)
     sim = reg.get("simulator", "mujoco")
     return run_trials(lambda m: reg.build("controller", "pi", None, case=case, n_envs=m),
-                      lambda m: sim.build(None, n_envs=m, vehicle=VEHICLE, platform=platform, timestep_s=0.002,
-                                          gravity_m_s2=9.8, seed=0),
+                      lambda m: sim.build(None, n_envs=m, vehicle=VEHICLE, platform=platform,
+                                          timestep_s=0.002, gravity_m_s2=9.8, seed=0),
                       lambda m: motions(scen, m), case, VEHICLE, platform, VehicleConfig(), n, [0, 1, 2, 3])
 
 
@@ -268,6 +269,7 @@ def test_lands_on_a_moving_platform_with_mujoco():
 
 def test_hover_thrust_from_the_vehicle_and_gravity_in_the_context():
     heavy = landing.VehicleParams(mass_kg=0.9)
-    ctrl = build_registry().build("controller", "pi", None, case=SIM, n_envs=2, vehicle=heavy, gravity_m_s2=9.81)
+    ctrl = build_registry().build("controller", "pi", None, case=SIM, n_envs=2, vehicle=heavy,
+                                  gravity_m_s2=9.81)
     assert ctrl.inner[2].integral * -2.0 == pytest.approx(np.full(2, 0.9 * 9.81))
     assert make(config=PIConfig(hover_thrust_n=0.0)).inner[2].integral[0] == 0.0

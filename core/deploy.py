@@ -1,0 +1,435 @@
+"""The deploy loop: the evaluation's 2D landing flown through a vehicle I/O, with safety always on.
+
+Semantics match :func:`landing.evaluation.run_trials` (METHOD.md 8.1): the same observer, the
+relative-yaw set-point pi/4 held by the yaw PID, v_z -0.1 m/s held by the v_z PID (the core's
+:class:`landing.pid.PID` with :class:`landing.flight.FlightControllerConfig` gains), a
+controller (a trained agent pair or e.g. the cascaded PI) ticking at its ``rate_hz`` after
+the settle time, touchdown on the collision geometry over the platform square, success iff
+the vehicle centre is within half the platform edge of the platform centre (world x and y).
+The difference is who runs the low level: here the deploy loop computes thrust (N) and yaw
+rate from the PIDs and hands them to the vehicle I/O with the attitude set-point, as a real
+autopilot's SET_ATTITUDE_TARGET needs.
+
+Timing follows the vehicle's own time stamps: every vehicle-state sample updates the
+observer and the PIDs (100 Hz when the link delivers 100 Hz, fewer when it does not); a
+controller tick due at time T runs on the first sample stamped at or after T, before that
+sample is observed, so it sees the samples taken strictly before T, as in the simulation.
+
+Safety (always on):
+* fly box = the case's fly zone (|x|, |y| < x_max) under a ceiling; outside it a position-hold
+  fallback takes over and brings the vehicle back inside by ``reentry_margin_m`` before the
+  controller is reset and handed control again;
+* roll and pitch set-points are clamped to the case's theta_max, thrust to the v_z PID range;
+* a vehicle or platform state older than ``stale_after_s`` or silence from the vehicle for
+  ``link_timeout_s`` stops the loop and commands the failsafe mode (hold or land) at once;
+* leaving the external-control mode (pilot or autopilot took over) ends the loop without
+  sending anything more.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Callable, Protocol, runtime_checkable
+
+import numpy as np
+
+from .artifacts import EpisodeLog, RunDir, write_json
+from .case import TrainingCase, get_case
+from .env import VehicleConfig, _touchdown_kernel
+from .errors import ConfigError
+from .flight import FlightControllerConfig
+from .observer import Observer, ObserverConfig, relative_state
+from .pid import PID
+from .types import HUMMINGBIRD, PlatformGeometry, PlatformState, Setpoints, VehicleIO, VehicleParams, VehicleState
+
+__all__ = ["SafeAction", "DeployConfig", "LinkHealth", "DeployIO", "hold_attitude", "touchdown_test",
+           "vehicle_max_thrust_n", "emulated_vehicle",
+           "fly", "build_controller", "run_deploy", "LOG_FIELDS"]
+
+GRAVITY_M_S2 = 9.81
+
+
+class SafeAction(enum.Enum):
+    """What the autopilot is asked to do when the deploy loop gives up control."""
+
+    HOLD = "hold"  # hover in place (PX4 Hold / ArduPilot LOITER)
+    LAND = "land"  # land where it is (PX4 Land / ArduPilot LAND)
+
+
+@dataclass(frozen=True, kw_only=True)
+class DeployConfig:
+    """Deploy-loop timing and safety limits.
+
+    Attributes:
+        stale_after_s: a vehicle or platform state older than this triggers the failsafe.
+        link_timeout_s: no message at all from the vehicle for this long is a lost link.
+        ceiling_above_start_m: the fly box's ceiling above the case's start height z_init_eval_m.
+        reentry_margin_m: the fallback hands control back only this far inside the fly box.
+        fallback_kp_per_s2, fallback_kd_per_s: position-hold PD of the fallback (m/s^2 per m
+            of position error, per m/s of velocity).
+        failsafe: what the autopilot is asked to do on a stale state, a lost link or a timeout.
+        t_max_s: episode length (None: the case's t_max_eval_s, 23 s).
+        poll_s: longest wait between two safety checks when no sample arrives.
+        status_every_s: wall time between two status callbacks.
+    """
+
+    stale_after_s: float = 0.5
+    link_timeout_s: float = 0.5
+    ceiling_above_start_m: float = 1.5
+    reentry_margin_m: float = 0.5
+    fallback_kp_per_s2: float = 1.0
+    fallback_kd_per_s: float = 1.6
+    failsafe: SafeAction = SafeAction.HOLD
+    t_max_s: float | None = None
+    poll_s: float = 0.02
+    status_every_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        for key in ("stale_after_s", "link_timeout_s", "ceiling_above_start_m", "fallback_kp_per_s2",
+                    "fallback_kd_per_s", "poll_s", "status_every_s"):
+            value = getattr(self, key)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ConfigError(f"deploy: {key} = {value!r} must be a finite number > 0")
+        if not (math.isfinite(self.reentry_margin_m) and self.reentry_margin_m >= 0):
+            raise ConfigError(f"deploy: reentry_margin_m = {self.reentry_margin_m!r} must be >= 0")
+        if self.t_max_s is not None and not self.t_max_s > 0:
+            raise ConfigError(f"deploy: t_max_s = {self.t_max_s!r} must be > 0 (or None for the case's)")
+        if self.stale_after_s + self.poll_s > 1.0:
+            raise ConfigError("deploy: stale_after_s + poll_s must stay within 1 s, the failsafe reaction bound")
+
+
+@dataclass
+class LinkHealth:
+    """What a vehicle I/O knows about its link (ages in vehicle-clock seconds)."""
+
+    vehicle_age_s: float
+    platform_age_s: float
+    link_age_s: float
+    in_control: bool
+    mode: str
+    armed: bool
+    rx_errors: int = 0
+    rejected: int = 0
+
+
+@runtime_checkable
+class DeployIO(VehicleIO, Protocol):
+    """A :class:`landing.VehicleIO` the deploy loop can fly: the link's life cycle and health.
+
+    ``write`` receives set-points whose ``thrust_n`` (N) and ``yaw_rate_rad_s`` (body FLU)
+    are always given; roll and pitch are the RotorS angles of :class:`landing.Setpoints`.
+    """
+
+    def start(self) -> None:
+        """Connect, check the vehicle and hand control to the loop; raises LinkError with a fix hint."""
+
+    def now(self) -> float:
+        """The vehicle clock (s), monotonic."""
+
+    def poll(self, timeout_s: float) -> bool:
+        """Serve the link until a new vehicle-state sample arrives (True) or ``timeout_s`` passes."""
+
+    def health(self) -> LinkHealth: ...
+
+    def failsafe(self, action: SafeAction) -> str:
+        """Stop streaming set-points and ask the autopilot for ``action``; returns what happened."""
+
+    def finish(self) -> str:
+        """After touchdown: cut the thrust and disarm (or land); returns what happened."""
+
+
+def hold_attitude(target_m: np.ndarray, position_m: np.ndarray, velocity_m_s: np.ndarray, yaw_rad: np.ndarray,
+                  theta_max_rad: float, kp_per_s2: float, kd_per_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """Roll and pitch (RotorS convention, (N,)) of a horizontal position-hold PD toward ``target_m``.
+
+    The PD's world acceleration is rotated into the stability frame; pitch tilts thrust toward
+    +x_s, positive roll toward -y_s (R = Rz Rx(roll) Ry(pitch)). Clamped to +-theta_max.
+    """
+    acc = kp_per_s2 * (np.asarray(target_m)[:, :2] - position_m[:, :2]) - kd_per_s * velocity_m_s[:, :2]
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    ax, ay = c * acc[:, 0] + s * acc[:, 1], -s * acc[:, 0] + c * acc[:, 1]
+    pitch = np.clip(np.arctan(ax / GRAVITY_M_S2), -theta_max_rad, theta_max_rad)
+    roll = np.clip(-np.arctan(ay / GRAVITY_M_S2), -theta_max_rad, theta_max_rad)
+    return roll, pitch
+
+
+def touchdown_test(vehicle: VehicleState, platform: PlatformState, params: VehicleParams,
+                   geometry: PlatformGeometry, tolerance_m: float = VehicleConfig().touchdown_tolerance_m) -> np.ndarray:
+    """(N,) bool: the simulator's touchdown test (landing.env) on measured states: a point of the
+    collision geometry (box corner or lowest rotor-rim point) at or below the platform top
+    (+ tolerance) while over the platform square."""
+    return _touchdown_kernel(np.ascontiguousarray(vehicle.position_m, dtype=float),
+                             np.ascontiguousarray(vehicle.quaternion_wxyz, dtype=float),
+                             np.ascontiguousarray(platform.position_m, dtype=float), geometry.size_xy_m / 2,
+                             geometry.top_height_m, float(tolerance_m),
+                             np.asarray(params.collision_box_m, dtype=float) / 2, params.rotor_positions_body_m,
+                             params.rotor_radius_m)
+
+
+LOG_FIELDS = ("t_s", "stamp_s", "vehicle_x_m", "vehicle_y_m", "vehicle_z_m", "platform_x_m", "platform_y_m",
+              "platform_z_m", "roll_sp_rad", "pitch_sp_rad", "v_z_sp_m_s", "yaw_rel_sp_rad", "thrust_sp_n",
+              "yaw_rate_sp_rad_s", "mode", "in_control", "fallback", "stale_vehicle", "stale_platform",
+              "link_lost", "touchdown")
+
+
+class _FlyBox:
+    """The fly zone as a safety box with a hysteresis: exit at the wall, re-entry well inside."""
+
+    def __init__(self, case: TrainingCase, config: DeployConfig) -> None:
+        self.half, self.margin = case.x_max_m, config.reentry_margin_m
+        self.ceiling = case.z_init_eval_m + config.ceiling_above_start_m
+        self.active = False
+
+    def outside(self, p: np.ndarray) -> bool:
+        return bool(abs(p[0]) >= self.half or abs(p[1]) >= self.half or p[2] >= self.ceiling)
+
+    def back_inside(self, p: np.ndarray) -> bool:
+        inner = self.half - self.margin
+        return bool(abs(p[0]) <= inner and abs(p[1]) <= inner and p[2] <= self.ceiling - self.margin)
+
+    def target(self, p: np.ndarray) -> np.ndarray:
+        inner = max(self.half - 2 * self.margin, 0.0)
+        return np.array([[np.clip(p[0], -inner, inner), np.clip(p[1], -inner, inner), p[2]]])
+
+
+def fly(io: DeployIO, controller: Any, case: TrainingCase, *, config: DeployConfig = DeployConfig(),
+        vehicle: VehicleParams = HUMMINGBIRD, observer: ObserverConfig = ObserverConfig(),
+        log: EpisodeLog | None = None, on_status: Callable[[dict[str, Any]], None] | None = None,
+        gravity_m_s2: float = VehicleConfig().gravity_m_s2) -> dict[str, Any]:
+    """Fly one landing through ``io`` (already constructed; started here). Returns the summary."""
+    geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
+    one = np.ones(1, dtype=bool)
+    gains = FlightControllerConfig()
+    vz_pid, yaw_pid = PID(gains.v_z, 1), PID(gains.yaw, 1)
+    hover_n = vehicle.mass_kg * gravity_m_s2
+    vz_pid.reset(integral=hover_n / gains.v_z.ki)  # start at hover, as the simulation does (A23)
+    obs = Observer(observer, 1, np.random.default_rng(0))
+    obs.reset(one)
+    controller.reset(one)
+    box = _FlyBox(case, config)
+    theta = case.theta_max_rad
+    t_max = config.t_max_s if config.t_max_s is not None else case.t_max_eval_s
+    sp = Setpoints.hold(1, case.v_z_ref_m_s, case.eval_yaw_rel_rad)
+    events: list[dict[str, Any]] = []
+    io.start()
+    t0 = prev = None
+    tick_dt = 1.0 / controller.rate_hz
+    next_tick = 0.0
+    settle = max(1, int(round(VehicleConfig().settle_s * controller.rate_hz)))
+    end, touch, samples, last_status = None, None, 0, 0.0
+    rates: deque[float] = deque(maxlen=200)
+    last_wall_sample = io.now()
+    vs = ps = None
+    last_sp = Setpoints(sp.roll_rad, sp.pitch_rad, sp.v_z_m_s, sp.yaw_rel_rad, thrust_n=np.array([hover_n]),
+                        yaw_rate_rad_s=np.zeros(1))
+    try:
+        while end is None:
+            got = io.poll(config.poll_s)
+            h = io.health()
+            clock = (prev if prev is not None else 0.0) + (io.now() - last_wall_sample)
+            fault = [k for k, bad in (("stale_vehicle", h.vehicle_age_s > config.stale_after_s),
+                                      ("stale_platform", h.platform_age_s > config.stale_after_s),
+                                      ("link_lost", h.link_age_s > config.link_timeout_s)) if bad]
+            if fault or not h.in_control:
+                kind = fault[0] if fault else "takeover"
+                detail = (f"{kind}: vehicle state {h.vehicle_age_s:.2f} s old, platform {h.platform_age_s:.2f} s, "
+                          f"link {h.link_age_s:.2f} s" if fault else f"vehicle left external control (mode {h.mode})")
+                events.append({"kind": kind, "t_s": clock - (t0 or 0.0), "stamp_s": clock, "detail": detail})
+                if fault:
+                    events[-1]["action"] = io.failsafe(config.failsafe)
+                if log is not None and vs is not None:  # the last known state, with the flags that ended the flight
+                    log.append(_row(clock - (t0 or 0.0), clock, vs, ps, last_sp, h, box.active, False,
+                                    {k: 1 for k in fault}))
+                end = "failsafe" if fault else "takeover"
+                break
+            if not got:
+                continue
+            vs, ps, stamp = io.read()
+            last_wall_sample = io.now()
+            if t0 is None:
+                t0 = stamp
+                next_tick = t0 + settle * tick_dt
+            dt = 0.01 if prev is None else float(np.clip(stamp - prev, 1e-3, 0.1))
+            if prev is not None and stamp <= prev:
+                continue  # a repeated or reordered sample carries nothing new
+            prev = stamp
+            samples += 1
+            rates.append(stamp)
+            pos = vs.position_m[0]
+            # controller ticks due now see the samples before this one (the simulation's order)
+            while stamp >= next_tick - 1e-6:
+                if not box.active:
+                    sp = controller(obs.latest, sp)
+                next_tick += tick_dt
+            p, v, yaw = relative_state(vs, ps)
+            obs.sample(p, v, yaw, stamp - t0)
+            if box.active and box.back_inside(pos):
+                box.active = False
+                controller.reset(one)
+                events.append({"kind": "fly_box_reentry", "t_s": stamp - t0, "stamp_s": stamp,
+                               "detail": "back inside the fly box; control handed back to the controller"})
+            elif not box.active and box.outside(pos):
+                box.active = True
+                events.append({"kind": "fly_box", "t_s": stamp - t0, "stamp_s": stamp,
+                               "detail": f"left the fly box at ({pos[0]:.2f}, {pos[1]:.2f}, {pos[2]:.2f}) m; "
+                                         f"fallback position hold"})
+            roll, pitch = np.clip(sp.roll_rad, -theta, theta), np.clip(sp.pitch_rad, -theta, theta)
+            v_z_ref, thrust_over = sp.v_z_m_s, sp.thrust_n
+            if box.active:
+                roll, pitch = hold_attitude(box.target(pos), vs.position_m, vs.velocity_m_s, yaw, theta,
+                                            config.fallback_kp_per_s2, config.fallback_kd_per_s)
+                v_z_ref, thrust_over = np.array([-0.3 if pos[2] >= box.ceiling else 0.0]), None
+            thrust = vz_pid(v_z_ref - (-v[:, 2]), dt)
+            yaw_rate = yaw_pid(sp.yaw_rel_rad - yaw, dt)
+            if thrust_over is not None and np.isfinite(thrust_over[0]):
+                thrust = np.clip(thrust_over, 0.0, vehicle_max_thrust_n(vehicle))
+            last_sp = Setpoints(roll, pitch, v_z_ref, sp.yaw_rel_rad, thrust_n=thrust, yaw_rate_rad_s=yaw_rate)
+            io.write(last_sp)
+            td = bool(touchdown_test(vs, ps, vehicle, geometry)[0])
+            if td:
+                err = vs.position_m[0, :2] - ps.position_m[0, :2]
+                touch = {"t_s": stamp - t0, "error_xy_m": err, "rel_speed_m_s": float(np.linalg.norm(v[0]))}
+                end = "touchdown"
+            elif pos[2] < case.h_min_eval_m:
+                end = "missed_platform"
+            elif stamp - t0 >= t_max:
+                end = "timeout"
+            if log is not None:
+                log.append(_row(stamp - t0, stamp, vs, ps, last_sp, h, box.active, td, {}))
+            now_wall = time.monotonic()
+            if on_status is not None and (now_wall - last_status >= config.status_every_s or end is not None):
+                last_status = now_wall
+                span = rates[-1] - rates[0] if len(rates) > 1 else 0.0
+                on_status({"t_s": stamp - t0, "mode": h.mode, "height_m": float(pos[2]),
+                           "error_xy_m": float(np.linalg.norm(pos[:2] - ps.position_m[0, :2])),
+                           "state_rate_hz": (len(rates) - 1) / span if span > 0 else 0.0,
+                           "fallback": box.active, "events": len(events), "end": end})
+    except KeyboardInterrupt:  # the operator stopped the flight: hand control back, keep the record
+        events.append({"kind": "interrupted", "t_s": None, "stamp_s": None, "detail": "stopped by the user",
+                       "action": io.failsafe(config.failsafe)})
+        end = "interrupted"
+    finally:
+        if log is not None:
+            log.flush()
+    if end == "touchdown":
+        events.append({"kind": "finish", "t_s": touch["t_s"], "stamp_s": None, "detail": io.finish()})
+    elif end in ("timeout", "missed_platform"):
+        action = SafeAction.LAND if end == "missed_platform" else config.failsafe
+        events.append({"kind": end, "t_s": None, "stamp_s": None, "detail": io.failsafe(action)})
+    h = io.health()
+    inside = touch is not None and bool(np.all(np.abs(touch["error_xy_m"]) <= geometry.size_xy_m / 2))
+    span = rates[-1] - rates[0] if len(rates) > 1 else 0.0
+    return {
+        "success": inside, "touchdown": touch is not None, "end": end,
+        "touchdown_error_m": float(np.linalg.norm(touch["error_xy_m"])) if touch else None,
+        "time_to_touchdown_s": touch["t_s"] if touch else None,
+        "touchdown_rel_speed_m_s": touch["rel_speed_m_s"] if touch else None,
+        "failsafe_events": [e for e in events if e["kind"] not in ("finish", "timeout", "missed_platform")],
+        "events": events, "samples": samples, "state_rate_hz": (len(rates) - 1) / span if span > 0 else None,
+        "final_mode": h.mode, "rx_errors": h.rx_errors, "rejected": h.rejected,
+        "vehicle_final_position_m": vs.position_m[0].tolist() if vs is not None else None,
+    }
+
+
+def vehicle_max_thrust_n(vehicle: VehicleParams) -> float:
+    """Total thrust at the maximum rotor speed: n k_f omega_max^2 (24.0 N for the Hummingbird)."""
+    return len(vehicle.rotor_angles_rad) * vehicle.rotor_force_constant_n_s2 * vehicle.max_rotor_speed_rad_s ** 2
+
+
+def _row(t: float, stamp: float, vs: VehicleState, ps: PlatformState, sp: Setpoints, h: LinkHealth,
+         fallback: bool, td: bool, flags: dict[str, int]) -> dict[str, Any]:
+    p, q = vs.position_m[0], ps.position_m[0]
+    roll, pitch, v_z, yaw_rel, thrust, yaw_rate = (sp.roll_rad, sp.pitch_rad, sp.v_z_m_s, sp.yaw_rel_rad,
+                                                   sp.thrust_n, sp.yaw_rate_rad_s)
+    return {"t_s": f"{t:.4f}", "stamp_s": f"{stamp:.4f}", "vehicle_x_m": f"{p[0]:.5f}", "vehicle_y_m": f"{p[1]:.5f}",
+            "vehicle_z_m": f"{p[2]:.5f}", "platform_x_m": f"{q[0]:.5f}", "platform_y_m": f"{q[1]:.5f}",
+            "platform_z_m": f"{q[2]:.5f}", "roll_sp_rad": f"{roll[0]:.5f}", "pitch_sp_rad": f"{pitch[0]:.5f}",
+            "v_z_sp_m_s": f"{v_z[0]:.3f}", "yaw_rel_sp_rad": f"{yaw_rel[0]:.4f}", "thrust_sp_n": f"{thrust[0]:.4f}",
+            "yaw_rate_sp_rad_s": f"{yaw_rate[0]:.4f}", "mode": h.mode, "in_control": int(h.in_control),
+            "fallback": int(fallback), "stale_vehicle": flags.get("stale_vehicle", 0),
+            "stale_platform": flags.get("stale_platform", 0), "link_lost": flags.get("link_lost", 0),
+            "touchdown": int(td)}
+
+
+def build_controller(registry: Any, run_dir: str | Path | None, controller: str | None,
+                     case_name: str | None) -> tuple[Any, TrainingCase, str, ObserverConfig]:
+    """A trained agent pair (``run_dir``) or a registered controller (``controller``), for one vehicle."""
+    if (run_dir is None) == (controller is None):
+        raise ConfigError("deploy needs exactly one of a run folder (a trained agent) or --controller NAME")
+    if run_dir is not None:
+        from .evaluation import AgentController
+        from .run import load_agent
+
+        cfg, disc, agent, seed = load_agent(registry, Path(run_dir))
+        if case_name and case_name != cfg.case.name:
+            raise ConfigError(f"{run_dir} was trained for case {cfg.case.name}, not {case_name}; drop --case")
+        # the observer as trained, minus what emulated the real world (noise, rate drops)
+        obs = replace(cfg.vehicle.observer, noise_position_m=0.0, noise_velocity_m_s=0.0, drop_probability=0.0)
+        return AgentController(agent, disc, cfg.case, 1), cfg.case, f"{Path(run_dir).name} (seed {seed})", obs
+    from .case import DEFAULT_CASE
+
+    case = get_case(case_name or DEFAULT_CASE)
+    ctrl = registry.build("controller", controller, None, case=case, n_envs=1, vehicle=HUMMINGBIRD)
+    return ctrl, case, str(controller), ObserverConfig()
+
+
+def run_deploy(registry: Any, *, io_name: str, io_config: Any = None, connect: str | None = None,
+               run_dir: str | Path | None = None, controller: str | None = None, case_name: str | None = None,
+               out: str | Path, config: DeployConfig = DeployConfig(),
+               on_status: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """Build the controller and the vehicle I/O from the registry, fly, write the run folder.
+
+    The folder gets ``flight.csv`` (one row per vehicle-state sample, ENU positions, set-points,
+    mode and safety flags) and ``deploy.json`` (the summary). Returns the summary.
+    """
+    from .run import provenance
+
+    ctrl, case, label, obs = build_controller(registry, run_dir, controller, case_name)
+    geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
+    io = registry.build("vehicle_io", io_name, io_config, case=case, connect=connect, registry=registry,
+                        vehicle=HUMMINGBIRD, platform=geometry)
+    rd = RunDir(out, create=True)
+    log = EpisodeLog(rd.path / "flight.csv", LOG_FIELDS)
+    try:
+        summary = fly(io, ctrl, case, config=config, observer=obs, log=log, on_status=on_status)
+    finally:
+        log.close()
+        io.close()
+    summary = {**summary, "controller": label, "io": io_name, "connect": connect, "case": case.name,
+               "run_dir": str(rd.path), **provenance()}
+    write_json(rd.path / "deploy.json", summary)
+    return summary
+
+
+def emulated_vehicle(registry: Any, *, simulator: str, platform: str, case: TrainingCase, seed: int,
+                     start_m: tuple[float, float, float] | None = None, vehicle: VehicleParams = HUMMINGBIRD,
+                     config: VehicleConfig = VehicleConfig()) -> tuple[Any, np.ndarray]:
+    """One simulated vehicle (simulator + platform motion from the registry) reset at its start.
+
+    The shared back end of the ``sim`` vehicle I/O and the MAVLink SITL. ``start_m`` None draws
+    x0, y0 ~ U(-x_max, x_max) from ``seed`` at the case's z_init_eval_m, as the evaluation does;
+    the platform phase comes from ``seed`` too. Returns the vehicle and the (1, 3) start.
+    """
+    from .env import SimulatedVehicle
+
+    geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
+    sim = registry.build("simulator", simulator, None, n_envs=1, vehicle=vehicle, platform=geometry,
+                         timestep_s=config.timestep_s, gravity_m_s2=config.gravity_m_s2, seed=seed)
+    motion = registry.build("platform_motion", platform, None, n_envs=1, case=case,
+                            rng=np.random.default_rng(seed))
+    veh = SimulatedVehicle(sim, motion, vehicle=vehicle, platform=geometry, agent_rate_hz=config.sensing_rate_hz,
+                           config=config, seed=seed)
+    if start_m is None:
+        xy = np.random.default_rng([seed, 7]).uniform(-case.x_max_m, case.x_max_m, 2)
+        start = np.array([[xy[0], xy[1], case.z_init_eval_m]])
+    else:
+        if len(start_m) != 3 or not all(math.isfinite(float(c)) for c in start_m):
+            raise ConfigError(f"start_m = {start_m!r} must be three finite numbers x, y, z (m, ENU)")
+        start = np.asarray(start_m, dtype=float).reshape(1, 3)
+    veh.reset(np.ones(1, dtype=bool), start, 0.0, Setpoints.hold(1, 0.0, 0.0))
+    return veh, start

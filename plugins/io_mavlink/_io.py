@@ -1,0 +1,431 @@
+"""The ``mavlink`` vehicle I/O: a real (or SITL) autopilot as a :class:`landing.deploy.DeployIO`.
+
+Reads the vehicle state from LOCAL_POSITION_NED + ATTITUDE (or ODOMETRY) of the vehicle's
+system and component, the platform state from a second MAVLink system (its
+LOCAL_POSITION_NED) or from LANDING_TARGET, and sends the deploy loop's set-points as
+SET_ATTITUDE_TARGET. Everything from other ids, non-finite values and undecodable frames is
+counted and ignored. All frame conversions are :mod:`landing.frames`.
+
+Clock: ``now()`` is wall time since the link opened times ``time_scale`` (1 for a real
+vehicle; K for a SITL running K times faster), so ages and timeouts are in vehicle seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from landing import LinkError, PlatformState, Setpoints, VehicleState
+from landing.deploy import LinkHealth, SafeAction
+from landing.frames import (euler_zyx_to_quat, frd_to_flu, flu_to_frd, ned_to_enu, quat_enu_flu_to_ned_frd,
+                            quat_ned_frd_to_enu_flu, rotors_to_quat)
+from landing.rotation import rotate, yaw_of
+
+from ._autopilot import GUID_OPTIONS_THRUST_BIT, Autopilot, Mode, Rules, rules_for, thrust_to_unit
+from ._link import Link
+
+__all__ = ["MavlinkIO"]
+
+MSG_LOCAL_POSITION_NED, MSG_ATTITUDE, MSG_ATTITUDE_TARGET, MSG_LANDING_TARGET, MSG_ODOMETRY = 32, 30, 83, 149, 331
+CMD_SET_MODE, CMD_ARM, CMD_MESSAGE_INTERVAL = 176, 400, 511
+FRAME_LOCAL_NED, FRAME_BODY_FRD, FRAME_LOCAL_FRD = 1, 12, 20
+ACCEPTED = 0
+_RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed", 5: "in progress"}
+
+
+def _finite(*values: Any) -> bool:
+    try:
+        return all(math.isfinite(float(v)) and abs(float(v)) < 1e6 for v in values)
+    except (TypeError, ValueError):
+        return False
+
+
+class MavlinkIO:
+    """One vehicle and its platform over MAVLink 2 (see the module docstring)."""
+
+    def __init__(self, config: Any, *, connect: str, max_thrust_n: float, hover_thrust_n: float,
+                 platform_top_m: float) -> None:
+        self.cfg, self.url = config, connect
+        self.max_thrust_n, self.hover_thrust_n, self.platform_top_m = max_thrust_n, hover_thrust_n, platform_top_m
+        self.time_scale = float(config.time_scale)
+        self.vehicle_id = (config.vehicle_sysid, config.vehicle_compid)
+        self.platform_id = (config.platform_sysid, config.platform_compid)
+        self.link: Link | None = None
+        self.platform_link: Link | None = None
+        self.rules: Rules | None = None
+        self._t0 = time.monotonic()
+        self._rx: dict[str, float] = {}  # last receipt (vehicle clock) per kind
+        self._pos = self._vel = self._q = self._omega = None
+        self._stamp = -math.inf
+        self._plat_pos = self._plat_vel = None
+        self._lt_prev: tuple[float, np.ndarray] | None = None
+        self._new = False
+        self.mode, self.mode_name, self.armed = Mode.OTHER, "unknown", False
+        self._in_control = False
+        self._control_since = math.inf
+        self._acks: dict[tuple[int, int], int] = {}
+        self.params: dict[str, float] = {}
+        self.texts: list[str] = []
+        self.rejected = 0
+        self.other_heartbeats: set[tuple[int, int]] = set()
+        self.seen_autopilot: str | None = None
+        self._streaming = False
+        self._sp: tuple[list[float], float, float] | None = None  # q (NED/FRD), thrust 0..1, yaw rate FRD
+        self._last_sp_sent = self._last_hb_sent = -math.inf
+        self._confirmation = 0
+
+    # ------------------------------------------------------------------ plumbing
+    def now(self) -> float:
+        return (time.monotonic() - self._t0) * self.time_scale
+
+    def open(self) -> None:
+        """Open the link(s) without talking to anyone yet (tests fuzz this state)."""
+        if self.link is not None:
+            return
+        from ._link import parse_key
+
+        key = parse_key(self.cfg.signing_key_hex)
+        self.link = Link(self.url, sysid=self.cfg.source_sysid, compid=self.cfg.source_compid, key=key)
+        if self.cfg.platform_connect:
+            self.platform_link = Link(self.cfg.platform_connect, sysid=self.cfg.source_sysid,
+                                      compid=self.cfg.source_compid, key=key)
+
+    def _links(self) -> list[Link]:
+        return [lk for lk in (self.link, self.platform_link) if lk is not None]
+
+    def _serve(self, wait_s: float) -> None:
+        """Send what is due (GCS heartbeat, set-point stream), then take in all waiting messages."""
+        now = self.now()
+        if now - self._last_hb_sent >= 1.0:
+            self._last_hb_sent = now
+            for lk in self._links():
+                lk.mav.heartbeat_send(6, 8, 0, 0, 4)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, ACTIVE
+        if self._streaming and self._sp is not None and now - self._last_sp_sent >= 1.0 / self.cfg.setpoint_rate_hz:
+            self._send_setpoint()
+        for lk in self._links():
+            for msg in lk.drain():
+                self._handle(msg, lk is self.platform_link)
+        if wait_s > 0 and not self._new:
+            self.link.wait(wait_s / self.time_scale)
+            for lk in self._links():
+                for msg in lk.drain():
+                    self._handle(msg, lk is self.platform_link)
+
+    def _handle(self, msg: Any, from_platform_link: bool) -> None:
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        kind = msg.get_type()
+        now = self.now()
+        if kind == "COMMAND_ACK" and src in (self.vehicle_id, self.platform_id):
+            if getattr(msg, "target_system", 0) in (0, self.cfg.source_sysid):
+                self._acks[(src[0], msg.command)] = msg.result
+        if src == self.vehicle_id and not from_platform_link:
+            self._rx["link"] = now
+            self._vehicle_message(kind, msg, now)
+        elif src == self.platform_id:
+            self._platform_message(kind, msg, now)
+        else:
+            if kind == "HEARTBEAT" and getattr(msg, "type", 6) != 6:
+                self.other_heartbeats.add(src)
+            self.rejected += 1
+
+    def _vehicle_message(self, kind: str, m: Any, now: float) -> None:
+        if kind == "HEARTBEAT":
+            rules = self.rules or rules_for(m.autopilot)
+            if rules is None:
+                self.rejected += 1
+                return
+            self.seen_autopilot = rules.autopilot.value
+            if self.rules is None and self.cfg.autopilot in ("auto", rules.autopilot.value):
+                self.rules = rules
+            if self.rules is not rules:
+                self.rejected += 1
+                return
+            self.mode, self.mode_name = rules.decode(m.custom_mode)
+            self.armed = bool(m.base_mode & 128)
+            self._rx["heartbeat"] = now
+            if self._in_control and now > self._control_since and (self.mode is not Mode.EXTERNAL or not self.armed):
+                self._in_control = False  # a pilot or the autopilot's failsafe took over
+        elif kind == "LOCAL_POSITION_NED":
+            if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
+                self.rejected += 1
+                return
+            if self.cfg.use_odometry and "odometry" in self._rx:
+                return
+            self._pos, self._vel = ned_to_enu([m.x, m.y, m.z]), ned_to_enu([m.vx, m.vy, m.vz])
+            self._sample(m.time_boot_ms / 1000.0, now)
+        elif kind == "ATTITUDE":
+            if not _finite(m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed):
+                self.rejected += 1
+                return
+            self._q = quat_ned_frd_to_enu_flu(euler_zyx_to_quat(m.roll, m.pitch, m.yaw))
+            self._omega = frd_to_flu([m.rollspeed, m.pitchspeed, m.yawspeed])
+            self._rx["attitude"] = now
+        elif kind == "ODOMETRY" and self.cfg.use_odometry:
+            self._odometry(m, now)
+        elif kind == "PARAM_VALUE":
+            if _finite(m.param_value):
+                self.params[str(m.param_id)] = float(m.param_value)
+        elif kind == "STATUSTEXT":
+            self.texts = (self.texts + [str(m.text)])[-5:]
+
+    def _odometry(self, m: Any, now: float) -> None:
+        q = np.asarray(m.q, dtype=float)
+        if (m.frame_id not in (FRAME_LOCAL_NED, FRAME_LOCAL_FRD) or not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz, *q)
+                or not 0.5 < np.linalg.norm(q) < 1.5):
+            self.rejected += 1
+            return
+        q_enu = quat_ned_frd_to_enu_flu(q / np.linalg.norm(q))
+        vel = np.array([m.vx, m.vy, m.vz])
+        # PX4 sends the twist in the body frame (child_frame_id BODY_FRD); others in the local frame
+        vel_enu = rotate(q_enu, frd_to_flu(vel)) if m.child_frame_id == FRAME_BODY_FRD else ned_to_enu(vel)
+        self._pos, self._vel, self._q = ned_to_enu([m.x, m.y, m.z]), vel_enu, q_enu
+        self._omega = frd_to_flu([m.rollspeed, m.pitchspeed, m.yawspeed])
+        self._rx["attitude"] = self._rx["odometry"] = now
+        self._sample(m.time_usec / 1e6, now)
+
+    def _sample(self, stamp: float, now: float) -> None:
+        self._rx["position"] = now
+        if self._q is not None and stamp > self._stamp:
+            self._stamp = stamp
+            self._new = True
+
+    def _platform_message(self, kind: str, m: Any, now: float) -> None:
+        source = self.cfg.platform_source
+        if kind == "LOCAL_POSITION_NED" and source == "system":
+            if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
+                self.rejected += 1
+                return
+            self._plat_pos, self._plat_vel = ned_to_enu([m.x, m.y, m.z]), ned_to_enu([m.vx, m.vy, m.vz])
+            self._rx["platform"] = now
+        elif kind == "LANDING_TARGET" and source == "landing_target":
+            if m.frame != FRAME_LOCAL_NED or m.position_valid != 1 or not _finite(m.x, m.y, m.z):
+                self.rejected += 1
+                return
+            # LANDING_TARGET locates the deck; the project's platform origin is on the ground below it
+            pos = ned_to_enu([m.x, m.y, m.z]) - np.array([0.0, 0.0, self.platform_top_m])
+            t = m.time_usec / 1e6 if m.time_usec else now
+            if self._lt_prev is not None and t > self._lt_prev[0]:
+                raw = (pos - self._lt_prev[1]) / (t - self._lt_prev[0])
+                a = min(1.0, (t - self._lt_prev[0]) / 0.05)  # 50 ms first-order filter of the difference
+                self._plat_vel = raw if self._plat_vel is None else (1 - a) * self._plat_vel + a * raw
+            self._lt_prev = (t, pos)
+            self._plat_pos = pos
+            if self._plat_vel is not None:
+                self._rx["platform"] = now
+        else:
+            self.rejected += 0 if kind in ("HEARTBEAT", "COMMAND_ACK", "LOCAL_POSITION_NED") else 1
+
+    # ------------------------------------------------------------------ commands and params
+    def _command(self, target: tuple[int, int], command: int, *params: float, attempts: int | None = None) -> int | None:
+        """COMMAND_LONG with retries until its COMMAND_ACK; the result, or None without an answer."""
+        p = list(params) + [0.0] * (7 - len(params))
+        key = (target[0], command)
+        for attempt in range(attempts or self.cfg.command_retries):
+            self._acks.pop(key, None)
+            self.link.mav.command_long_send(target[0], target[1], command, attempt, *p)
+            deadline = self.now() + self.cfg.ack_timeout_s
+            while self.now() < deadline:
+                self._serve(min(0.02, deadline - self.now()))
+                if key in self._acks:
+                    return self._acks[key]
+        return None
+
+    def _param(self, name: str) -> float | None:
+        for _ in range(self.cfg.command_retries):
+            self.params.pop(name, None)
+            self.link.mav.param_request_read_send(*self.vehicle_id, name.encode(), -1)
+            deadline = self.now() + self.cfg.ack_timeout_s
+            while self.now() < deadline:
+                self._serve(0.02)
+                if name in self.params:
+                    return self.params[name]
+        return None
+
+    def _set_param(self, name: str, value: float) -> bool:
+        for _ in range(self.cfg.command_retries):
+            self.params.pop(name, None)
+            self.link.mav.param_set_send(*self.vehicle_id, name.encode(), float(value), 6)  # MAV_PARAM_TYPE_INT32
+            deadline = self.now() + self.cfg.ack_timeout_s
+            while self.now() < deadline:
+                self._serve(0.02)
+                if name in self.params:
+                    return self.params[name] == float(value)
+        return False
+
+    def _wait(self, what: str, ok: Any, timeout_s: float) -> None:
+        deadline = self.now() + timeout_s
+        while not ok():
+            if self.now() > deadline:
+                raise LinkError(what)
+            self._serve(0.02)
+
+    # ------------------------------------------------------------------ DeployIO
+    def start(self) -> None:
+        """Heartbeat, autopilot rules, streams, states, armed, pre-stream, external-control mode."""
+        self.open()
+        cfg = self.cfg
+        self._wait(self._no_heartbeat_hint(), lambda: "heartbeat" in self._rx and self.rules is not None,
+                   cfg.heartbeat_timeout_s)
+        rules = self.rules
+        if rules.autopilot is Autopilot.ARDUPILOT:
+            self._check_guid_options()
+        self._request_streams()
+        self._wait(f"no vehicle state (LOCAL_POSITION_NED and ATTITUDE) from system {self.vehicle_id[0]} within "
+                   f"{cfg.state_timeout_s:g} s; the autopilot needs a local position estimate (GPS, mocap or "
+                   f"vision) and must stream these messages (PX4: `mavlink stream`, ArduPilot: SRn_POSITION, "
+                   f"SRn_EXTRA1)", lambda: self._new, cfg.state_timeout_s)
+        self._wait(f"no platform state ({'LANDING_TARGET' if cfg.platform_source == 'landing_target' else 'LOCAL_POSITION_NED'}"
+                   f" from system {self.platform_id[0]} component {self.platform_id[1]}) within {cfg.state_timeout_s:g}"
+                   f" s; check platform_sysid / platform_source and that the platform streams its position",
+                   lambda: "platform" in self._rx, cfg.state_timeout_s)
+        if not self.armed:
+            raise LinkError(f"the vehicle is disarmed (mode {self.mode_name}); take off, hold at the start point, "
+                            f"then run deploy (it never arms or takes off by itself)")
+        # set-points must already stream when the switch is requested (PX4: > 2 Hz for > 1 s)
+        self.write(Setpoints(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1),
+                             thrust_n=np.full(1, self.hover_thrust_n), yaw_rate_rad_s=np.zeros(1)))
+        end = self.now() + max(cfg.prestream_s, rules.prestream_s + 0.2)
+        while self.now() < end:
+            self._serve(0.02)
+        self._control_since = self.now()
+        result = self._command(self.vehicle_id, CMD_SET_MODE, *rules.set_mode_params(Mode.EXTERNAL))
+        if result != ACCEPTED:
+            self._streaming = False
+            said = f"; the autopilot said: {self.texts[-1]}" if self.texts else ""
+            raise LinkError(f"the autopilot did not enter {rules.name(rules.custom_mode(Mode.EXTERNAL))} "
+                            f"({_RESULTS.get(result, 'no answer')}){said}; check that the mode is enabled and "
+                            f"that nothing (RC, geofence, estimator) blocks it")
+        self._in_control = True
+        self._new = False
+        self._wait("no vehicle state after the mode switch", lambda: self._new, cfg.state_timeout_s)
+
+    def _no_heartbeat_hint(self) -> str:
+        hint = (f"no heartbeat from system {self.vehicle_id[0]} component {self.vehicle_id[1]} on {self.url} within "
+                f"{self.cfg.heartbeat_timeout_s:g} s; check the connection string (udpin: listens, udpout: sends "
+                f"first, tcp:, or /dev/ttyUSB0,921600), that the autopilot streams MAVLink there (PX4: mavlink "
+                f"start / MAV_n_CONFIG, ArduPilot: SERIALn_PROTOCOL = 2) and the baud rate")
+        if self.seen_autopilot and self.rules is None:
+            hint += (f"; the vehicle runs {self.seen_autopilot}, not {self.cfg.autopilot}: set autopilot = "
+                     f"\"{self.seen_autopilot}\" or \"auto\"")
+        if self.other_heartbeats:
+            hint += f"; heard heartbeats from (system, component) {sorted(self.other_heartbeats)}: set vehicle_sysid"
+        bad = sum(lk.bad_signatures for lk in self._links())
+        if bad:
+            hint += f"; {bad} frames failed the signature check: the signing keys differ"
+        elif self.link is not None and self.link.rx_errors:
+            hint += f"; {self.link.rx_errors} undecodable frames (unsigned frames are dropped when signing is on)"
+        return hint
+
+    def _check_guid_options(self) -> None:
+        value = self._param("GUID_OPTIONS")
+        if value is None:
+            raise LinkError("ArduPilot did not answer the GUID_OPTIONS parameter request; check the link")
+        if int(value) & GUID_OPTIONS_THRUST_BIT:
+            return
+        fixed = int(value) | GUID_OPTIONS_THRUST_BIT
+        if not self.cfg.set_guid_options:
+            raise LinkError(f"ArduPilot reads SET_ATTITUDE_TARGET.thrust as a climb rate unless GUID_OPTIONS bit 3 "
+                            f"is set (now {int(value)}); set GUID_OPTIONS = {fixed} on the vehicle, or let deploy "
+                            f"set it with set_guid_options = true (--set-guid-options)")
+        if not self._set_param("GUID_OPTIONS", fixed):
+            raise LinkError(f"ArduPilot did not accept GUID_OPTIONS = {fixed}; set it by hand")
+
+    def _request_streams(self) -> None:
+        interval_us = 1e6 / self.cfg.state_rate_hz
+        wanted = [(self.vehicle_id, MSG_ODOMETRY if self.cfg.use_odometry else MSG_LOCAL_POSITION_NED),
+                  (self.vehicle_id, MSG_ATTITUDE), (self.vehicle_id, MSG_ATTITUDE_TARGET)]
+        wanted.append((self.platform_id, MSG_LANDING_TARGET if self.cfg.platform_source == "landing_target"
+                       else MSG_LOCAL_POSITION_NED))
+        for target, msg_id in wanted:
+            rate = interval_us if msg_id != MSG_ATTITUDE_TARGET else 1e5
+            # an unanswered request is not fatal: some links stream by configuration only, and the
+            # state checks that follow name what is missing
+            self._command(target, CMD_MESSAGE_INTERVAL, float(msg_id), rate, attempts=3)
+
+    def poll(self, timeout_s: float) -> bool:
+        deadline = self.now() + timeout_s
+        while True:
+            self._serve(0.0)
+            if self._new:
+                self._new = False
+                return True
+            left = deadline - self.now()
+            if left <= 0:
+                return False
+            self._serve(min(left, 0.01))
+            if self._new:
+                self._new = False
+                return True
+
+    def read(self) -> tuple[VehicleState, PlatformState, float]:
+        """The latest vehicle sample (ENU/FLU) and the platform extrapolated to its receipt time."""
+        if self._pos is None or self._q is None or self._plat_pos is None:
+            raise LinkError("no vehicle or platform state received yet; call start() first")
+        vs = VehicleState(self._pos.reshape(1, 3).copy(), np.asarray(self._q, float).reshape(1, 4).copy(),
+                          self._vel.reshape(1, 3).copy(), np.asarray(self._omega, float).reshape(1, 3).copy())
+        lag = min(max(self._rx.get("position", 0.0) - self._rx.get("platform", 0.0), 0.0), 0.5)
+        plat_vel = self._plat_vel if self._plat_vel is not None else np.zeros(3)
+        ps = PlatformState((self._plat_pos + plat_vel * lag).reshape(1, 3), plat_vel.reshape(1, 3).copy(),
+                           np.zeros((1, 3)))
+        return vs, ps, float(self._stamp)
+
+    def write(self, setpoints: Setpoints) -> None:
+        """SET_ATTITUDE_TARGET: RotorS roll/pitch at the current yaw, thrust N -> 0..1, body yaw rate."""
+        yaw = float(yaw_of(self._q)) if self._q is not None else 0.0
+        q_ned = quat_enu_flu_to_ned_frd(rotors_to_quat(float(setpoints.roll_rad[0]), float(setpoints.pitch_rad[0]), yaw))
+        thrust = self.hover_thrust_n if setpoints.thrust_n is None else float(setpoints.thrust_n[0])
+        rate = 0.0 if setpoints.yaw_rate_rad_s is None else float(setpoints.yaw_rate_rad_s[0])
+        if not _finite(thrust, rate, *q_ned):
+            raise LinkError(f"refusing to send a non-finite set-point (thrust {thrust}, yaw rate {rate})")
+        self._sp = ([float(c) for c in q_ned], thrust_to_unit(thrust, self.max_thrust_n),
+                    float(flu_to_frd([0.0, 0.0, rate])[2]))
+        self._streaming = True
+        self._send_setpoint()
+
+    def _send_setpoint(self) -> None:
+        q, thrust, yaw_rate = self._sp
+        self._last_sp_sent = self.now()
+        self.link.mav.set_attitude_target_send(int(self.now() * 1000) & 0xFFFFFFFF, *self.vehicle_id,
+                                               self.rules.type_mask if self.rules else 3, q, 0.0, 0.0, yaw_rate,
+                                               thrust, [0.0, 0.0, 0.0])
+
+    def health(self) -> LinkHealth:
+        now = self.now()
+        v_age = now - min(self._rx.get("position", -math.inf), self._rx.get("attitude", -math.inf))
+        return LinkHealth(vehicle_age_s=v_age, platform_age_s=now - self._rx.get("platform", -math.inf),
+                          link_age_s=now - self._rx.get("link", -math.inf), in_control=self._in_control,
+                          mode=self.mode_name, armed=self.armed,
+                          rx_errors=sum(lk.rx_errors for lk in self._links()), rejected=self.rejected)
+
+    def failsafe(self, action: SafeAction) -> str:
+        """Stop the stream (the autopilot's own timeout then fires too) and request hold or land."""
+        self._streaming = False
+        self._in_control = False
+        if self.rules is None or self.link is None:
+            return "no autopilot link: nothing commanded"
+        mode = Mode.LAND if action is SafeAction.LAND else Mode.HOLD
+        name = self.rules.name(self.rules.custom_mode(mode))
+        result = self._command(self.vehicle_id, CMD_SET_MODE, *self.rules.set_mode_params(mode))
+        return f"requested {name}: {_RESULTS.get(result, 'no answer (the autopilot set-point timeout applies)')}"
+
+    def finish(self) -> str:
+        """Touchdown: stream zero thrust briefly, then disarm; land mode if the autopilot refuses."""
+        if self._sp is not None:
+            self._sp = (self._sp[0], 0.0, 0.0)
+            end = self.now() + 0.3
+            while self.now() < end:
+                self._serve(0.02)
+        self._in_control = False
+        result = self._command(self.vehicle_id, CMD_ARM, 0.0)
+        self._streaming = False
+        if result == ACCEPTED:
+            return "thrust cut and disarmed"
+        return f"disarm {_RESULTS.get(result, 'unanswered')}; " + self.failsafe(SafeAction.LAND)
+
+    def close(self) -> None:
+        for lk in self._links():
+            lk.close()
+        self.link = self.platform_link = None

@@ -1,0 +1,91 @@
+"""A third-party plugin distribution, with its own entry-point metadata, is found by `landing plugins`."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+PLUGIN = '''
+"""A third-party platform motion: a platform circling the origin."""
+from dataclasses import dataclass
+import numpy as np
+import landing
+
+
+@dataclass(frozen=True, kw_only=True)
+class CircleConfig:
+    radius_m: float = 1.0
+    speed_m_s: float = 0.5
+
+
+class Circle:
+    def __init__(self, cfg, n):
+        self.cfg, self.n = cfg, n
+
+    def state(self, t_s):
+        t = np.asarray(t_s, dtype=float)
+        w = self.cfg.speed_m_s / self.cfg.radius_m
+        r = self.cfg.radius_m
+        z = np.zeros_like(t)
+        pos = np.stack([r * np.cos(w * t), r * np.sin(w * t), z], -1)
+        vel = np.stack([-r * w * np.sin(w * t), r * w * np.cos(w * t), z], -1)
+        acc = np.stack([-r * w * w * np.cos(w * t), -r * w * w * np.sin(w * t), z], -1)
+        return landing.PlatformState(pos, vel, acc)
+
+
+@landing.hookimpl
+def landing_register_platform_motions(register):
+    register("circle", CircleConfig, lambda cfg, *, n_envs, **_: Circle(cfg, n_envs), summary="circling platform")
+'''
+
+
+def _install(site: Path) -> None:
+    """Lay the distribution out as pip does: the module plus a .dist-info with entry_points.txt."""
+    (site / "landing_circle.py").write_text(PLUGIN)
+    info = site / "landing_circle-0.3.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: landing-circle\nVersion: 0.3.1\n")
+    (info / "entry_points.txt").write_text("[landing]\ncircle = landing_circle\n")
+    (info / "RECORD").write_text("")
+
+
+def _landing(args: list[str], site: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, PYTHONPATH=str(site) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    code = "from landing.cli import main; main()"
+    return subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, timeout=120)
+
+
+def test_landing_plugins_finds_an_installed_third_party_plugin(tmp_path):
+    _install(tmp_path)
+    out = _landing(["plugins", "--json"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    plugin = next(p for p in data["plugins"] if p["name"] == "landing_circle")
+    assert plugin["version"] == "0.3.1" and plugin["distribution"] == "landing-circle"
+    assert {"kind": "platform_motion", "name": "circle"} in plugin["components"]
+    assert any(c["name"] == "circle" for c in data["components"]["platform_motion"])
+
+
+def test_third_party_motion_passes_the_conformance_check(tmp_path):
+    _install(tmp_path)
+    code = textwrap.dedent("""
+        from landing.registry import build_registry
+        from landing.testing import check_platform_motion
+        print(check_platform_motion(build_registry().get("platform_motion", "circle")))
+    """)
+    env = dict(os.environ, PYTHONPATH=str(tmp_path))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "velocity_error_m_s" in out.stdout
+
+
+def test_broken_plugin_names_itself(tmp_path):
+    _install(tmp_path)
+    (tmp_path / "landing_circle.py").write_text("raise RuntimeError('boom')\n")
+    out = _landing(["plugins"], tmp_path)
+    assert out.returncode == 1
+    assert "circle" in out.stderr and "boom" in out.stderr and "Traceback" not in out.stderr
