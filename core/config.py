@@ -167,7 +167,7 @@ class RunConfig:
     case: TrainingCase
     seed: int = 0
     seeds: int = 4
-    validation_trials: int = 50
+    validation_trials: int = 30
     components: dict[str, tuple[str, Any]] = field(default_factory=dict)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
@@ -247,7 +247,7 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
             top[key] = _coerce(value, int, key)
     if top.get("seeds", 4) < 1:
         raise ConfigError(f"seeds = {top['seeds']} must be >= 1")
-    if top.get("validation_trials", 50) < 1:
+    if top.get("validation_trials", 30) < 1:
         raise ConfigError(f"validation_trials = {top['validation_trials']} must be >= 1")
     train = from_dict(TrainConfig, {**data.get("train", {}), **overrides.get("train", {})}, "train")
     vehicle = from_dict(VehicleConfig, data.get("vehicle", {}), "vehicle")

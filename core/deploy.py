@@ -216,6 +216,7 @@ def fly(io: DeployIO, controller: Any, case: TrainingCase, *, config: DeployConf
     t_max = config.t_max_s if config.t_max_s is not None else case.t_max_eval_s
     sp = Setpoints.hold(1, case.v_z_ref_m_s, case.eval_yaw_rel_rad)
     events: list[dict[str, Any]] = []
+    _warm_up(vehicle, geometry, observer, controller, case)  # compile the numba kernels now, not while flying
     io.start()
     t0 = prev = None
     tick_dt = 1.0 / controller.rate_hz
@@ -334,6 +335,26 @@ def fly(io: DeployIO, controller: Any, case: TrainingCase, *, config: DeployConf
         "final_mode": h.mode, "rx_errors": h.rx_errors, "rejected": h.rejected,
         "vehicle_final_position_m": vs.position_m[0].tolist() if vs is not None else None,
     }
+
+
+def _warm_up(vehicle: VehicleParams, geometry: PlatformGeometry, observer: ObserverConfig, controller: Any,
+             case: TrainingCase) -> None:
+    """Run every compiled kernel of one loop iteration once (the controller on a copy): a first
+    call may compile for a second or more, longer than an autopilot waits for set-points."""
+    import copy
+
+    vs = VehicleState.at_rest(np.array([[0.0, 0.0, 1.0]]))
+    ps = PlatformState(np.zeros((1, 3)), np.zeros((1, 3)), np.zeros((1, 3)))
+    p, v, yaw = relative_state(vs, ps)
+    obs = Observer(observer, 1, np.random.default_rng(0))
+    obs.reset(np.ones(1, dtype=bool))
+    obs.sample(p, v, yaw, 0.0)
+    obs.sample(p, v, yaw, 0.01)
+    PID(FlightControllerConfig().v_z, 1)(np.zeros(1), 0.01)
+    touchdown_test(vs, ps, vehicle, geometry)
+    twin = copy.deepcopy(controller)
+    twin.reset(np.ones(1, dtype=bool))
+    twin(obs.latest, Setpoints.hold(1, case.v_z_ref_m_s, case.eval_yaw_rel_rad))
 
 
 def vehicle_max_thrust_n(vehicle: VehicleParams) -> float:

@@ -8,7 +8,8 @@ emulation and the cascaded PI baseline use it. Semantics (METHOD.md 7.2):
   cutoff parameter c = 1 (a quarter of the sampling rate):
   f_k = (e_k + 2 e_{k-1} + e_{k-2} - (c^2 - 1.414 c + 1) f_{k-2} - (2 - 2 c^2) f_{k-1}) / (1 + c^2 + 1.414 c).
 * I accumulates e dt (Euler) and is clamped to [-windup, +windup] (the integral of the error,
-  not Ki times it). The D term, if Kd != 0, differentiates the filtered error.
+  not Ki times it). The D term, if Kd != 0, is the same Butterworth low-pass applied to the
+  backward difference of the raw error.
 * u = Kp f_k + Ki I + Kd D, clamped to [lower, upper]; no back-calculation anti-windup.
 """
 

@@ -215,10 +215,10 @@ def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg
 
 def validate(registry: Any, cfg: RunConfig, out: Path,
              on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
-    """Each seed on validation trials (noiseless, every scenario); the best mean is selected."""
+    """Each seed on validation trials (every scenario, the evaluation's noise levels, trial
+    draws disjoint from the final evaluation's); the best mean success is selected."""
     rd = RunDir(out)
-    ev = dataclasses.replace(cfg.eval, trials=cfg.validation_trials, batch=min(cfg.eval.batch, cfg.validation_trials),
-                             noise="none")
+    ev = dataclasses.replace(cfg.eval, trials=cfg.validation_trials, batch=min(cfg.eval.batch, cfg.validation_trials))
     scenarios = [s.name for s in cfg.case.scenarios]
     results = {}
     for k in range(cfg.seeds):
@@ -226,8 +226,9 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
         _, disc, agent, _ = load_agent(registry, out, seed)
         res = evaluate_agent(registry, cfg, disc, agent, scenarios, ev, seed + VALIDATION_SEED_OFFSET,
                              on_batch=on_batch)
-        rates = {s: v["noiseless"] for s, v in res["success_rate"].items()}
-        results[str(seed)] = {"success_rate": rates, "mean": float(np.mean(list(rates.values())))}
+        rates = res["success_rate"]
+        mean = float(np.mean([x for levels in rates.values() for x in levels.values()]))
+        results[str(seed)] = {"success_rate": rates, "mean": mean}
     best = max(results, key=lambda s: (results[s]["mean"], -int(s)))
     out_data = {"trials": cfg.validation_trials, "seeds": results, "selected_seed": int(best), **provenance()}
     write_json(rd.validation, out_data)

@@ -188,6 +188,7 @@ def run_cell(job: CellJob) -> dict[str, Any]:
         else:
             runlib.run(registry, cfg, out)
         result["status"] = status
+        (out / "error.txt").unlink(missing_ok=True)  # from an earlier failed attempt
     except Exception as exc:  # noqa: BLE001 - reported in the summary; the traceback goes to error.txt
         result.update(status="failed", error=f"{type(exc).__name__}: {exc}")
         if out.is_dir():

@@ -60,8 +60,8 @@ def test_rpm16_reward_scale_and_q_scaling():
 
 
 def test_r_max_includes_the_negative_duration_term():
-    # A6: r_max = r_p,max + r_v,max + r_theta,max + r_dur with r_dur = w_dur dt L < 0. Without the
-    # duration term step 0 would be 104 dt + ... -> (100 + 10) dt + 0.516667 = 5.3159, not 5.0542.
+    # A6: r_max = r_p,max + r_v,max + r_theta,max + r_dur with r_dur = w_dur dt L < 0. Step 0:
+    # (100 + 10 - 6) dt + 1.55 / 3 = 5.0542; without the duration term it would be 110 dt + 0.516667 = 5.3159.
     dt = 1 / 22.92
     assert SIM16.r_max[0] == pytest.approx(110 * dt + 1.55 / 3 - 6 * dt, rel=1e-12)
     assert SIM16.r_max[0] < 110 * dt + 1.55 / 3 - 0.1
@@ -94,7 +94,8 @@ def test_goals_of_earlier_steps_are_the_next_steps_limits():
     assert g["a"][4] == pytest.approx(0.416 / 3)
     # with step 1 latest, step 1 uses beta: 0.64 / 3 and 0.8 / 3
     g1 = SIM16.goals(1)
-    assert g1["p"].tolist() == pytest.approx([0.64, 0.64 / 3]) and g1["v"].tolist() == pytest.approx([0.8, 0.8 / 3])
+    assert g1["p"].tolist() == pytest.approx([0.64, 0.64 / 3])
+    assert g1["v"].tolist() == pytest.approx([0.8, 0.8 / 3])
 
 
 def test_hardware_final_goals():
@@ -184,7 +185,8 @@ def test_theta_max_accepts_arrays():
     assert out.shape == (3,)
     assert out == pytest.approx([5.58913, 12.41745, 21.37723], abs=1e-5)
     # k_a broadcasts too: k_a = 1 at a = 1.28 -> atan(0.130479) = 7.43390 deg
-    assert np.degrees(theta_max_rad(1.28, np.array([1.0, 3.0]))) == pytest.approx([7.43390, 21.37723], abs=1e-5)
+    out = np.degrees(theta_max_rad(1.28, np.array([1.0, 3.0])))
+    assert out == pytest.approx([7.43390, 21.37723], abs=1e-5)
 
 
 def test_agent_frequency_accepts_arrays_unrounded():

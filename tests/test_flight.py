@@ -194,7 +194,8 @@ def test_yaw_pid_turns_towards_the_relative_yaw_set_point():
 
 def test_v_z_pid_limits():
     cfg = FlightControllerConfig()
-    assert (cfg.v_z.kp, cfg.v_z.ki, cfg.v_z.windup, cfg.v_z.lower, cfg.v_z.upper) == (5.0, 10.0, 10.0, 0.0, 10.0)
+    v_z = cfg.v_z
+    assert (v_z.kp, v_z.ki, v_z.windup, v_z.lower, v_z.upper) == (5.0, 10.0, 10.0, 0.0, 10.0)
     assert (cfg.yaw.kp, cfg.yaw.ki, cfg.yaw.windup) == (8.0, 1.0, 5.0)
     assert cfg.yaw.upper == pytest.approx(math.pi) and cfg.yaw.lower == pytest.approx(-math.pi)
     fc = controller()

@@ -210,18 +210,30 @@ def test_drop_rate_matches_the_probability():
 # ------------------------------------------------------------------ noise
 
 
-def test_noise_std_matches_the_config_on_every_axis():
-    n = 4000
-    obs = observer(n=n, seed=5, noise_position_m=0.1, noise_velocity_m_s=0.25)
+def noisy_sample(n, seed, **kw):
+    obs = observer(n=n, seed=seed, noise_position_m=0.1, noise_velocity_m_s=0.25, **kw)
     p_true = np.tile([1.0, -2.0, -3.0], (n, 1))
     v_true = np.tile([0.5, 0.0, -0.1], (n, 1))
     s = obs.sample(p_true, v_true, np.zeros(n), 0.0)
-    dp, dv = s.position_m - p_true, s.velocity_m_s - v_true
+    return s.position_m - p_true, s.velocity_m_s - v_true
+
+
+def test_noise_std_matches_the_config_on_the_horizontal_axes():
+    dp, dv = noisy_sample(4000, 5)
     # 4000 samples: the sample std is within ~1.1 % (1 sigma) of the true one; allow 5 %
+    assert dp[:, :2].std(axis=0) == pytest.approx([0.1] * 2, rel=0.05)
+    assert dv[:, :2].std(axis=0) == pytest.approx([0.25] * 2, rel=0.05)
+    assert np.abs(dp.mean(axis=0)).max() < 0.01 and np.abs(dv.mean(axis=0)).max() < 0.025
+    assert abs(np.corrcoef(dp[:, 0], dv[:, 0])[0, 1]) < 0.1  # independent
+    assert abs(np.corrcoef(dp[:, 0], dp[:, 1])[0, 1]) < 0.1
+    # vertical axis noise-free unless asked for (the v_z loop reads noise-free data, METHOD.md 8.2)
+    assert (dp[:, 2] == 0).all() and (dv[:, 2] == 0).all()
+
+
+def test_vertical_noise_switch():
+    dp, dv = noisy_sample(4000, 7, noise_vertical=True)
     assert dp.std(axis=0) == pytest.approx([0.1] * 3, rel=0.05)
     assert dv.std(axis=0) == pytest.approx([0.25] * 3, rel=0.05)
-    assert np.abs(dp.mean(axis=0)).max() < 0.01 and np.abs(dv.mean(axis=0)).max() < 0.025
-    assert np.abs(np.corrcoef(dp[:, 0], dv[:, 0])[0, 1]) < 0.1  # independent
 
 
 def test_velocity_noise_gives_the_expected_acceleration_noise():
@@ -234,7 +246,7 @@ def test_velocity_noise_gives_the_expected_acceleration_noise():
         s = obs.sample(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), k * DT)
     expected = 0.25 * (1 - ALPHA) / DT * math.sqrt(2 / (1 + ALPHA))
     assert expected == pytest.approx(0.469, abs=1e-3)
-    assert s.acceleration_m_s2.std(axis=0) == pytest.approx([expected] * 3, rel=0.08)
+    assert s.acceleration_m_s2[:, :2].std(axis=0) == pytest.approx([expected] * 2, rel=0.08)
 
 
 def test_noise_free_by_default():

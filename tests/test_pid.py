@@ -160,7 +160,8 @@ def test_kd_scales_with_one_over_dt():
 
 def test_zero_kd_adds_nothing():
     a = run(PID(PIDGains(kp=1.5, ki=0.3), 1), [1.0, -2.0, 0.5])
-    assert a == pytest.approx([1.5 * f + 0.3 * i for f, i in zip(butter([1.0, -2.0, 0.5]), (0.01, -0.01, -0.005))])
+    integral = (0.01, -0.01, -0.005)
+    assert a == pytest.approx([1.5 * f + 0.3 * i for f, i in zip(butter([1.0, -2.0, 0.5]), integral)])
 
 
 # ------------------------------------------------------------------ gains validation

@@ -42,9 +42,13 @@ class CurriculumDiscretizer:
         self.n_pitch = 2 * case.n_theta + 1
         self.state_shape = (self.n_steps, 3, 3, 3, self.n_pitch)
         self.lims = np.stack([case.p_lim, case.v_lim, case.a_lim])  # (3, n_steps)
-        ratio_earlier = np.array([case.sigma ** 2, case.sigma, case.sigma_a])
         ratio_latest = np.array([case.beta, case.beta, case.beta * case.sigma_a])
-        self._ratio = np.stack([ratio_earlier, ratio_latest])  # (2, 3)
+        # goals[row, k, j]: row 1 = step j is the latest (beta rule), row 0 = an earlier step, whose
+        # p and v goals ARE the next step's limits (exactly, so reaching them means moving up)
+        nxt = np.concatenate([self.lims[:, 1:], self.lims[:, -1:] * np.array([[case.sigma ** 2], [case.sigma], [1.0]])],
+                             axis=1)
+        earlier = np.stack([nxt[0], nxt[1], case.sigma_a * self.lims[2]])
+        self._goals = np.stack([earlier, ratio_latest[:, None] * self.lims])  # (2, 3, n_steps)
         self._grid = case.pitch_grid_rad
 
     def step_of(self, obs: np.ndarray, latest_step: int) -> np.ndarray:
@@ -57,8 +61,8 @@ class CurriculumDiscretizer:
     def goal_and_limit(self, step: np.ndarray, latest_step: int) -> tuple[np.ndarray, np.ndarray]:
         """(N, 3) goal half-widths G and limits L of the given steps."""
         lim = self.lims[:, step].T  # (N, 3)
-        ratio = self._ratio[(step == latest_step).astype(int)]  # (N, 3)
-        return ratio * lim, lim
+        goal = self._goals[(step == latest_step).astype(int), :, step]  # (N, 3)
+        return goal, lim
 
     def pitch_index(self, pitch_rad: np.ndarray) -> np.ndarray:
         """Index of each set-point on the grid {-theta_max + k dtheta}; off-grid is an error."""
@@ -78,12 +82,12 @@ class CurriculumDiscretizer:
         f = np.ascontiguousarray
         p, v, a = f(p, dtype=float), f(v, dtype=float), f(a, dtype=float)
         out = np.empty((p.shape[0], 5), dtype=np.int64)
-        _discretize_kernel(p, v, a, f(pitch_index, dtype=np.int64), int(latest_step), self.lims, self._ratio, out)
+        _discretize_kernel(p, v, a, f(pitch_index, dtype=np.int64), int(latest_step), self.lims, self._goals, out)
         return out
 
 
 @numba.njit(cache=True)
-def _discretize_kernel(p, v, a, pitch_index, latest, lims, ratio, out):
+def _discretize_kernel(p, v, a, pitch_index, latest, lims, goals, out):
     for i in range(p.shape[0]):
         obs = (p[i], v[i], a[i])
         step = latest
@@ -100,7 +104,7 @@ def _discretize_kernel(p, v, a, pitch_index, latest, lims, ratio, out):
         row = 1 if step == latest else 0
         out[i, 0] = step
         for k in range(3):
-            goal = ratio[row, k] * lims[k, step]
+            goal = goals[row, k, step]
             x = obs[k]
             # 0 on [-L, -G), 1 on [-G, +G] (both borders inclusive), 2 on (+G, +L]
             out[i, 1 + k] = 0 if x < -goal else (2 if x > goal else 1)

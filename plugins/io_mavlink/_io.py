@@ -138,7 +138,7 @@ class MavlinkIO:
                 self.rejected += 1
                 return
             self.seen_autopilot = rules.autopilot.value
-            if self.rules is None and self.cfg.autopilot in ("auto", rules.autopilot.value):
+            if self.rules is None and self.cfg.autopilot.value in ("auto", rules.autopilot.value):
                 self.rules = rules
             if self.rules is not rules:
                 self.rejected += 1
@@ -193,7 +193,7 @@ class MavlinkIO:
             self._new = True
 
     def _platform_message(self, kind: str, m: Any, now: float) -> None:
-        source = self.cfg.platform_source
+        source = self.cfg.platform_source.value
         if kind == "LOCAL_POSITION_NED" and source == "system":
             if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
                 self.rejected += 1
@@ -277,7 +277,7 @@ class MavlinkIO:
                    f"{cfg.state_timeout_s:g} s; the autopilot needs a local position estimate (GPS, mocap or "
                    f"vision) and must stream these messages (PX4: `mavlink stream`, ArduPilot: SRn_POSITION, "
                    f"SRn_EXTRA1)", lambda: self._new, cfg.state_timeout_s)
-        self._wait(f"no platform state ({'LANDING_TARGET' if cfg.platform_source == 'landing_target' else 'LOCAL_POSITION_NED'}"
+        self._wait(f"no platform state ({'LANDING_TARGET' if cfg.platform_source.value == 'landing_target' else 'LOCAL_POSITION_NED'}"
                    f" from system {self.platform_id[0]} component {self.platform_id[1]}) within {cfg.state_timeout_s:g}"
                    f" s; check platform_sysid / platform_source and that the platform streams its position",
                    lambda: "platform" in self._rx, cfg.state_timeout_s)
@@ -308,7 +308,7 @@ class MavlinkIO:
                 f"first, tcp:, or /dev/ttyUSB0,921600), that the autopilot streams MAVLink there (PX4: mavlink "
                 f"start / MAV_n_CONFIG, ArduPilot: SERIALn_PROTOCOL = 2) and the baud rate")
         if self.seen_autopilot and self.rules is None:
-            hint += (f"; the vehicle runs {self.seen_autopilot}, not {self.cfg.autopilot}: set autopilot = "
+            hint += (f"; the vehicle runs {self.seen_autopilot}, not {self.cfg.autopilot.value}: set autopilot = "
                      f"\"{self.seen_autopilot}\" or \"auto\"")
         if self.other_heartbeats:
             hint += f"; heard heartbeats from (system, component) {sorted(self.other_heartbeats)}: set vehicle_sysid"
@@ -337,7 +337,7 @@ class MavlinkIO:
         interval_us = 1e6 / self.cfg.state_rate_hz
         wanted = [(self.vehicle_id, MSG_ODOMETRY if self.cfg.use_odometry else MSG_LOCAL_POSITION_NED),
                   (self.vehicle_id, MSG_ATTITUDE), (self.vehicle_id, MSG_ATTITUDE_TARGET)]
-        wanted.append((self.platform_id, MSG_LANDING_TARGET if self.cfg.platform_source == "landing_target"
+        wanted.append((self.platform_id, MSG_LANDING_TARGET if self.cfg.platform_source.value == "landing_target"
                        else MSG_LOCAL_POSITION_NED))
         for target, msg_id in wanted:
             rate = interval_us if msg_id != MSG_ATTITUDE_TARGET else 1e5

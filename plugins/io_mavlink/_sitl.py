@@ -37,9 +37,10 @@ import numpy as np
 
 from landing import PlatformGeometry, Setpoints
 from landing.case import get_case
-from landing.deploy import SafeAction, hold_attitude, touchdown_test, vehicle_max_thrust_n, emulated_vehicle
-from landing.frames import (enu_to_ned, euler_zyx_to_quat, flu_to_frd, quat_enu_flu_to_ned_frd,
-                            quat_ned_frd_to_enu_flu, quat_to_euler_zyx, quat_to_rotors)
+from landing.deploy import emulated_vehicle, hold_attitude, touchdown_test, vehicle_max_thrust_n
+from landing.frames import (enu_to_ned, flu_to_frd, quat_enu_flu_to_ned_frd, quat_ned_frd_to_enu_flu,
+                            quat_to_euler_zyx, quat_to_rotors)
+from landing.rotation import yaw_of
 from landing.types import HUMMINGBIRD
 
 from ._autopilot import (ATTITUDE_IGNORE, GUID_OPTIONS_THRUST_BIT, THROTTLE_IGNORE, YAW_RATE_IGNORE, Autopilot,
@@ -80,8 +81,9 @@ class EmulatedAutopilot:
         self.target: dict[str, Any] | None = None  # last accepted SET_ATTITUDE_TARGET
         self.stream_since = self.last_target_t = -math.inf
         self.landed_since: float | None = None
+        self.timed_out = False
         default = 1.0 / config.default_rate_hz
-        plat_msg = "LANDING_TARGET" if config.platform_stream == "landing_target" else "LOCAL_POSITION_NED"
+        plat_msg = "LANDING_TARGET" if config.platform_stream.value == "landing_target" else "LOCAL_POSITION_NED"
         self.intervals: dict[tuple[int, int], float] = {
             (config.sysid, 0): 1.0, (config.sysid, 32): default, (config.sysid, 30): default,
             (config.sysid, 83): default, (config.platform_sysid, 0): 1.0,
@@ -138,18 +140,20 @@ class EmulatedAutopilot:
     def _setpoints(self) -> Setpoints:
         vs = self.veh.vehicle_state()
         pos, vel = vs.position_m, vs.velocity_m_s
-        yaw = np.arctan2(2 * (vs.quaternion_wxyz[:, 0] * vs.quaternion_wxyz[:, 3]), 1.0)  # placeholder, replaced
-        from landing.rotation import yaw_of
-
         yaw = yaw_of(vs.quaternion_wxyz)
         if not self.armed:
             return Setpoints(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), thrust_n=np.zeros(1),
                              yaw_rate_rad_s=np.zeros(1))
         if self.mode is Mode.EXTERNAL and self.t - self.last_target_t > self.params.get("COM_OF_LOSS_T", 1.0):
             if self.rules.autopilot is Autopilot.PX4:
-                action = Mode.LAND if self.cfg.failsafe == "land" else Mode.HOLD
+                action = Mode.LAND if self.cfg.failsafe.value == "land" else Mode.HOLD
                 self._set_mode(self.rules.custom_mode(action), "offboard set-points lost: failsafe")
             else:  # ArduPilot: level attitude, zero climb rate, still in GUIDED_NOGPS
+                if not self.timed_out:
+                    self.timed_out = True
+                    fc = self.veh.fc
+                    fc.v_z_pid.reset(integral=float(fc.thrust_cmd[0]) / fc.config.v_z.ki)
+                    self._text("attitude target timeout: level, zero climb")
                 return Setpoints(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), thrust_n=np.full(1, np.nan),
                                  yaw_rate_rad_s=np.zeros(1))
         if self.mode is Mode.EXTERNAL and self.target is not None:
@@ -241,6 +245,7 @@ class EmulatedAutopilot:
         if self.t - self.last_target_t > 0.5:  # a gap: the stream starts again (PX4 wants > 2 Hz)
             self.stream_since = self.t
         self.last_target_t = self.t
+        self.timed_out = False
         self.target = {"roll": float(roll), "pitch": float(pitch), "yaw_rate": yaw_rate, "climb_m_s": climb,
                        "thrust_n": unit_to_thrust(m.thrust, self.max_thrust_n), "q": [float(c) for c in q / norm],
                        "thrust": float(m.thrust), "body_yaw_rate": float(m.body_yaw_rate), "mask": mask}
@@ -352,4 +357,3 @@ class EmulatedAutopilot:
         elif msg_id == 83 and self.target is not None:
             tg = self.target
             mav.attitude_target_send(ms, tg["mask"], tg["q"], 0.0, 0.0, tg["body_yaw_rate"], tg["thrust"])
-        del euler_zyx_to_quat  # noqa: F821 - keeps the import list honest (see frames)

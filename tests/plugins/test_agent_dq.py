@@ -79,11 +79,13 @@ def agent(case=CASE, config=None):
 def test_double_q_update_on_a_hand_sequence():
     qa, qb, n = tables()
     kernel(qa, qb, n, SEQUENCE)
-    # 1: coin 0, a* = argmax Q_A(B) = 1, target = 0.5 + 0.99 Q_B(B, 1) = 0.5 + 0 = 0.5; alpha 1 -> Q_A(A,2) = 0.5
-    # 2: coin 1, b* = argmax Q_B(B) = 0, target = 1 + 0.99 Q_A(B, 0) = 1.99; alpha 0.702222 -> Q_B(A,2) = 1.397422
-    # 3: coin 0, a* = argmax Q_A(D) = 0 (tie 0/1 -> first), target = -1 + 0.99 * 7 = 5.93; alpha 1 -> Q_A(A,0) = 5.93
+    # 1: coin 0, a* = argmax Q_A(B) = 1, target = 0.5 + 0.99 Q_B(B, 1) = 0.5; alpha 1 -> Q_A(A,2) = 0.5
+    # 2: coin 1, b* = argmax Q_B(B) = 0, target = 1 + 0.99 Q_A(B, 0) = 1.99; alpha 0.702222
+    #    -> Q_B(A,2) = 0.702222 * 1.99 = 1.397422
+    # 3: coin 0, a* = argmax Q_A(D) = 0 (tie 0/1 -> first), target = -1 + 0.99 * 7 = 5.93; alpha 1
+    #    -> Q_A(A,0) = 5.93 (a last-index tie would give -1 + 0.99 * 1 = -0.01)
     # 4: coin 0, step change: target = 2.0; alpha 0.571042 -> Q_A(A,2) = 0.5 + 0.571042 (2 - 0.5) = 1.356563
-    # 5: coin 1, b* = argmax Q_B(A) = 2, target = 0 + 0.99 Q_A(A, 2) = 0.99 * 1.356563 = 1.342998 -> Q_B(B,1)
+    # 5: coin 1, b* = argmax Q_B(A) = 2, target = 0.99 Q_A(A, 2) = 0.99 * 1.356563 = 1.342998 -> Q_B(B,1)
     assert qa[A] == pytest.approx([5.93, 0.0, 1.356563], abs=1e-6)
     assert qb[A] == pytest.approx([0.0, 0.0, 1.397422], abs=1e-6)
     assert qb[B] == pytest.approx([5.0, 1.342998, 4.0], abs=1e-6)
@@ -169,8 +171,8 @@ def test_agent_update_applies_rows_in_order_with_one_coin_each():
 
 
 def one_update(ag, s, s2, r=1.0, coin=0, done=None):
-    ag.update(np.array([s]), np.array([0]), np.array([r]), np.array([s2]), np.array([True]), FixedCoins([coin]),
-              done=None if done is None else np.array([done]))
+    ag.update(np.array([s]), np.array([0]), np.array([r]), np.array([s2]), np.array([True]),
+              FixedCoins([coin]), done=None if done is None else np.array([done]))
 
 
 def test_no_gamma_term_iff_the_step_changes():
@@ -282,7 +284,8 @@ def test_transfer_keeps_the_learning_rate_of_the_copied_pairs():
     s = np.array([[1, 0, 0, 0, 0]])
     n = ag.visits[1, 0, 0, 0, 0, 0]
     q = ag.q_a[1, 0, 0, 0, 0, 0]
-    ag.update(s, np.array([0]), np.array([0.0]), np.array([[0, 0, 0, 0, 0]]), np.array([True]), FixedCoins([0]))
+    ag.update(s, np.array([0]), np.array([0.0]), np.array([[0, 0, 0, 0, 0]]), np.array([True]),
+              FixedCoins([0]))
     alpha = max((n + 1) ** -0.51, 0.02949)
     assert ag.q_a[1, 0, 0, 0, 0, 0] == pytest.approx(q + alpha * (0.0 - q), rel=1e-12)
 
