@@ -268,12 +268,14 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
 @click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
 @click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="both", show_default=True)
 @click.option("--eval-seed", type=int, default=None, help="Seed of the trial draws (default: the final evaluation's).")
+@click.option("--wind", "wind_m_s", type=click.FloatRange(min=0), default=None,
+              help="Mean wind speed (m/s) for simulators with a wind model.")
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Also write the results JSON here.")
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
 def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | None, controllers: tuple[str, ...],
              sim: str | None, case_name: str | None, scenarios: str | None, trials: int, noise: str,
-             eval_seed: int | None, out: str | None, as_json: bool) -> None:
+             eval_seed: int | None, wind_m_s: float | None, out: str | None, as_json: bool) -> None:
     """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
     from . import run as runlib
     from .artifacts import write_json
@@ -282,6 +284,8 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
     if not run_dirs and not controllers:
         raise ConfigError("nothing to evaluate: give a run folder and/or --controller NAME")
     reg = _registry(ctx)
+    if wind_m_s is not None:
+        _sim_pair(reg, sim or "mujoco", wind_m_s)  # fail before any work if the simulator has no wind
     results: dict[str, Any] = {}
     case = None
     scen_list = [s for s in scenarios.split(",") if s] if scenarios else None
@@ -293,7 +297,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
             case = cfg.case
             names = runlib.check_scenarios(case, scen_list)
             ev = _eval_config(cfg, trials, noise)
-            sim_pair = _sim_pair(reg, sim) if sim else None
+            sim_pair = _sim_pair(reg, sim or cfg.component("sim")[0], wind_m_s) if (sim or wind_m_s) else None
             res = runlib.evaluate_agent(reg, cfg, disc, agent, names, ev,
                                         (eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET),
                                         sim=sim_pair, on_batch=prog.evaluation)
@@ -308,6 +312,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
             ev = _eval_config(cfg, trials, noise)
             res = runlib.evaluate_controller(reg, cfg, name, cfg.component("controller")[1], names, ev,
                                              eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET,
+                                             sim=_sim_pair(reg, cfg.component("sim")[0], wind_m_s),
                                              on_batch=prog.evaluation)
             results[name] = {**res, "simulator": cfg.component("sim")[0]}
     payload = results[next(iter(results))] if len(results) == 1 else {"results": results}
@@ -320,9 +325,11 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
         _print_eval_table(results, case)
 
 
-def _sim_pair(reg: Any, name: str) -> tuple[str, Any]:
-    comp = reg.get("simulator", name)
-    return name, comp.config_type()
+def _sim_pair(reg: Any, name: str, wind_m_s: float | None = None) -> tuple[str, Any]:
+    if wind_m_s is None:
+        return name, reg.get("simulator", name).config_type()
+    comp = reg.require("simulator", name, "wind")
+    return name, comp.config_type(wind=True, wind_speed_m_s=wind_m_s)
 
 
 def _eval_config(cfg: Any, trials: int, noise: str) -> Any:
@@ -346,6 +353,52 @@ def _print_eval_table(results: dict[str, Any], case: Any) -> None:
         levels = list(next(iter(res["success_rate"].values())))
         for level in levels:
             table.add_row(name, level, *[f"{100 * res['success_rate'][s][level]:.0f}" for s in scen])
+    Console().print(table)
+
+
+@cli.command("matrix")
+@click.option("--controllers", default="", help="Comma-separated controllers, e.g. pi.")
+@click.option("--agents", "agent_dirs", multiple=True, type=click.Path(file_okay=False),
+              help="Run folder of a trained agent (repeatable).")
+@click.option("--sims", default=None, help="Comma-separated simulators (default: every installed one).")
+@click.option("--case", "case_name", default=None, help="Case for controllers without an agent (default simulation-rpm1.6).")
+@click.option("--scenarios", default=None, help="Comma-separated scenarios (default: all of the case).")
+@click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
+@click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="none", show_default=True)
+@click.option("--out", type=click.Path(dir_okay=False), default=None, help="Also write the JSON here.")
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...], sims: str | None,
+               case_name: str | None, scenarios: str | None, trials: int, noise: str, out: str | None,
+               as_json: bool) -> None:
+    """Success rates of controllers and agents on every simulator, with the spread across them."""
+    from .artifacts import write_json
+    from .matrix import matrix
+    from .progress import Progress
+
+    reg = _registry(ctx)
+    ctrl = [c for c in controllers.split(",") if c]
+    if not ctrl and not agent_dirs:
+        raise ConfigError("nothing to evaluate: give --controllers NAME and/or --agents RUN_DIR")
+    sim_list = [s for s in sims.split(",") if s] if sims else reg.names("simulator")
+    scen = [s for s in scenarios.split(",") if s] if scenarios else None
+    with Progress(enabled=not as_json) as prog:
+        res = matrix(reg, ctrl, [Path(a) for a in agent_dirs], sim_list, trials, noise, case_name, scen,
+                     on_batch=prog.evaluation)
+    if out:
+        write_json(Path(out), res)
+    if as_json:
+        _print_json(res)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"success rate [%], {res['case']}, {trials} trials per cell")
+    for col in ("controller", "scenario", "noise", *sim_list, "spread"):
+        table.add_column(col, justify="right" if col in sim_list or col == "spread" else "left")
+    for row in res["rows"].values():
+        table.add_row(row["controller"], row["scenario"], row["noise"],
+                      *[f"{100 * row['success_rate'][s]:.1f}" for s in sim_list], f"{100 * row['spread']:.1f}")
     Console().print(table)
 
 

@@ -3,9 +3,10 @@
 Every hook is called exactly once per registry build, with a ``register`` callable:
 
     register(name: str, config_type: type, factory: Callable[..., Component], *,
-             summary: str = "")
+             summary: str = "", features: Iterable[str] = ())
 
-``name`` is the short user-facing component name (``mujoco``, ``dq``); ``config_type`` is a
+``features`` names optional capabilities (simulators: ``contact``, ``wind``) so that a request
+for a missing one can name the components that have it. ``name`` is the short user-facing component name (``mujoco``, ``dq``); ``config_type`` is a
 frozen, keyword-only dataclass whose defaults are documented and whose field names carry units;
 ``factory(config, **context)`` builds the component. What ``context`` holds is documented per
 kind below; a factory must accept (and may ignore) keywords it does not use, so that hooks can
@@ -15,7 +16,7 @@ inside the factory, never at module level.
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Iterable
 
 import pluggy
 
@@ -37,6 +38,10 @@ def landing_register_simulators(register: Register) -> None:
     ``gravity_m_s2`` (magnitude, acting along world -z), ``seed`` (int).
     Returns a :class:`landing.Simulator`: N vehicles and N platforms in the world frame ENU,
     rotor forces in the body frame FLU, quaternions (w, x, y, z).
+
+    Features: ``contact`` (the engine reports vehicle-platform contact and carries a landed
+    vehicle); ``wind`` (the config dataclass has ``wind: bool`` and ``wind_speed_m_s: float``,
+    and the simulated air moves the vehicle).
     """
 
 

@@ -11,7 +11,7 @@ from typing import Any, Callable, Iterable, Mapping
 import pluggy
 
 from . import hookspecs
-from .errors import ConfigError, PluginError, UnknownComponentError
+from .errors import ConfigError, FeatureError, PluginError, UnknownComponentError
 
 __all__ = ["Component", "PluginInfo", "Registry", "build_registry", "KIND_LABELS"]
 
@@ -35,6 +35,7 @@ class Component:
     factory: Callable[..., Any]
     plugin: str
     summary: str = ""
+    features: frozenset[str] = frozenset()
 
     def default_config(self) -> Any:
         return self.config_type()
@@ -82,6 +83,15 @@ class Registry:
 
     def build(self, kind: str, name: str, config: Any = None, **context: Any) -> Any:
         return self.get(kind, name).build(config, **context)
+
+    def require(self, kind: str, name: str, feature: str) -> Component:
+        """The component, or a FeatureError naming the components of ``kind`` that have ``feature``."""
+        comp = self.get(kind, name)
+        if feature not in comp.features:
+            have = sorted(n for n, c in self.components[kind].items() if feature in c.features)
+            raise FeatureError(f"{KIND_LABELS[kind]} '{name}' has no {feature} model (available with {feature}: "
+                               f"{', '.join(have) or 'none installed'})")
+        return comp
 
 
 def _plugin_manager() -> pluggy.PluginManager:
@@ -134,7 +144,8 @@ def build_registry(entry_points: bool = True, plugins: Iterable[ModuleType | obj
             plugin_name = pm.get_name(impl.plugin) or repr(impl.plugin)
 
             def register(name: str, config_type: type, factory: Callable[..., Any], *,
-                         summary: str = "", _kind: str = kind, _plugin: str = plugin_name) -> None:
+                         summary: str = "", features: Any = (), _kind: str = kind,
+                         _plugin: str = plugin_name) -> None:
                 if not isinstance(name, str) or not name:
                     raise PluginError(f"plugin {_plugin} registered a {KIND_LABELS[_kind]} with "
                                       f"an empty or non-string name")
@@ -148,7 +159,7 @@ def build_registry(entry_points: bool = True, plugins: Iterable[ModuleType | obj
                 if name in table:
                     raise PluginError(f"{KIND_LABELS[_kind]} '{name}' is registered twice: by "
                                       f"{table[name].plugin} and by {_plugin}; uninstall one")
-                table[name] = Component(_kind, name, config_type, factory, _plugin, summary)
+                table[name] = Component(_kind, name, config_type, factory, _plugin, summary, frozenset(features))
                 owned.setdefault(_plugin, []).append((_kind, name))
 
             impl.function(register=register)

@@ -126,7 +126,7 @@ def success_table(runs: list[RunData]) -> list[dict[str, Any]]:
     """Success rate per group, source, noise level and scenario: mean and std over seeds.
 
     Sources: ``evaluation`` (each run's selected seed on the final trials) and ``validation``
-    (every trained seed, noiseless). The std is the population std (ddof 0) of the seeds' rates.
+    (every trained seed on the validation trials). The std is the population std (ddof 0) of the seeds' rates.
     """
     labels = _group_labels(runs)
     samples: dict[tuple[str, str, str, str], list[tuple[int, float]]] = {}
@@ -139,8 +139,10 @@ def success_table(runs: list[RunData]) -> list[dict[str, Any]]:
                                                                                     rate))
         if r.validation:
             for seed, res in r.validation["seeds"].items():
-                for scen, rate in res["success_rate"].items():
-                    samples.setdefault((g, "validation", "noiseless", scen), []).append((int(seed), rate))
+                for scen, levels in res["success_rate"].items():
+                    # earlier validation.json files held one (noiseless) rate per scenario
+                    for level, rate in (levels.items() if isinstance(levels, dict) else [("noiseless", levels)]):
+                        samples.setdefault((g, "validation", level, scen), []).append((int(seed), rate))
     return [{"group": g, "source": src, "noise": level, "scenario": scen, "n_seeds": len(v),
              "seeds": [s for s, _ in v], "rates": [x for _, x in v],
              "mean": float(np.mean([x for _, x in v])), "std": float(np.std([x for _, x in v]))}

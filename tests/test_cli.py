@@ -50,6 +50,9 @@ def test_hparams_json_matches_the_paper():
     (["eval", "/nonexistent/run"], "error: run folder /nonexistent/run not found"),
     (["bench", "--envs", "0"], "error: --envs 0: need at least 1 environment"),
     (["eval", "--controller", "pi", "--scenarios", "rpm1.6,nowhere", "--trials", "1"], "error: unknown scenario 'nowhere'"),
+    (["eval", "--controller", "pi", "--sim", "mujoco", "--wind", "3"],
+     "error: simulator 'mujoco' has no wind model (available with wind: jsbsim)"),
+    (["matrix", "--controllers", "pi", "--sims", "mujoco,gazebo"], "error: unknown simulator 'gazebo'"),
 ])
 def test_user_errors_are_one_line_with_exit_1(args, message):
     out = landing(*args)

@@ -73,9 +73,9 @@ def test_report_plots_show_the_run(tiny_run: Path, tmp_path: Path) -> None:
         assert "[-]" in d["ylabel"] and "episode" in d["xlabel"]
 
     # success: bars are the mean over the two validated seeds, error bars their std, dots the seeds
-    d = _panel(rep.plots["success"], "validation")
+    d = _panel(rep.plots["success"], "validation (noiseless")
     scen = [sc.name for sc in case.scenarios]
-    rates = np.array([[validation["seeds"][str(k)]["success_rate"][s] for s in scen] for k in (0, 1)])
+    rates = np.array([[validation["seeds"][str(k)]["success_rate"][s]["noiseless"] for s in scen] for k in (0, 1)])
     heights = [h for _, h in d["bars"]["mean"]]
     np.testing.assert_allclose(heights, 100 * rates.mean(axis=0))
     np.testing.assert_allclose([e[2] for e in d["errorbars"]["std"]], 100 * rates.std(axis=0))
@@ -174,6 +174,10 @@ def test_success_mean_and_std_over_runs(tiny_run: Path, tmp_path: Path) -> None:
         ev["seed"] = k
         ev["success_rate"]["static"]["noiseless"] = rate
         (run / "evaluation.json").write_text(json.dumps(ev))
+        val = json.loads((run / "validation.json").read_text())
+        for seed, v in (("0", 0.2), ("1", 0.6)):
+            val["seeds"][seed]["success_rate"]["eight"]["noiseless"] = v + 0.2 * k
+        (run / "validation.json").write_text(json.dumps(val))
         runs.append(run)
     with pytest.raises(ConfigError, match="--out"):
         build_report(build_registry(), runs, trials=0)
@@ -186,6 +190,12 @@ def test_success_mean_and_std_over_runs(tiny_run: Path, tmp_path: Path) -> None:
     assert d["bars"]["mean"][0][1] == pytest.approx(75.0)
     assert d["errorbars"]["std"][0][2] == pytest.approx(25.0)
     assert "| 75 +- 25 |" in (tmp_path / "both" / "report.md").read_text()
+    # validation: both seeds of both runs (0.2, 0.6, 0.4, 0.8) on the last scenario
+    row = next(r for r in rep.numbers["success"]
+               if (r["source"], r["noise"], r["scenario"]) == ("validation", "noiseless", "eight"))
+    assert row["n_seeds"] == 4 and (row["mean"], row["std"]) == pytest.approx((0.5, np.std([0.2, 0.6, 0.4, 0.8])))
+    d = _panel(rep.plots["success"], "validation (noiseless")
+    assert d["errorbars"]["std"][-1][1:] == pytest.approx((50.0, 100 * np.std([0.2, 0.6, 0.4, 0.8])))
 
 
 def test_report_command(tiny_run: Path, tmp_path: Path) -> None:

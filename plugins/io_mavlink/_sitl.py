@@ -93,14 +93,19 @@ class EmulatedAutopilot:
         self.next_due = {k: 0.0 for k in self.intervals}
         self.rejected = 0
         self.behind = 0
+        self._stop = False
 
     # ------------------------------------------------------------------ main loop
+    def stop(self) -> None:
+        """Ask :meth:`run` (in another thread) to return after the current tick."""
+        self._stop = True
+
     def run(self, duration_s: float | None = None) -> None:
-        """Serve until ``duration_s`` of emulated time (forever if None) or Ctrl-C."""
+        """Serve until ``duration_s`` of emulated time (forever if None), :meth:`stop` or Ctrl-C."""
         wall0 = time.monotonic()
         t_start = self.t
         try:
-            while duration_s is None or self.t - t_start < duration_s:
+            while (duration_s is None or self.t - t_start < duration_s) and not self._stop:
                 deadline = wall0 + (self.t - t_start + TICK_S) / self.cfg.speed
                 while True:
                     self.receive()
@@ -115,8 +120,11 @@ class EmulatedAutopilot:
         except KeyboardInterrupt:
             pass
         finally:
-            self.link.close()
-            self.veh.sim.close()
+            self.close()
+
+    def close(self) -> None:
+        self.link.close()
+        self.veh.sim.close()
 
     def receive(self) -> None:
         for msg in self.link.drain():

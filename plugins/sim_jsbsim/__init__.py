@@ -172,4 +172,5 @@ def make_simulator(config: JsbsimConfig, *, n_envs: int, vehicle: landing.Vehicl
 @landing.hookimpl
 def landing_register_simulators(register) -> None:
     register("jsbsim", JsbsimConfig, make_simulator,
-             summary="JSBSim rigid body per environment; optional wind and turbulence, no platform contact")
+             summary="JSBSim rigid body per environment; optional wind and turbulence, no platform contact",
+             features=("wind",))

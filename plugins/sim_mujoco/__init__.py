@@ -151,4 +151,5 @@ def make_simulator(config: MujocoConfig, *, n_envs: int, vehicle: VehicleParams,
 @landing.hookimpl
 def landing_register_simulators(register) -> None:
     register("mujoco", MujocoConfig, make_simulator,
-             summary="MuJoCo rigid-body physics, all environments in one model, with contact")
+             summary="MuJoCo rigid-body physics, all environments in one model, with contact",
+             features=("contact",))

@@ -119,4 +119,5 @@ def make_simulator(config: PybulletConfig, *, n_envs: int, vehicle: VehicleParam
 def landing_register_simulators(register) -> None:
     """Register the ``pybullet`` simulator."""
     register("pybullet", PybulletConfig, make_simulator,
-             summary="PyBullet (Bullet multibody) rigid-body dynamics with platform contact")
+             summary="PyBullet (Bullet multibody) rigid-body dynamics with platform contact",
+             features=("contact",))
