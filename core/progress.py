@@ -52,9 +52,7 @@ class Progress:
         for col in ("seed", "curriculum step", "episode in step", "epsilon", "success (last 100)", "state"):
             table.add_column(col, justify="right")
         for p in progress:
-            from .training import TrainConfig
-
-            eps = float(TrainConfig().epsilon(p.step, p.episodes_started))
+            eps = p.epsilon
             state = "done" if p.finished else ("capped" if p.capped else "training")
             table.add_row(str(p.seed), str(p.step), str(p.episodes_done), f"{eps:.3f}",
                           f"{sum(p.successes)}", state)

@@ -35,7 +35,7 @@ __all__ = ["Plot", "RunData", "Report", "load_run", "build_report", "success_tab
 K_A_VALUES = (1.0, 2.0, 3.0, 4.0)  # the paper's figure sweeps k_a around its choice of 3
 K_MAN_VALUES = (5.0, 10.0, 15.0, 20.0)  # ... and k_man around its choice of 15
 CELL = ("-", "0", "+")  # discrete cells of p_d, v_d, a_d: below the goal, in it, above it
-ACTIONS = ("pitch up", "pitch down", "hold")  # agent actions 0, 1, 2 (delta i_theta +1, -1, 0)
+ACTIONS = ("+dtheta", "-dtheta", "hold")  # agent actions 0, 1, 2: the pitch set-point index +1, -1, 0
 
 
 @dataclass(frozen=True)
@@ -172,8 +172,10 @@ def visit_stats(run: RunData, seed: int, top: int = 3) -> list[dict[str, Any]]:
         per_state = v.sum(axis=-1)
         total = float(per_state.sum())
         order = np.argsort(per_state, axis=None)[::-1][:top]
+        pairs = v.reshape(-1, v.shape[-1])
         tops = [{"state": _state_name(*np.unravel_index(i, per_state.shape), run.config.case),
-                 "visits": int(per_state.flat[i]), "share": float(per_state.flat[i] / total)}
+                 "visits": int(per_state.flat[i]), "share": float(per_state.flat[i] / total),
+                 "action": ACTIONS[int(pairs[i].argmax())]}  # the action tried most there
                 for i in order if per_state.flat[i] > 0]
         out.append({"step": k, "pairs": int(v.size), "unvisited": int((v == 0).sum()), "visits": int(total),
                     "top_states": tops})
@@ -466,12 +468,13 @@ def markdown(title: str, numbers: dict[str, Any], plots: dict[str, Plot], out: P
               "omega_mp / (2 pi); the points are the cases of these runs.", ""]
     lines += img("theta_max", "theta_max over a_mp,max") + img("f_ag", "f_ag over omega_mp")
     lines += ["## State-action visits", "", "Per curriculum step: pairs (state x action), unvisited pairs and "
-              "the most visited states. In the sequential curriculum a new step's counts start as a copy of "
-              "the previous step's (METHOD.md A9).", ""]
+              "the most visited states with the action tried most there. In the sequential curriculum a new "
+              "step's counts start as a copy of the previous step's (METHOD.md A9).", ""]
     for r in runs:
         lines += _md_table(["run", "seed", "step", "pairs", "unvisited", "visits", "most visited states (share)"],
                            [[r["label"], s, v["step"], v["pairs"], v["unvisited"], v["visits"],
-                             "; ".join(f"{t['state']} ({100 * t['share']:.0f}%)" for t in v["top_states"])]
+                             "; ".join(f"{t['state']} ({100 * t['share']:.0f}%, mostly {t['action']})"
+                                       for t in v["top_states"])]
                             for s, steps in r["visits"].items() for v in steps])
         lines += img(f"visits:{r['label']}", f"state visits per curriculum step, {r['label']}")
     return "\n".join(lines) + "\n"
@@ -507,6 +510,9 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]],
     names = [Path(d).name for d in run_dirs]
     runs = [load_run(registry, d, n if names.count(n) == 1 else f"{n}-{i}")
             for i, (d, n) in enumerate(zip(run_dirs, names))]
+    if scenario is not None and trials:
+        for r in runs:
+            r.config.case.scenario(scenario)  # raises with the valid names before anything is written
     out = Path(out)  # created only once every run folder has been read
     out.mkdir(parents=True, exist_ok=True)
     plots: dict[str, Plot] = {}

@@ -102,6 +102,7 @@ class SeedProgress:
     sim_time_per_step_s: list[float] = field(default_factory=list)
     wall_per_step_s: list[float] = field(default_factory=list)
     sim_time_s: float = 0.0
+    epsilon: float = 1.0  # of the most recently started episode
     finished: bool = False
     capped: bool = False
 
@@ -208,6 +209,7 @@ class Trainer:
             idx = p.episodes_started + np.arange(m)
             self.ep_index[rows] = idx
             self.ep_eps[rows] = self.config.epsilon(0 if first_step else p.step, idx)
+            p.epsilon = float(self.ep_eps[rows][-1])
             p.episodes_started += m
         pos = np.stack([x0, np.zeros(n), np.full(n, c.z_init_train_m)], axis=1)
         self.vehicle.reset(mask, pos, 0.0, Setpoints.hold(n, c.v_z_ref_m_s, 0.0))

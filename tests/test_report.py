@@ -19,7 +19,7 @@ from landing.cli import _Ctx
 from landing.cli_report import report_cmd
 from landing.config import load_run_config
 from landing.registry import build_registry
-from landing.report import K_A_VALUES, K_MAN_VALUES, build_report
+from landing.report import ACTIONS, K_A_VALUES, K_MAN_VALUES, build_report
 
 TINY = {"success_needed": 3, "success_window": 5, "max_episodes_per_step": 10}
 
@@ -123,7 +123,9 @@ def test_report_plots_show_the_run(tiny_run: Path, tmp_path: Path) -> None:
     stats = rep.numbers["runs"][0]["visits"][str(selected)]
     assert [s["unvisited"] for s in stats] == [int((visits[k] == 0).sum()) for k in range(case.n_steps)]
     top = stats[0]["top_states"][0]
+    busiest = np.unravel_index(visits[0].sum(-1).argmax(), visits[0].shape[:-1])
     assert top["visits"] == int(visits[0].sum(-1).max())
+    assert top["action"] == ACTIONS[int(visits[0][busiest].argmax())]
 
     # the page embeds every plot and lists the numbers
     md = (out / "report.md").read_text()

@@ -155,7 +155,7 @@ class EmulatedAutopilot:
         if self.mode is Mode.EXTERNAL and self.t - self.last_target_t > self.params.get("COM_OF_LOSS_T", 1.0):
             if self.rules.autopilot is Autopilot.PX4:
                 action = Mode.LAND if self.cfg.failsafe.value == "land" else Mode.HOLD
-                self._set_mode(self.rules.custom_mode(action), "offboard set-points lost: failsafe")
+                self._set_mode(self.rules.custom_mode(action), "offboard lost, failsafe")
             else:  # ArduPilot: level attitude, zero climb rate, still in GUIDED_NOGPS
                 if not self.timed_out:
                     self.timed_out = True
@@ -209,7 +209,7 @@ class EmulatedAutopilot:
         elif self.frozen:
             self.frozen = False  # physics starts at the next tick
         self.mode, self.custom_mode = mode, custom_mode
-        self._text(f"mode {name}{': ' + why if why else ''}")
+        self._text(f"{why}: {name}" if why else f"mode {name}")
 
     def _text(self, text: str) -> None:
         self.vehicle_mav.statustext_send(6, text.encode()[:50])

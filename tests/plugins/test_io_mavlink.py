@@ -1,0 +1,457 @@
+"""The MAVLink plugin: autopilot rules, the emulated autopilot (stepped in-process), the vehicle
+I/O against it, id filtering, signing and fuzzed input. Loopback UDP only, bounded in time."""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import landing
+from landing.deploy import vehicle_max_thrust_n
+from landing.registry import build_registry
+
+os.environ["MAVLINK20"] = "1"  # before pymavlink is imported by anything in this process
+pytest.importorskip("pymavlink", reason="pymavlink is not installed")
+
+from landing.plugins.io_mavlink import MavlinkConfig, SitlConfig  # noqa: E402
+from landing.plugins.io_mavlink._autopilot import (ARDUPILOT, PX4, Mode, ardupilot_climb_rate_m_s,  # noqa: E402
+                                                   thrust_to_unit, unit_to_thrust)
+from landing.plugins.io_mavlink._link import Link  # noqa: E402
+from landing.plugins.io_mavlink._sitl import EmulatedAutopilot  # noqa: E402
+
+KEY = "11" * 32
+OTHER_KEY = "22" * 32
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def registry():
+    return build_registry()
+
+
+class Bench:
+    """An in-process SITL stepped tick by tick, and a ground-station client talking to it."""
+
+    def __init__(self, registry, key_client: str | None = None, **sitl_kw) -> None:
+        port = free_port()
+        self.sitl = EmulatedAutopilot(SitlConfig(listen=f"udpin:127.0.0.1:{port}", start_m=(0.5, -0.5, 2.0),
+                                                 **sitl_kw), registry, out=open(os.devnull, "w"))
+        key = bytes.fromhex(key_client) if key_client else None
+        self.client = Link(f"udpout:127.0.0.1:{port}", sysid=255, compid=190, key=key)
+        self.mav = self.client.mav
+        self.got: list = []
+        self.mav.heartbeat_send(6, 8, 0, 0, 4)  # the SITL learns where we are
+        self.step(1)
+
+    def step(self, n: int = 1, send=None) -> list:
+        out = []
+        for _ in range(n):
+            if send is not None:
+                send()
+                self.sitl.link.wait(0.02)  # loopback delivers at once; this only guards a slow machine
+            self.sitl.receive()
+            self.sitl.tick()
+            out += self.client.drain()
+        self.got += out
+        return out
+
+    def command(self, cmd: int, *params: float, target: int = 1) -> int | None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.mav.command_long_send(target, 1, cmd, 0, *p)
+        self.sitl.link.wait(0.02)
+        for m in self.step(3):
+            if m.get_type() == "COMMAND_ACK" and m.command == cmd:
+                return m.result
+        return None
+
+    def attitude(self, roll=0.0, pitch=0.0, yaw=0.0, thrust=0.3, yaw_rate=0.0, target=1, mask=3):
+        from landing.frames import quat_enu_flu_to_ned_frd, rotors_to_quat
+
+        q = quat_enu_flu_to_ned_frd(rotors_to_quat(roll, pitch, yaw))
+        self.mav.set_attitude_target_send(0, target, 1, mask, list(q), 0.0, 0.0, yaw_rate, thrust, [0.0, 0.0, 0.0])
+
+    def mode(self) -> tuple[Mode, str]:
+        return self.sitl.rules.decode(self.sitl.custom_mode)
+
+    def close(self) -> None:
+        self.client.close()
+        self.sitl.close()
+
+
+# ------------------------------------------------------------------ rules and mappings
+
+
+def test_registered_and_pymavlink_imported_lazily(registry):
+    assert "mavlink" in registry.names("vehicle_io") and "sitl" in registry.commands
+    code = ("import sys, landing.registry as r; r.build_registry(); import landing.plugins.io_mavlink; "
+            "sys.exit('pymavlink' in sys.modules)")
+    assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
+
+
+def test_thrust_mapping_is_linear_over_max_thrust_on_both_sides():
+    max_n = vehicle_max_thrust_n(landing.HUMMINGBIRD)
+    assert max_n == pytest.approx(4 * 8.54858e-06 * 838.0 ** 2) and max_n == pytest.approx(24.0, abs=0.02)
+    assert thrust_to_unit(max_n, max_n) == 1.0 and thrust_to_unit(-1.0, max_n) == 0.0
+    hover = landing.HUMMINGBIRD.mass_kg * 9.8
+    assert unit_to_thrust(thrust_to_unit(hover, max_n), max_n) == pytest.approx(hover)
+    assert thrust_to_unit(hover, max_n) == pytest.approx(PX4.params["MPC_THR_HOVER"], abs=1e-3)
+    # ArduPilot's climb-rate reading: 0.5 holds, 1 climbs at WPNAV_SPEED_UP, 0 sinks at WPNAV_SPEED_DN
+    assert ardupilot_climb_rate_m_s(0.5, 250, 150) == 0.0
+    assert ardupilot_climb_rate_m_s(1.0, 250, 150) == pytest.approx(2.5)
+    assert ardupilot_climb_rate_m_s(0.0, 250, 150) == pytest.approx(-1.5)
+
+
+@pytest.mark.parametrize("rules", [PX4, ARDUPILOT], ids=["px4", "ardupilot"])
+def test_mode_encoding_round_trips(rules):
+    names = {Mode.EXTERNAL: {"px4": "OFFBOARD", "ardupilot": "GUIDED_NOGPS"}, Mode.HOLD: {"px4": "AUTO.LOITER",
+             "ardupilot": "LOITER"}, Mode.LAND: {"px4": "AUTO.LAND", "ardupilot": "LAND"}}
+    for mode, by in names.items():
+        value = rules.custom_mode(mode)
+        assert rules.decode(value) == (mode, by[rules.autopilot.value])
+        _, p2, p3 = rules.set_mode_params(mode)
+        assert rules.mode_from_command(p2, p3) == value
+    assert PX4.custom_mode(Mode.EXTERNAL) == 6 << 16 and ARDUPILOT.custom_mode(Mode.EXTERNAL) == 20
+
+
+def test_configs_validate_and_name_the_field():
+    with pytest.raises(landing.ConfigError, match="state_rate_hz"):
+        MavlinkConfig(state_rate_hz=-1.0)
+    with pytest.raises(landing.ConfigError, match="setpoint_rate_hz"):
+        MavlinkConfig(setpoint_rate_hz=2.0)
+    with pytest.raises(landing.ConfigError, match="valid: auto, px4, ardupilot"):
+        MavlinkConfig(autopilot="inav")
+    with pytest.raises(landing.ConfigError, match="vehicle_sysid"):
+        MavlinkConfig(vehicle_sysid=0)
+    with pytest.raises(landing.ConfigError, match="64 hex"):
+        MavlinkConfig(signing_key_hex="abc")
+    with pytest.raises(landing.ConfigError, match="platform_sysid"):
+        SitlConfig(platform_sysid=1)
+    with pytest.raises(landing.ConfigError, match="connection string"):
+        Link("udp://nowhere", sysid=255, compid=190)
+    assert MavlinkConfig(autopilot="px4", platform_source="landing_target").platform_source.value == "landing_target"
+
+
+# ------------------------------------------------------------------ the emulated autopilot's rules
+
+
+def test_px4_refuses_offboard_until_setpoints_streamed_for_a_second(registry):
+    b = Bench(registry)
+    try:
+        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 2  # no stream: denied
+        b.step(50, send=b.attitude)  # 0.5 s of set-points at 100 Hz: still too short
+        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 2
+        b.step(70, send=b.attitude)
+        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 0
+        assert b.mode()[1] == "OFFBOARD"
+        beats = [m for m in b.step(110, send=b.attitude) if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1]
+        assert beats and beats[-1].custom_mode == 6 << 16 and beats[-1].base_mode & 128
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize("action,expected", [("hold", "AUTO.LOITER"), ("land", "AUTO.LAND")])
+def test_px4_offboard_loss_fails_safe_after_com_of_loss_t(registry, action, expected):
+    b = Bench(registry, failsafe=action)
+    try:
+        b.step(120, send=b.attitude)
+        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 0
+        b.step(80)  # 0.8 s + 3 ticks of silence: still offboard
+        assert b.mode()[1] == "OFFBOARD"
+        b.step(25)
+        assert b.mode()[1] == expected
+        texts = [str(m.text) for m in b.got if m.get_type() == "STATUSTEXT"]
+        assert any("failsafe" in t for t in texts)
+    finally:
+        b.close()
+
+
+def test_setpoint_maps_quaternion_thrust_and_yaw_rate_into_the_emulation(registry):
+    b = Bench(registry)
+    try:
+        b.step(120, send=lambda: b.attitude(roll=0.05, pitch=-0.1, thrust=0.5, yaw_rate=-0.4))
+        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 0
+        b.step(3, send=lambda: b.attitude(roll=0.05, pitch=-0.1, thrust=0.5, yaw_rate=-0.4))
+        tg = b.sitl.target
+        assert tg["roll"] == pytest.approx(0.05, abs=1e-6) and tg["pitch"] == pytest.approx(-0.1, abs=1e-6)
+        assert tg["thrust_n"] == pytest.approx(0.5 * vehicle_max_thrust_n(landing.HUMMINGBIRD), rel=1e-6)
+        assert tg["yaw_rate"] == pytest.approx(0.4)  # FRD -0.4 rad/s is +0.4 rad/s about FLU z
+        fc = b.sitl.veh.fc
+        assert fc.thrust_cmd[0] == pytest.approx(tg["thrust_n"]) and fc.yaw_rate_cmd[0] == pytest.approx(0.4)
+        assert fc.roll_ref[0] == pytest.approx(0.05, abs=1e-6) and fc.pitch_ref[0] == pytest.approx(-0.1, abs=1e-6)
+        echo = [m for m in b.step(30) if m.get_type() == "ATTITUDE_TARGET"]
+        assert echo and echo[-1].thrust == pytest.approx(0.5) and echo[-1].body_yaw_rate == pytest.approx(-0.4)
+    finally:
+        b.close()
+
+
+def test_ardupilot_reads_thrust_as_climb_rate_unless_guid_options_bit_3(registry):
+    b = Bench(registry, autopilot="ardupilot")
+    try:
+        assert b.command(176, *ARDUPILOT.set_mode_params(Mode.EXTERNAL)) == 0  # no pre-stream needed
+        b.step(2, send=lambda: b.attitude(thrust=0.6, mask=0))
+        assert b.sitl.target["climb_m_s"] == pytest.approx(0.5)  # (0.6 - 0.5) * 2 * 2.5 m/s
+        b.mav.param_set_send(1, 1, b"GUID_OPTIONS", 8.0, 6)
+        values = [m for m in b.step(3) if m.get_type() == "PARAM_VALUE"]
+        assert values and str(values[-1].param_id) == "GUID_OPTIONS" and values[-1].param_value == 8.0
+        b.step(2, send=lambda: b.attitude(thrust=0.6, mask=0))
+        assert b.sitl.target["climb_m_s"] is None
+        assert b.sitl.veh.fc.thrust_cmd[0] == pytest.approx(0.6 * vehicle_max_thrust_n(landing.HUMMINGBIRD))
+        b.step(105)  # > 1 s without a target: level attitude, zero climb, still GUIDED_NOGPS
+        assert b.sitl.timed_out and b.mode()[1] == "GUIDED_NOGPS"
+        assert b.sitl.veh.fc.roll_ref[0] == 0.0 and b.sitl.veh.fc.pitch_ref[0] == 0.0
+    finally:
+        b.close()
+
+
+def test_arming_commands_are_acknowledged_by_the_rules(registry):
+    b = Bench(registry)
+    try:
+        assert b.command(400, 1.0) == 0  # already armed: accepted
+        assert b.command(400, 0.0) == 2  # disarm in the air: denied
+        assert b.sitl.armed
+        assert b.command(400, 0.0, 21196.0) == 0  # forced
+        assert not b.sitl.armed
+        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 2  # disarmed: no offboard
+        assert b.command(31337) == 3  # unsupported command
+    finally:
+        b.close()
+
+
+def test_set_message_interval_changes_stream_rates(registry):
+    b = Bench(registry)
+    try:
+        def count(msgs, sysid, kind):
+            return sum(1 for m in msgs if m.get_srcSystem() == sysid and m.get_type() == kind)
+
+        assert 8 <= count(b.step(100), 1, "LOCAL_POSITION_NED") <= 12  # default 10 Hz
+        assert b.command(511, 32.0, 20000.0) == 0  # 50 Hz
+        assert b.command(511, 32.0, 10000.0, target=2) == 0  # the platform is its own system
+        msgs = b.step(100)
+        assert 48 <= count(msgs, 1, "LOCAL_POSITION_NED") <= 52 and count(msgs, 2, "LOCAL_POSITION_NED") >= 98
+        assert b.command(511, 999.0, 10000.0) == 3
+    finally:
+        b.close()
+
+
+def test_setpoints_for_other_systems_are_ignored(registry):
+    b = Bench(registry)
+    try:
+        before = b.sitl.rejected
+        b.step(5, send=lambda: b.attitude(thrust=0.9, target=7))
+        assert b.sitl.target is None and b.sitl.rejected >= before + 5
+    finally:
+        b.close()
+
+
+def test_signing_rejects_unsigned_and_wrongly_signed_setpoints(registry):
+    b = Bench(registry, key_client=KEY, signing_key_hex=KEY)
+    try:
+        assert any(m.get_type() == "HEARTBEAT" and m.get_signed() for m in b.step(100))
+        b.mav.signing.sign_outgoing = False  # an unsigned SET_ATTITUDE_TARGET
+        b.step(3, send=lambda: b.attitude(thrust=0.77))
+        assert b.sitl.target is None and b.sitl.link.rx_errors >= 3
+        b.mav.signing.sign_outgoing = True
+        intruder = Link(b.client.url, sysid=255, compid=190, key=bytes.fromhex(OTHER_KEY))
+        try:
+            for _ in range(3):
+                intruder.mav.set_attitude_target_send(0, 1, 1, 3, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.66, [0, 0, 0])
+                b.step(1)
+        finally:
+            intruder.close()
+        assert b.sitl.target is None
+        b.step(3, send=lambda: b.attitude(thrust=0.55))
+        assert b.sitl.target is not None and b.sitl.target["thrust"] == pytest.approx(0.55)
+    finally:
+        b.close()
+
+
+# ------------------------------------------------------------------ fuzzing both sides
+
+
+def frame(msgid: int, payload: bytes, sysid: int = 255, compid: int = 190, seq: int = 0) -> bytes:
+    """A well-formed MAVLink 2 frame (valid CRC) around an arbitrary payload."""
+    from pymavlink.generator.mavcrc import x25crc
+
+    from landing.plugins.io_mavlink._link import mavutil
+
+    extra = mavutil().mavlink.mavlink_map[msgid].crc_extra
+    header = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, seq, sysid, compid, msgid & 0xFFFF, msgid >> 16)
+    crc = x25crc(header[1:] + payload + bytes([extra]))
+    return header + payload + struct.pack("<H", crc.crc)
+
+
+FUZZ_IDS = [0, 30, 32, 76, 82, 83, 149, 11, 20, 23, 22, 77, 253, 331]
+garbage = st.binary(min_size=0, max_size=300)
+framed = st.tuples(st.sampled_from(FUZZ_IDS), st.binary(min_size=0, max_size=80), st.sampled_from([1, 2, 7, 255]))
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.one_of(garbage, framed), min_size=1, max_size=8))
+def test_fuzzed_bytes_never_crash_the_sitl(fuzz_bench, chunks):
+    b = fuzz_bench
+    for c in chunks:
+        data = c if isinstance(c, bytes) else frame(c[0], c[1], sysid=c[2], compid=1 if c[2] < 255 else 190)
+        b.client.conn.port.sendto(data, b.client.conn.destination_addr)
+    b.step(2)
+    assert b.sitl.t > 0 and all(math.isfinite(v) for v in b.sitl.veh.vehicle_state().position_m[0])
+
+
+@pytest.fixture(scope="module")
+def fuzz_bench(registry):
+    b = Bench(registry)
+    yield b
+    # still serving: a set-point round trip works after the fuzzing
+    b.step(120, send=b.attitude)
+    assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 0
+    b.close()
+
+
+@pytest.fixture(scope="module")
+def fuzzed_io(registry):
+    port = free_port()
+    io = registry.build("vehicle_io", "mavlink", MavlinkConfig(), case=landing.get_case("simulation-rpm1.6"),
+                        connect=f"udpin:127.0.0.1:{port}")
+    io.open()
+    tx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    yield io, tx, ("127.0.0.1", port)
+    tx.close()
+    io.close()
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(st.lists(st.one_of(garbage, framed), min_size=1, max_size=8))
+def test_fuzzed_bytes_never_crash_the_vehicle_io(fuzzed_io, chunks):
+    io, tx, addr = fuzzed_io
+    for c in chunks:  # frames claim to come from the vehicle (1, 1) or the platform (2, 1)
+        tx.sendto(c if isinstance(c, bytes) else frame(c[0], c[1], sysid=c[2], compid=1), addr)
+    io.poll(0.005)
+    h = io.health()
+    assert h.rx_errors >= 0 and h.rejected >= 0
+    if io._pos is not None and io._q is not None and io._plat_pos is not None:
+        vs, ps, t = io.read()
+        assert np.isfinite(vs.position_m).all() and np.isfinite(vs.quaternion_wxyz).all()
+        assert np.isfinite(ps.position_m).all() and math.isfinite(t)
+
+
+# ------------------------------------------------------------------ the vehicle I/O against a running SITL
+
+
+class RunningSitl:
+    """The SITL's real-time loop in a thread (emulated time ``speed`` x faster)."""
+
+    def __init__(self, registry, speed: float = 4.0, **kw) -> None:
+        self.port = free_port()
+        self.sitl = EmulatedAutopilot(SitlConfig(listen=f"udpin:127.0.0.1:{self.port}", speed=speed,
+                                                 start_m=(0.5, -0.5, 2.0), **kw), registry, out=open(os.devnull, "w"))
+        self.speed = speed
+        self.thread = threading.Thread(target=self.sitl.run, daemon=True)
+        self.thread.start()
+
+    def io(self, registry, **kw):
+        cfg = MavlinkConfig(time_scale=self.speed, heartbeat_timeout_s=2.0, **kw)
+        return registry.build("vehicle_io", "mavlink", cfg, case=landing.get_case("simulation-rpm1.6"),
+                              connect=f"udpout:127.0.0.1:{self.port}")
+
+    def close(self) -> None:
+        self.sitl.stop()
+        self.thread.join(timeout=10)
+
+
+def test_no_heartbeat_is_a_link_error_with_a_fix_hint(registry):
+    io = registry.build("vehicle_io", "mavlink", MavlinkConfig(heartbeat_timeout_s=0.3),
+                        case=landing.get_case("simulation-rpm1.6"), connect=f"udpout:127.0.0.1:{free_port()}")
+    t0 = time.monotonic()
+    with pytest.raises(landing.LinkError, match="no heartbeat from system 1.*connection string"):
+        io.start()
+    assert time.monotonic() - t0 < 3.0
+    io.close()
+
+
+def test_wrong_signing_key_is_reported(registry):
+    run = RunningSitl(registry, signing_key_hex=KEY)
+    io = run.io(registry, signing_key_hex=OTHER_KEY)
+    try:
+        with pytest.raises(landing.LinkError, match="signature check: the signing keys differ"):
+            io.start()
+    finally:
+        io.close()
+        run.close()
+
+
+def test_io_engages_px4_and_ignores_foreign_ids_and_unsigned_frames(registry):
+    run = RunningSitl(registry, signing_key_hex=KEY)
+    io = run.io(registry, signing_key_hex=KEY)
+    spoof = Link(f"udpout:127.0.0.1:{run.port}", sysid=9, compid=1)  # a stranger on the same link
+    try:
+        io.start()
+        assert io.health().in_control and io.mode_name == "OFFBOARD"
+        vs, ps, _ = io.read()
+        np.testing.assert_allclose(vs.position_m[0], [0.5, -0.5, 2.0], atol=0.01)
+        # a spoofed vehicle state from another system, and an unsigned one claiming the vehicle's ids
+        fake = Link(f"udpin:127.0.0.1:{free_port()}", sysid=1, compid=1)
+        raw = fake.mav.local_position_ned_encode(0, 50.0, 50.0, -50.0, 0, 0, 0).pack(fake.mav)
+        fake.close()
+        before = io.health()
+        for _ in range(5):
+            spoof.mav.local_position_ned_send(0, 50.0, 50.0, -50.0, 0, 0, 0)
+            io.link.conn.port.sendto(bytes(raw), io.link.conn.port.getsockname())
+            io.poll(0.05)
+        vs, _, _ = io.read()
+        assert abs(vs.position_m[0, 0]) < 1.0 and io.health().rx_errors >= before.rx_errors + 5
+    finally:
+        spoof.close()
+        io.close()
+        run.close()
+
+
+def test_ardupilot_without_guid_options_bit_is_refused_then_fixed_on_request(registry):
+    run = RunningSitl(registry, autopilot="ardupilot")
+    try:
+        io = run.io(registry)
+        with pytest.raises(landing.LinkError, match="GUID_OPTIONS"):
+            io.start()
+        io.close()
+        io = run.io(registry, set_guid_options=True)
+        io.start()
+        assert run.sitl.params["GUID_OPTIONS"] == 8.0 and io.mode_name == "GUIDED_NOGPS"
+        io.close()
+    finally:
+        run.close()
+
+
+@pytest.mark.parametrize("kw,io_kw", [({"platform_stream": "landing_target"}, {"platform_source": "landing_target"}),
+                                      ({"odometry": True}, {"use_odometry": True})], ids=["landing_target", "odometry"])
+def test_platform_from_landing_target_and_state_from_odometry(registry, kw, io_kw):
+    run = RunningSitl(registry, **kw)
+    io = run.io(registry, **io_kw)
+    try:
+        io.start()
+        for _ in range(60):  # fly a little so that the platform moves and the filter settles
+            io.poll(0.05)
+            vs, ps, _ = io.read()
+            io.write(landing.Setpoints(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1),
+                                       thrust_n=np.full(1, 7.02), yaw_rate_rad_s=np.zeros(1)))
+        truth_v, truth_p = run.sitl.veh.vehicle_state(), run.sitl.veh.platform_state()
+        np.testing.assert_allclose(ps.position_m[0], truth_p.position_m[0], atol=0.08)  # < 2 samples of motion
+        np.testing.assert_allclose(ps.velocity_m_s[0], truth_p.velocity_m_s[0], atol=0.15)
+        np.testing.assert_allclose(vs.position_m[0], truth_v.position_m[0], atol=0.05)
+        assert abs(float(np.dot(vs.quaternion_wxyz[0], truth_v.quaternion_wxyz[0]))) > 0.999
+    finally:
+        io.close()
+        run.close()
