@@ -315,6 +315,8 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
                                              sim=_sim_pair(reg, cfg.component("sim")[0], wind_m_s),
                                              on_batch=prog.evaluation)
             results[name] = {**res, "simulator": cfg.component("sim")[0]}
+    for res in results.values():
+        res["eval_seed"] = eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET
     payload = results[next(iter(results))] if len(results) == 1 else {"results": results}
     payload = {**payload, **runlib.provenance()} if len(results) == 1 else {**payload, **runlib.provenance()}
     if out:
@@ -421,6 +423,12 @@ def bench_cmd(ctx: click.Context, sim: str, envs: int, seconds: float, as_json: 
                    f"{res['physics_realtime_factor']:.0f}x")
 
 
+from .cli_report import report_cmd, sweep_cmd  # noqa: E402  (they import .cli lazily: no cycle)
+
+cli.add_command(report_cmd)
+cli.add_command(sweep_cmd)
+
+
 def main(argv: list[str] | None = None) -> None:
     try:
         cli.main(args=argv, prog_name="landing", standalone_mode=False)
@@ -431,7 +439,8 @@ def main(argv: list[str] | None = None) -> None:
         exc.show()
         sys.exit(exc.exit_code)
     except KeyboardInterrupt:
-        click.echo("interrupted; the run folder keeps its last checkpoint (continue with --resume DIR)", err=True)
+        click.echo("interrupted; everything finished so far is saved (a run or training continues with "
+                   "--resume DIR, a sweep by running the same command again)", err=True)
         sys.exit(130)
     except LandingError as exc:
         click.echo(f"error: {exc}", err=True)

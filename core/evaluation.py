@@ -132,6 +132,7 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         end_plat = np.zeros((n, 3))
         history = np.zeros((max_steps + 1, 2, n))
         traj: list[np.ndarray] = []
+        traj_t: list[np.ndarray] = []
         steps = 0
         while steps < max_steps and (end == End.NONE).any():
             sp = controller(veh.observation, sp)
@@ -141,6 +142,7 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
             state, plat = veh.vehicle_state(), veh.platform_state()
             if record:
                 traj.append(np.concatenate([state.position_m, plat.position_m], axis=1).copy())
+                traj_t.append(veh.t_local.copy())
             pos_now = state.position_m
             live = end == End.NONE
             reason = np.select(
@@ -174,6 +176,7 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         }
         if record:
             out["trajectory"] = np.stack(traj) if traj else np.zeros((0, n, 6))
+            out["trajectory_time_s"] = np.stack(traj_t) if traj_t else np.zeros((0, n))
         return out
     finally:
         sim.close()

@@ -39,7 +39,7 @@ def provenance() -> dict[str, Any]:
     from . import __version__
 
     try:
-        sha = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, timeout=5,
+        sha = subprocess.run(["git", "describe", "--always", "--dirty"], capture_output=True, text=True, timeout=5,
                              cwd=Path(__file__).resolve().parent).stdout.strip() or None
     except (OSError, subprocess.SubprocessError):
         sha = None
@@ -230,7 +230,8 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
         mean = float(np.mean([x for levels in rates.values() for x in levels.values()]))
         results[str(seed)] = {"success_rate": rates, "mean": mean}
     best = max(results, key=lambda s: (results[s]["mean"], -int(s)))
-    out_data = {"trials": cfg.validation_trials, "seeds": results, "selected_seed": int(best), **provenance()}
+    out_data = {"trials": cfg.validation_trials, "seeds": results, "selected_seed": int(best),
+                "validation_seed_offset": VALIDATION_SEED_OFFSET, **provenance()}
     write_json(rd.validation, out_data)
     return out_data
 
@@ -248,7 +249,9 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     ev = evaluate_agent(registry, cfg, disc, agent, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
                         on_batch=on_batch)
     rd = RunDir(out)
-    ev_out = {"seed": selected, "simulator": cfg.component("sim")[0], "case": cfg.case.name, **ev, **provenance()}
+    ev_out = {"seed": selected, "seeds": [cfg.seed + k for k in range(cfg.seeds)],
+              "eval_seed": cfg.seed + EVAL_SEED_OFFSET, "simulator": cfg.component("sim")[0], "case": cfg.case.name,
+              **ev, **provenance()}
     write_json(rd.evaluation, ev_out)
     for s in tr["seeds"]:
         s["validation_success"] = val["seeds"][str(s["seed"])]["mean"]

@@ -258,7 +258,7 @@ def _run_ray(jobs: list[CellJob], cfg: SweepConfig, on_cell: Callable[[dict[str,
 
 
 SUMMARY_FIELDS = ["cell", "case", "curriculum", "simulator", "seed", "status", "episodes_per_step", "episodes",
-                  "capped", "train_wall_s", "train_sim_time_s", "selected_seed", "error"]
+                  "capped", "train_wall_s", "train_sim_time_s", "selected_seed", "landing_version", "git", "error"]
 
 
 def _row(job: CellJob, result: dict[str, Any]) -> dict[str, Any]:
@@ -271,7 +271,8 @@ def _row(job: CellJob, result: dict[str, Any]) -> dict[str, Any]:
         tr = s["train"]["seeds"][0]
         row.update(episodes_per_step=" ".join(map(str, tr["episodes_per_step"])), episodes=tr["episodes"],
                    capped=tr["capped"], train_wall_s=round(s["train"]["wall_s"], 2),
-                   train_sim_time_s=round(s["train"]["sim_time_s"], 1), selected_seed=s["selected_seed"])
+                   train_sim_time_s=round(s["train"]["sim_time_s"], 1), selected_seed=s["selected_seed"],
+                   landing_version=s.get("landing_version"), git=s.get("git"))  # a reused cell keeps its own
         for scen, levels in s["eval"]["success_rate"].items():
             for level, rate in levels.items():
                 row[f"success_{scen}_{level}"] = rate
@@ -343,13 +344,15 @@ def sweep(registry: Any, cfg: SweepConfig, out: str | os.PathLike[str],
             "executor": cfg.executor.value, "workers": cfg.workers, "address": cfg.address,
             "wall_s": time.perf_counter() - t0, "cells": [results[j.cell.name] for j in jobs],
             "summary_csv": str(root / "summary.csv"), "summary_md": str(root / "summary.md"), **provenance()}
+    write_json(root / "sweep.json", info)
     finished = [j.out for j in jobs if (Path(j.out) / "summary.json").exists()]
     if report and finished:
         from .report import build_report
 
-        rep = build_report(registry, finished, root / "report", trials=cfg.report_trials, title=f"Sweep {root.name}")
+        rep = build_report(registry, finished, root / "report", trials=cfg.report_trials,
+                           title=f"Sweep {root.name}")
         info["report"] = str(rep.markdown)
         atomic_write_text(root / "summary.md", header + md_text + f"\nReport over the {len(finished)} finished "
                           f"cells: [report/report.md](report/report.md)\n")
-    write_json(root / "sweep.json", info)
+        write_json(root / "sweep.json", info)
     return info

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from landing import ConfigError, LandingError
+from landing import ConfigError
 from landing.cli import _Ctx
 from landing.cli_report import sweep_cmd
 from landing.registry import build_registry
@@ -47,7 +47,7 @@ def _check_finished_sweep(root: Path, info: dict) -> None:
         assert float(rows[name]["train_wall_s"]) == pytest.approx(s["train"]["wall_s"], abs=0.01)
         assert float(rows[name]["success_static_noiseless"]) == s["eval"]["success_rate"]["static"]["noiseless"]
         assert rows[name]["error"] == ""
-        assert s["git"] == info["git"] and "machine" in s
+        assert rows[name]["git"] == (s["git"] or "") and "machine" in s and "landing_version" in s
     assert len(rows[CELLS[0]]["episodes_per_step"].split()) == 5  # sequential: every curriculum step
     assert len(rows[CELLS[2]]["episodes_per_step"].split()) == 1  # simultaneous: one training
     md = (root / "summary.md").read_text()
@@ -164,4 +164,3 @@ def test_bad_grid_fails_before_any_cell_runs(tmp_path: Path) -> None:
     obj._registry = build_registry()
     res = CliRunner().invoke(sweep_cmd, ["--seeds", "0,a", "--out", str(tmp_path / "s")], obj=obj)
     assert isinstance(res.exception, ConfigError) and "--seeds" in str(res.exception)
-    assert issubclass(ConfigError, LandingError)

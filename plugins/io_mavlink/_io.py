@@ -255,11 +255,12 @@ class MavlinkIO:
                     return self.params[name] == float(value)
         return False
 
-    def _wait(self, what: str, ok: Any, timeout_s: float) -> None:
+    def _wait(self, what: Any, ok: Any, timeout_s: float) -> None:
+        """Serve the link until ``ok()``; LinkError(``what`` or ``what()``, built at the timeout) if not."""
         deadline = self.now() + timeout_s
         while not ok():
             if self.now() > deadline:
-                raise LinkError(what)
+                raise LinkError(what() if callable(what) else what)
             self._serve(0.02)
 
     # ------------------------------------------------------------------ DeployIO
@@ -267,7 +268,7 @@ class MavlinkIO:
         """Heartbeat, autopilot rules, streams, states, armed, pre-stream, external-control mode."""
         self.open()
         cfg = self.cfg
-        self._wait(self._no_heartbeat_hint(), lambda: "heartbeat" in self._rx and self.rules is not None,
+        self._wait(self._no_heartbeat_hint, lambda: "heartbeat" in self._rx and self.rules is not None,
                    cfg.heartbeat_timeout_s)
         rules = self.rules
         if rules.autopilot is Autopilot.ARDUPILOT:
@@ -291,7 +292,14 @@ class MavlinkIO:
         while self.now() < end:
             self._serve(0.02)
         self._control_since = self.now()
-        result = self._command(self.vehicle_id, CMD_SET_MODE, *rules.set_mode_params(Mode.EXTERNAL))
+        give_up = self.now() + cfg.state_timeout_s
+        while True:  # a refusal may be temporary (a stream gap restarted PX4's one-second count)
+            result = self._command(self.vehicle_id, CMD_SET_MODE, *rules.set_mode_params(Mode.EXTERNAL), attempts=2)
+            if result == ACCEPTED or self.now() > give_up:
+                break
+            end = self.now() + 0.3
+            while self.now() < end:
+                self._serve(0.02)
         if result != ACCEPTED:
             self._streaming = False
             said = f"; the autopilot said: {self.texts[-1]}" if self.texts else ""
@@ -299,6 +307,7 @@ class MavlinkIO:
                             f"({_RESULTS.get(result, 'no answer')}){said}; check that the mode is enabled and "
                             f"that nothing (RC, geofence, estimator) blocks it")
         self._in_control = True
+        self.mode, self.mode_name = Mode.EXTERNAL, rules.name(rules.custom_mode(Mode.EXTERNAL))  # the ACK says so
         self._new = False
         self._wait("no vehicle state after the mode switch", lambda: self._new, cfg.state_timeout_s)
 
@@ -390,7 +399,7 @@ class MavlinkIO:
         self._last_sp_sent = self.now()
         self.link.mav.set_attitude_target_send(int(self.now() * 1000) & 0xFFFFFFFF, *self.vehicle_id,
                                                self.rules.type_mask if self.rules else 3, q, 0.0, 0.0, yaw_rate,
-                                               thrust, [0.0, 0.0, 0.0])
+                                               thrust)
 
     def health(self) -> LinkHealth:
         now = self.now()
@@ -409,6 +418,8 @@ class MavlinkIO:
         mode = Mode.LAND if action is SafeAction.LAND else Mode.HOLD
         name = self.rules.name(self.rules.custom_mode(mode))
         result = self._command(self.vehicle_id, CMD_SET_MODE, *self.rules.set_mode_params(mode))
+        if result == ACCEPTED:
+            self.mode, self.mode_name = mode, name
         return f"requested {name}: {_RESULTS.get(result, 'no answer (the autopilot set-point timeout applies)')}"
 
     def finish(self) -> str:

@@ -68,6 +68,7 @@ class Link:
         self.key = key
         self.rx_errors = 0
         self.mav = self.conn.mav
+        self.datagram = isinstance(self.conn, mu.mavudp)
         if key is not None:
             self.conn.setup_signing(key, sign_outgoing=True, allow_unsigned_callback=None)
 
@@ -102,6 +103,8 @@ class Link:
 
     def drain(self, limit: int = 2000) -> list[Any]:
         """Every decodable message now waiting (at most ``limit``), BAD_DATA counted and dropped."""
+        if self.datagram:
+            return self._drain_datagrams(limit)
         out: list[Any] = []
         failures = 0
         while len(out) < limit and failures < 64:
@@ -119,6 +122,34 @@ class Link:
                 self.rx_errors += 1
                 continue
             out.append(msg)
+        return out
+
+    def _drain_datagrams(self, limit: int) -> list[Any]:
+        # Over UDP a frame never spans two datagrams: whatever is left of one after parsing is a
+        # truncated or forged frame, and must not swallow the start of the next datagram.
+        out: list[Any] = []
+        mav = self.mav
+        while len(out) < limit:
+            try:
+                data = self.conn.recv()
+            except OSError as exc:
+                raise LinkError(f"MAVLink link {self.url} failed: {exc}; check the network") from exc
+            if not data:
+                break
+            try:
+                msgs = mav.parse_buffer(data) or []
+            except Exception:  # noqa: BLE001 - untrusted bytes: any decoder failure is a receive error
+                msgs = []
+                self.rx_errors += 1
+            if mav.buf_len() > 0:
+                self.rx_errors += 1
+            mav.buf, mav.buf_index, mav.have_prefix_error = bytearray(), 0, False
+            mav.expected_length = self.mavlink.HEADER_LEN_V1 + 2
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    self.rx_errors += 1
+                else:
+                    out.append(msg)
         return out
 
     @property

@@ -273,6 +273,7 @@ class EmulatedAutopilot:
                 return
             self.intervals[key] = math.inf if m.param2 == -1 else (1.0 / self.cfg.default_rate_hz if m.param2 == 0
                                                                      else max(m.param2 / 1e6, TICK_S))
+            self.next_due[key] = self.t  # the new rate starts now, not at the old schedule's next slot
             mav = self.platform_mav if target == self.cfg.platform_sysid else self.vehicle_mav
             mav.command_ack_send(m.command, 0, 0, 0, m.get_srcSystem(), m.get_srcComponent())
         elif target != self.cfg.sysid:

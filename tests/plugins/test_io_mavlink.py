@@ -84,7 +84,7 @@ class Bench:
         from landing.frames import quat_enu_flu_to_ned_frd, rotors_to_quat
 
         q = quat_enu_flu_to_ned_frd(rotors_to_quat(roll, pitch, yaw))
-        self.mav.set_attitude_target_send(0, target, 1, mask, list(q), 0.0, 0.0, yaw_rate, thrust, [0.0, 0.0, 0.0])
+        self.mav.set_attitude_target_send(0, target, 1, mask, list(q), 0.0, 0.0, yaw_rate, thrust)
 
     def mode(self) -> tuple[Mode, str]:
         return self.sitl.rules.decode(self.sitl.custom_mode)
@@ -243,7 +243,7 @@ def test_set_message_interval_changes_stream_rates(registry):
         assert b.command(511, 32.0, 20000.0) == 0  # 50 Hz
         assert b.command(511, 32.0, 10000.0, target=2) == 0  # the platform is its own system
         msgs = b.step(100)
-        assert 48 <= count(msgs, 1, "LOCAL_POSITION_NED") <= 52 and count(msgs, 2, "LOCAL_POSITION_NED") >= 98
+        assert 48 <= count(msgs, 1, "LOCAL_POSITION_NED") <= 52 and count(msgs, 2, "LOCAL_POSITION_NED") >= 99
         assert b.command(511, 999.0, 10000.0) == 3
     finally:
         b.close()
@@ -270,7 +270,7 @@ def test_signing_rejects_unsigned_and_wrongly_signed_setpoints(registry):
         intruder = Link(b.client.url, sysid=255, compid=190, key=bytes.fromhex(OTHER_KEY))
         try:
             for _ in range(3):
-                intruder.mav.set_attitude_target_send(0, 1, 1, 3, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.66, [0, 0, 0])
+                intruder.mav.set_attitude_target_send(0, 1, 1, 3, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.66)
                 b.step(1)
         finally:
             intruder.close()
@@ -316,9 +316,11 @@ def test_fuzzed_bytes_never_crash_the_sitl(fuzz_bench, chunks):
 def fuzz_bench(registry):
     b = Bench(registry)
     yield b
-    # still serving: a set-point round trip works after the fuzzing
+    # still serving after the fuzzing (well-framed fuzz from a ground-station id is a legitimate
+    # command, so first put the vehicle back: armed, in hold), then a set-point round trip works
+    assert b.command(400, 1.0) == 0 and b.command(176, *PX4.set_mode_params(Mode.HOLD)) == 0
     b.step(120, send=b.attitude)
-    assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 0
+    assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 0, b.sitl.__dict__.get("mode")
     b.close()
 
 
