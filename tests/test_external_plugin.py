@@ -9,38 +9,17 @@ import sys
 import textwrap
 from pathlib import Path
 
-PLUGIN = '''
-"""A third-party platform motion: a platform circling the origin."""
-from dataclasses import dataclass
-import numpy as np
-import landing
+ROOT = Path(__file__).resolve().parents[1]
 
 
-@dataclass(frozen=True, kw_only=True)
-class CircleConfig:
-    radius_m: float = 1.0
-    speed_m_s: float = 0.5
+def _readme_plugin() -> str:
+    """The "Write a plugin" example of the README, verbatim: the test keeps the README true."""
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("## Write a plugin"):]
+    return section[section.index("```python") + len("```python"):section.index("```", section.index("```python") + 3)]
 
 
-class Circle:
-    def __init__(self, cfg, n):
-        self.cfg, self.n = cfg, n
-
-    def state(self, t_s):
-        t = np.asarray(t_s, dtype=float)
-        w = self.cfg.speed_m_s / self.cfg.radius_m
-        r = self.cfg.radius_m
-        z = np.zeros_like(t)
-        pos = np.stack([r * np.cos(w * t), r * np.sin(w * t), z], -1)
-        vel = np.stack([-r * w * np.sin(w * t), r * w * np.cos(w * t), z], -1)
-        acc = np.stack([-r * w * w * np.cos(w * t), -r * w * w * np.sin(w * t), z], -1)
-        return landing.PlatformState(pos, vel, acc)
-
-
-@landing.hookimpl
-def landing_register_platform_motions(register):
-    register("circle", CircleConfig, lambda cfg, *, n_envs, **_: Circle(cfg, n_envs), summary="circling platform")
-'''
+PLUGIN = _readme_plugin()
 
 
 def _install(site: Path) -> None:
@@ -68,6 +47,8 @@ def test_landing_plugins_finds_an_installed_third_party_plugin(tmp_path):
     assert plugin["version"] == "0.3.1" and plugin["distribution"] == "landing-circle"
     assert {"kind": "platform_motion", "name": "circle"} in plugin["components"]
     assert any(c["name"] == "circle" for c in data["components"]["platform_motion"])
+    readme = (ROOT / "README.md").read_text()
+    assert '[project.entry-points.landing] circle = "landing_circle"' in readme  # what _install lays out
 
 
 def test_third_party_motion_passes_the_conformance_check(tmp_path):
