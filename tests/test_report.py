@@ -6,6 +6,8 @@ import csv
 import json
 import re
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +20,7 @@ from landing.case import agent_frequency_hz, theta_max_rad
 from landing.cli import _Ctx
 from landing.cli_report import report_cmd
 from landing.config import load_run_config
+from landing.plots import plot_trajectories
 from landing.registry import build_registry
 from landing.report import ACTIONS, K_A_VALUES, K_MAN_VALUES, build_report
 
@@ -94,6 +97,7 @@ def test_report_plots_show_the_run(tiny_run: Path, tmp_path: Path) -> None:
         assert d["xlabel"] == "time since reset [s]" and d["ylabel"].endswith("[m]")
         for (t, _), end in zip(d["lines"]["vehicle"], ends):
             assert t[-1] <= end + 1e-9 and end - t[-1] < 2 / case.f_ag_hz
+            assert t[-1] == pytest.approx(end)  # the recorded episode clock: the last point is the end
     z_vehicle = _panel(traj, "z position")["lines"]["vehicle"][0][1]
     assert z_vehicle[0] == pytest.approx(case.z_init_eval_m, abs=0.1)
     x_platform = _panel(traj, "x position")["lines"]["platform"][0][1]
@@ -208,3 +212,26 @@ def test_report_command(tiny_run: Path, tmp_path: Path) -> None:
     assert f"report page: {tmp_path / 'r' / 'report.md'}" in res.output
     res = CliRunner().invoke(report_cmd, [str(tmp_path / "missing")], obj=obj)
     assert isinstance(res.exception, ArtifactError) and "not found" in str(res.exception)
+
+
+def test_trajectory_plot_time_axis(tmp_path: Path) -> None:
+    """Each trial is drawn on its own clock (steps, trials); a shared (steps,) clock still works."""
+    t = np.array([[0.1, 0.2], [0.2, 0.4], [0.3, 0.6], [0.4, 0.8]])
+    traj = np.arange(4 * 2 * 6, dtype=float).reshape(4, 2, 6)
+    rec = {"time_s": t, "trajectory": traj, "end_time_s": np.array([0.3, 0.8]),
+           "end": ["touchdown", "timeout"], "success": np.array([True, False])}
+    d = _panel(plot_trajectories(rec, "two clocks", tmp_path / "a.png"), "x position")
+    (t0, x0), (t1, x1) = d["lines"]["vehicle"]
+    np.testing.assert_allclose(t0, [0.1, 0.2, 0.3])  # cut at its end time
+    np.testing.assert_allclose(x0, traj[:3, 0, 0])
+    np.testing.assert_allclose(t1, t[:, 1])
+    np.testing.assert_allclose(d["lines"]["platform"][1][1], traj[:, 1, 3])
+    shared = _panel(plot_trajectories({**rec, "time_s": t[:, 0]}, "one clock", tmp_path / "b.png"),
+                    "x position")
+    np.testing.assert_allclose(shared["lines"]["vehicle"][1][0], t[:, 0])
+
+
+def test_report_imports_no_matplotlib() -> None:
+    code = "import sys, landing.report, landing.plots; print('matplotlib' in sys.modules)"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "False"
