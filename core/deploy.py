@@ -324,14 +324,14 @@ def fly(io: DeployIO, controller: Any, case: TrainingCase, *, config: DeployConf
         events.append({"kind": end, "t_s": None, "stamp_s": None, "detail": io.failsafe(action)})
     h = io.health()
     inside = touch is not None and bool(np.all(np.abs(touch["error_xy_m"]) <= geometry.size_xy_m / 2))
-    span = rates[-1] - rates[0] if len(rates) > 1 else 0.0
+    span = (prev - t0) if prev is not None and t0 is not None else 0.0
     return {
         "success": inside, "touchdown": touch is not None, "end": end,
         "touchdown_error_m": float(np.linalg.norm(touch["error_xy_m"])) if touch else None,
         "time_to_touchdown_s": touch["t_s"] if touch else None,
         "touchdown_rel_speed_m_s": touch["rel_speed_m_s"] if touch else None,
         "failsafe_events": [e for e in events if e["kind"] not in ("finish", "timeout", "missed_platform")],
-        "events": events, "samples": samples, "state_rate_hz": (len(rates) - 1) / span if span > 0 else None,
+        "events": events, "samples": samples, "state_rate_hz": (samples - 1) / span if span > 0 else None,
         "final_mode": h.mode, "rx_errors": h.rx_errors, "rejected": h.rejected,
         "vehicle_final_position_m": vs.position_m[0].tolist() if vs is not None else None,
     }
@@ -452,5 +452,12 @@ def emulated_vehicle(registry: Any, *, simulator: str, platform: str, case: Trai
         if len(start_m) != 3 or not all(math.isfinite(float(c)) for c in start_m):
             raise ConfigError(f"start_m = {start_m!r} must be three finite numbers x, y, z (m, ENU)")
         start = np.asarray(start_m, dtype=float).reshape(1, 3)
-    veh.reset(np.ones(1, dtype=bool), start, 0.0, Setpoints.hold(1, 0.0, 0.0))
+    one, rng_state = np.ones(1, dtype=bool), veh.rng.bit_generator.state
+    # fly one sensing period and start again: every compiled kernel is loaded now, not at the
+    # first tick of a real-time run (a stall there reads as a lost link); the restored random
+    # state redraws the same platform phase, so the run starts where an evaluation trial does
+    veh.reset(one, start, 0.0, Setpoints.hold(1, 0.0, 0.0))
+    veh.advance(duration_s=config.timestep_s * config.physics_per_sensing)
+    veh.rng.bit_generator.state = rng_state
+    veh.reset(one, start, 0.0, Setpoints.hold(1, 0.0, 0.0))
     return veh, start

@@ -140,6 +140,7 @@ class SimulatedVehicle:
         self.dt = config.timestep_s
         self.agent_dt = 1.0 / agent_rate_hz
         self.rng = np.random.default_rng(seed)
+        self.env_rngs = [np.random.default_rng([seed, 7, i]) for i in range(n)]
         self.fc = FlightController(vehicle, n, self.dt, config.flight, config.gravity_m_s2)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
         self.setpoints = Setpoints.hold(n)
@@ -170,7 +171,12 @@ class SimulatedVehicle:
         if mask.all():  # a full reset restarts the shared clock, so episodes replay exactly
             self._global_steps = self._agent_steps = 0
         if hasattr(self.motion, "reset"):
-            self.motion.reset(mask, self.rng)
+            # each environment draws its platform phase from its own stream, so an agent's
+            # training does not depend on which other seeds share the batch
+            for i in np.flatnonzero(mask):
+                one = np.zeros(self.n, dtype=bool)
+                one[i] = True
+                self.motion.reset(one, self.env_rngs[i])
         self.t_local[mask] = 0.0
         vs = VehicleState.at_rest(np.asarray(position_m, dtype=float).reshape(self.n, 3),
                                   np.broadcast_to(np.asarray(yaw_rad, dtype=float), (self.n,)))
@@ -185,6 +191,19 @@ class SimulatedVehicle:
         td.engine_contact[mask] = False
         self.diverged[mask] = False
         self._state = self.sim.vehicle_state()
+
+    def observe_now(self, mask: np.ndarray) -> None:
+        """Overwrite the masked rows of the observation with the current noise-free relative
+        state (acceleration 0): a first observation without a settle interval."""
+        mask = np.asarray(mask, dtype=bool)
+        p, v, yaw = relative_state(self._state, self.platform_state())
+        lt = self.observer.latest
+        lt.position_m[mask], lt.velocity_m_s[mask], lt.acceleration_m_s2[mask] = p[mask], v[mask], 0.0
+        lt.yaw_rad[mask], lt.time_s[mask] = yaw[mask], self.t_local[mask]
+
+    def begin_episode(self, mask: np.ndarray) -> None:
+        """The loop read the first observation s_0 of the masked environments (end of reset)."""
+        self.observer.episode_start(mask)
 
     def set_setpoints(self, setpoints: Setpoints, mask: np.ndarray | None = None) -> None:
         rows = slice(None) if mask is None else np.asarray(mask, dtype=bool)

@@ -125,6 +125,7 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         controller.reset(everyone)
         for _ in range(veh.settle_intervals):
             veh.advance(sp)
+        veh.begin_episode(everyone)
         max_steps = int(controller.rate_hz * case.t_max_eval_s)
         end = np.zeros(n, dtype=np.int64)
         end_time = np.full(n, np.nan)

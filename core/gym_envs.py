@@ -84,6 +84,7 @@ class Basis1DEnv(gym.Env):
         self._idx[:] = c.n_theta
         for _ in range(self.veh.settle_intervals):
             self.veh.advance()
+        self.veh.begin_episode(np.ones(1, bool))
         self._state, p, v, _ = self._observe()
         self.reward_fn.start(np.ones(1, bool), p, v, np.zeros(1), self._state[:, 0])
         self._counter[:] = 0
@@ -137,6 +138,8 @@ class _Landing2D:
         pos[mask, 1] = self.rng.uniform(-c.x_max_m, c.x_max_m, m)
         pos[:, 2] = c.z_init_eval_m
         self.veh.reset(mask, pos, 0.0, Setpoints.hold(self.n, c.v_z_ref_m_s, c.eval_yaw_rel_rad))
+        self.veh.observe_now(mask)
+        self.veh.begin_episode(mask)
         self.steps[mask] = 0
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

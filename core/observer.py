@@ -25,10 +25,21 @@ __all__ = ["FilterReset", "ObserverConfig", "Observer", "relative_state"]
 
 
 class FilterReset(enum.Enum):
-    """How the acceleration filter restarts at an episode reset (METHOD.md A12)."""
+    """How the acceleration filter restarts at an episode reset (METHOD.md 1.2, A12).
 
-    ORIGINAL = "original"  # the authors' artefact: first velocity sample forced to 0 -> spike
-    CLEAN = "clean"  # a = 0 and v_prev = the first real sample: no spike
+    ORIGINAL: the authors' order. The filter runs on through the teleport of the reset (the
+        jump from the previous episode's relative velocity enters it), and the reset signal,
+        sent at the end of the environment reset when the first observation s_0 has been read,
+        forces the next velocity sample to 0 and clears the filter: the estimate then spikes by
+        ~1.87 x the relative velocity and decays with 0.53 s during the first agent steps.
+    AT_PLACEMENT: the same zeroing, applied when the vehicle is placed (before the settle), so
+        the spike has partly decayed by s_0.
+    CLEAN: a = 0 and v_prev = the first real sample after placement: no spike (A12's advice).
+    """
+
+    ORIGINAL = "original"
+    AT_PLACEMENT = "at-placement"
+    CLEAN = "clean"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -149,13 +160,23 @@ class Observer:
         self._all_valid = np.ones(n_envs, dtype=np.bool_)
 
     def reset(self, mask: np.ndarray) -> None:
-        """Restart the masked environments' filter at an episode reset."""
+        """The vehicle of the masked environments was just placed for a new episode."""
         mask = np.asarray(mask, dtype=bool)
-        self._zero_next[mask] = 1 if self.config.filter_reset is FilterReset.ORIGINAL else 2
-        self._accel[mask] = 0.0
+        mode = self.config.filter_reset
+        if mode is not FilterReset.ORIGINAL:
+            self._zero_next[mask] = 1 if mode is FilterReset.AT_PLACEMENT else 2
+            self._accel[mask] = 0.0
         for sample in self._pending:  # a delayed sample of the previous episode is stale
             sample.time_s[mask] = np.nan
         self.samples_taken[mask] = 0
+
+    def episode_start(self, mask: np.ndarray) -> None:
+        """The first observation s_0 of the masked environments was read: the end of the
+        environment reset, where the authors' code sends the filter its reset signal."""
+        if self.config.filter_reset is FilterReset.ORIGINAL:
+            mask = np.asarray(mask, dtype=bool)
+            self._zero_next[mask] = 1
+            self._accel[mask] = 0.0
 
     def sample(self, p: np.ndarray, v: np.ndarray, yaw: np.ndarray, t_s: float | np.ndarray) -> RelativeState:
         """One sensing tick from noise-free relative p, v (N, 3) and yaw (N,) at time t_s.

@@ -144,6 +144,8 @@ class Trainer:
         self.k, self.e, self.n = k, e, k * e
         self.group = np.repeat(np.arange(k), e)  # seed index of each env
         self.rngs = [np.random.default_rng([s, 2]) for s in self.seeds]
+        # platform phases: env j of seed s draws from stream (s, 3, j), whatever the batch holds
+        vehicle.env_rngs = [np.random.default_rng([self.seeds[g], 3, j]) for g in range(k) for j in range(e)]
         self.progress = progress or [SeedProgress(seed=s) for s in self.seeds]
         self.on_episode, self.on_checkpoint, self.on_progress = on_episode, on_checkpoint, on_progress
         n = self.n
@@ -279,6 +281,7 @@ class Trainer:
             self.settle[settling] -= 1
             now_ready = settling & (self.settle == 0)
             if now_ready.any():
+                veh.begin_episode(now_ready)
                 self.state[now_ready] = new_state[now_ready]
                 self.reward.start(now_ready, p_x, v_x, h, new_state[:, 0])
                 self.active |= now_ready

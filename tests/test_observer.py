@@ -104,9 +104,11 @@ def test_filter_tracks_a_constant_acceleration_with_time_constant_0_53_s():
     assert acc[-1] == pytest.approx(0.5, abs=0.003)
 
 
-def test_original_reset_artefact_spikes_on_the_second_sample():
-    obs = observer(filter_reset=FilterReset.ORIGINAL)
-    obs.reset(np.array([True]))
+@pytest.mark.parametrize("mode", [FilterReset.ORIGINAL, FilterReset.AT_PLACEMENT])
+def test_original_reset_artefact_spikes_on_the_second_sample(mode):
+    obs = observer(filter_reset=mode)
+    obs.reset(np.array([True]))  # placement
+    obs.episode_start(np.array([True]))  # s_0 read: the authors' reset signal
     out = feed(obs, [1.2] * 5)
     # first sample after reset replaced by 0 (velocity too), a = 0
     assert out[0][1][0, 0] == 0.0 and out[0][2][0, 0] == 0.0
@@ -115,6 +117,21 @@ def test_original_reset_artefact_spikes_on_the_second_sample():
     assert out[1][2][0, 0] == pytest.approx((1 - ALPHA) * 1.2 / DT, rel=1e-12)
     assert out[4][2][0, 0] == pytest.approx((1 - ALPHA) * 1.2 / DT * ALPHA ** 3, rel=1e-12)
     assert out[1][1][0, 0] == 1.2  # later samples pass unchanged
+
+
+def test_original_signal_comes_at_episode_start_not_at_placement():
+    """ORIGINAL: the filter runs on through the teleport; only the reset signal at s_0 zeroes it.
+    AT_PLACEMENT zeroes at the placement already."""
+    for mode, zeroed_at_placement in ((FilterReset.ORIGINAL, False), (FilterReset.AT_PLACEMENT, True)):
+        obs = observer(filter_reset=mode)
+        feed(obs, [0.0, 0.0])
+        obs.reset(np.array([True]))
+        first = feed(obs, [1.2], t0=0.02)[0]
+        assert (first[1][0, 0] == 0.0) == zeroed_at_placement
+        if not zeroed_at_placement:  # the jump from the previous episode entered the filter
+            assert first[2][0, 0] == pytest.approx((1 - ALPHA) * 1.2 / DT, rel=1e-9)
+            obs.episode_start(np.array([True]))
+            assert feed(obs, [1.2], t0=0.03)[0][1][0, 0] == 0.0
 
 
 def test_clean_reset_has_no_spike():
@@ -135,6 +152,7 @@ def test_reset_restarts_only_the_masked_envs():
     feed(obs, [0.0, 0.5, 1.0])  # build up some acceleration in both
     before = obs.latest.acceleration_m_s2[:, 0].copy()
     obs.reset(np.array([True, False]))
+    obs.episode_start(np.array([True, False]))
     out = feed(obs, [1.0, 1.0], t0=0.03)
     # env 0: forced 0, then the spike 1.8673 * 1.0; env 1: continues, v constant -> a decays by alpha
     assert out[0][2][0, 0] == 0.0

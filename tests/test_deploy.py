@@ -1,0 +1,483 @@
+"""The deploy loop end to end: the SITL in a subprocess (MuJoCo + rpm platform, faster than real
+time), deploy in this process, loopback UDP through a fault-injecting proxy; plus the loop's
+semantics against the direct simulation, the safety box, and the CLI. Bounded in time."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import random
+import select
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import landing
+from landing.artifacts import EpisodeLog
+from landing.deploy import LOG_FIELDS, DeployConfig, fly, run_deploy
+from landing.env import SimulatedVehicle
+from landing.registry import build_registry
+from landing.types import HUMMINGBIRD, PlatformGeometry, Setpoints
+
+pytest.importorskip("mujoco", reason="the e2e tests fly the MuJoCo simulator")
+pytest.importorskip("pymavlink", reason="pymavlink is not installed")
+
+from landing.plugins.io_mavlink import MavlinkConfig  # noqa: E402
+from landing.plugins.io_sim import SimIOConfig  # noqa: E402
+
+SPEED = 3.0  # emulated seconds per wall second: a 21 s landing takes 7 s
+CASE = landing.get_case("simulation-rpm1.6")
+HALF = CASE.platform_size_m / 2
+
+
+@pytest.fixture(scope="module")
+def registry():
+    return build_registry()
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Sitl:
+    """``landing sitl`` in a subprocess, serving udpin on a free loopback port."""
+
+    def __init__(self, *args: str, speed: float = SPEED) -> None:
+        self.port = free_port()
+        cmd = [sys.executable, "-c", "from landing.cli import main; main()", "sitl", "--listen",
+               f"udpin:127.0.0.1:{self.port}", "--speed", str(speed), *args]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        self.lines: list[str] = []
+        self.ready = threading.Event()
+        threading.Thread(target=self._read, daemon=True).start()
+        if not self.ready.wait(90):
+            self.close()
+            raise RuntimeError("landing sitl did not start:\n" + "".join(self.lines))
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            self.lines.append(line)
+            if line.startswith("landing sitl:"):
+                self.ready.set()
+
+    def said(self, text: str) -> bool:
+        return any(text in line for line in self.lines)
+
+    def close(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+        time.sleep(0.05)  # let the reader thread take the last lines
+
+
+class Proxy(threading.Thread):
+    """A UDP relay between deploy and the SITL that drops, decimates, cuts and pollutes traffic.
+
+    Datagrams are whole MAVLink 2 frames; the proxy reads the system id, message id and (for
+    LOCAL_POSITION_NED) time_boot_ms from the header to decide.
+    """
+
+    def __init__(self, sitl_port: int, *, drop: float = 0.0, keep_state: float = 1.0, garbage_hz: float = 0.0,
+                 cut_state_after_s: float | None = None, cut_uplink_after_s: float | None = None,
+                 seed: int = 0) -> None:
+        super().__init__(daemon=True)
+        self.near = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.near.bind(("127.0.0.1", 0))
+        self.far = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.far.bind(("127.0.0.1", 0))
+        self.sitl = ("127.0.0.1", sitl_port)
+        self.url = f"udpout:127.0.0.1:{self.near.getsockname()[1]}"
+        self.drop, self.keep_state, self.garbage_hz = drop, keep_state, garbage_hz
+        self.cut_state_after_s, self.cut_uplink_after_s = cut_state_after_s, cut_uplink_after_s
+        self.rng = random.Random(seed)
+        self.client = None
+        self.counts: dict[tuple[int, int], int] = {}
+        self.stamp = 0.0  # latest vehicle time_boot_ms seen (s)
+        self.engaged_at: float | None = None  # vehicle time of the first DO_SET_MODE
+        self.cut_at: float | None = None
+        self.stopped = False
+        self.start()
+
+    @staticmethod
+    def header(data: bytes) -> tuple[int, int] | None:
+        if len(data) < 12 or data[0] != 0xFD:
+            return None
+        return data[5], data[7] | data[8] << 8 | data[9] << 16
+
+    def _down(self, data: bytes) -> bool:
+        """Forward this SITL -> deploy datagram?"""
+        h = self.header(data)
+        if h is None:
+            return True
+        sysid, msgid = h
+        if msgid == 32 and sysid == 1 and len(data) >= 14:
+            self.stamp = struct.unpack_from("<I", data, 10)[0] / 1000.0
+        if msgid in (30, 32):
+            if self.cut_state_after_s is not None and self.engaged_at is not None \
+                    and self.stamp >= self.engaged_at + self.cut_state_after_s:
+                if self.cut_at is None:
+                    self.cut_at = self.stamp
+                return False
+            n = self.counts.get(h, 0)
+            self.counts[h] = n + 1
+            if math.floor((n + 1) * self.keep_state) == math.floor(n * self.keep_state):
+                return False  # decimation: e.g. 0.6 turns a 100 Hz stream into 60 Hz
+        return self.rng.random() >= self.drop
+
+    def _up(self, data: bytes) -> bool:
+        h = self.header(data)
+        if h is not None and h[1] == 76 and len(data) >= 40 and self.engaged_at is None:
+            # COMMAND_LONG payload: 7 floats then command (uint16)
+            if struct.unpack_from("<H", data, 10 + 28)[0] == 176:
+                self.engaged_at = self.stamp
+        if self.cut_uplink_after_s is not None and self.engaged_at is not None \
+                and self.stamp >= self.engaged_at + self.cut_uplink_after_s:
+            return False
+        return self.rng.random() >= self.drop
+
+    def run(self) -> None:
+        next_garbage = time.monotonic()
+        while not self.stopped:
+            ready, _, _ = select.select([self.near, self.far], [], [], 0.005)
+            for sock in ready:
+                try:
+                    data, addr = sock.recvfrom(65535)
+                except OSError:
+                    continue
+                if sock is self.near:
+                    self.client = addr
+                    if self._up(data):
+                        self.far.sendto(data, self.sitl)
+                elif self.client is not None and self._down(data):
+                    self.near.sendto(data, self.client)
+            if self.garbage_hz and self.client is not None and time.monotonic() >= next_garbage:
+                next_garbage += 1.0 / self.garbage_hz
+                junk = bytes(self.rng.randrange(256) for _ in range(self.rng.randrange(1, 120)))
+                if self.rng.random() < 0.5:
+                    junk = b"\xfd" + junk  # looks like the start of a MAVLink 2 frame
+                self.near.sendto(junk, self.client)
+                self.far.sendto(junk, self.sitl)
+
+    def close(self) -> None:
+        self.stopped = True
+        self.join(2)
+        self.near.close()
+        self.far.close()
+
+
+def mavlink_io(**kw) -> MavlinkConfig:
+    return MavlinkConfig(time_scale=SPEED, **kw)
+
+
+def read_log(path: Path) -> list[dict[str, str]]:
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def assert_touchdown_inside(rows: list[dict[str, str]]) -> None:
+    last = rows[-1]
+    assert last["touchdown"] == "1"
+    dx = float(last["vehicle_x_m"]) - float(last["platform_x_m"])
+    dy = float(last["vehicle_y_m"]) - float(last["platform_y_m"])
+    assert abs(dx) <= HALF and abs(dy) <= HALF, (dx, dy)
+    assert sum(r["touchdown"] == "1" for r in rows) == 1
+
+
+# ------------------------------------------------------------------ end to end over loopback UDP
+
+
+def test_pi_lands_on_the_moving_platform_over_udp(registry, tmp_path):
+    sitl = Sitl("--start", "1.5,-1.0,2.5", "--seed", "3")
+    try:
+        s = run_deploy(registry, io_name="mavlink", io_config=mavlink_io(), connect=f"udpout:127.0.0.1:{sitl.port}",
+                       controller="pi", out=tmp_path)
+    finally:
+        sitl.close()
+    assert s["success"] and s["touchdown_error_m"] < HALF, s
+    assert s["failsafe_events"] == [] and s["time_to_touchdown_s"] == pytest.approx(21, abs=1.5)
+    # every 100 Hz sample is processed unless this shared machine stalls the loop past its queue
+    assert s["state_rate_hz"] > 85 and s["events"][-1]["detail"] == "thrust cut and disarmed"
+    rows = read_log(tmp_path / "flight.csv")
+    assert_touchdown_inside(rows)
+    assert {r["mode"] for r in rows} == {"OFFBOARD"}
+    # the platform moved under the vehicle during the approach (rpm at 1.6 m/s peak)
+    px = [float(r["platform_x_m"]) for r in rows]
+    assert max(px) - min(px) > 1.0
+    assert json.loads((tmp_path / "deploy.json").read_text())["success"] is True
+    assert sitl.said("mode OFFBOARD") and sitl.said("disarmed")
+
+
+def test_tiny_agent_flies_to_an_episode_end_on_ardupilot(registry, tmp_path):
+    from landing.config import load_run_config
+    from landing.run import train
+
+    train_cfg = {"success_needed": 5, "success_window": 10, "max_episodes_per_step": 3, "eps_hold_episodes": 2,
+                 "eps_end_episode": 4}
+    cfg = load_run_config(registry, {}, {}, {"seeds": 1, "train": train_cfg})
+    run_dir = tmp_path / "run"
+    train(registry, cfg, run_dir)
+    sitl = Sitl("--autopilot", "ardupilot", "--start", "0.8,0.6,1.6", "--seed", "5")
+    try:
+        s = run_deploy(registry, io_name="mavlink", io_config=mavlink_io(set_guid_options=True),
+                       connect=f"udpout:127.0.0.1:{sitl.port}", run_dir=run_dir, out=tmp_path / "deploy",
+                       config=DeployConfig(t_max_s=12.0))
+    finally:
+        sitl.close()
+    assert s["end"] in ("touchdown", "missed_platform", "timeout"), s
+    assert s["controller"].startswith("run (seed 0)") and s["case"] == CASE.name
+    rows = read_log(tmp_path / "deploy" / "flight.csv")
+    assert len(rows) > 100 and {r["mode"] for r in rows} == {"GUIDED_NOGPS"}
+    assert (tmp_path / "deploy" / "deploy.json").exists()
+    if s["touchdown"]:
+        assert rows[-1]["touchdown"] == "1"
+    assert sitl.said("mode GUIDED_NOGPS")
+
+
+# ------------------------------------------------------------------ fault injection
+
+
+def fly_through(registry, tmp_path, proxy_kw: dict, sitl_args=("--start", "1.2,-0.8,1.6", "--seed", "4"),
+                config: DeployConfig = DeployConfig()):
+    sitl = Sitl(*sitl_args)
+    proxy = Proxy(sitl.port, **proxy_kw)
+    try:
+        s = run_deploy(registry, io_name="mavlink", io_config=mavlink_io(), connect=proxy.url, controller="pi",
+                       out=tmp_path, config=config)
+    finally:
+        proxy.close()
+        sitl.close()
+    return s, proxy, sitl
+
+
+def test_30_percent_drops_both_ways_and_garbage_still_land(registry, tmp_path):
+    s, proxy, _ = fly_through(registry, tmp_path, {"drop": 0.3, "garbage_hz": 40.0, "seed": 1})
+    assert s["success"], s
+    assert s["failsafe_events"] == [] and 55 < s["state_rate_hz"] < 75  # 70 % of 100 Hz arrives
+    assert s["rx_errors"] > 50  # the garbage reached the loop and was counted, not fatal
+    assert_touchdown_inside(read_log(tmp_path / "flight.csv"))
+
+
+def test_state_at_60_hz_still_lands(registry, tmp_path):
+    s, _, _ = fly_through(registry, tmp_path, {"keep_state": 0.6})
+    assert s["success"], s
+    assert 50 < s["state_rate_hz"] < 61 and s["failsafe_events"] == []
+    assert_touchdown_inside(read_log(tmp_path / "flight.csv"))
+
+
+def test_state_stream_cut_mid_approach_fails_safe_within_1_s(registry, tmp_path):
+    s, proxy, sitl = fly_through(registry, tmp_path, {"cut_state_after_s": 3.0})
+    assert proxy.cut_at is not None and s["end"] == "failsafe", s
+    event = s["failsafe_events"][0]
+    assert event["kind"] in ("stale_vehicle", "stale_platform")
+    reaction = event["stamp_s"] - proxy.cut_at
+    assert 0.4 < reaction <= 1.0, reaction  # stale after 0.5 s, commanded at once
+    assert event["action"] == "requested AUTO.LOITER: accepted"
+    rows = read_log(tmp_path / "flight.csv")
+    assert rows[-1]["stale_vehicle"] == "1" or rows[-1]["stale_platform"] == "1"
+    time.sleep(0.2)
+    assert sitl.said("mode AUTO.LOITER")
+
+
+def test_lost_uplink_makes_the_autopilot_fail_safe_and_deploy_let_go(registry, tmp_path):
+    s, proxy, sitl = fly_through(registry, tmp_path, {"cut_uplink_after_s": 2.0})
+    assert s["end"] == "takeover" and s["failsafe_events"][0]["kind"] == "takeover", s
+    assert sitl.said("offboard lost, failsafe: AUTO.LOITER")
+    # the autopilot's timeout (COM_OF_LOSS_T 1 s) and one heartbeat period bound the reaction
+    assert s["failsafe_events"][0]["stamp_s"] - (proxy.engaged_at + 2.0) < 2.6
+
+
+# ------------------------------------------------------------------ the same manoeuvre, three ways
+
+
+class Manoeuvre:
+    """A scripted open-loop controller: pitch, then roll, then pitch back, while the yaw PID turns.
+
+    25 Hz, a divisor of the 100 Hz sensing rate, so that its ticks fall on sensing ticks in both
+    loops: at the case's f_ag (22.92 Hz) the deploy loop applies each change at the next state
+    sample, up to 10 ms after the simulation does, which alone moves this manoeuvre ~3 cm in 4 s.
+    """
+
+    rate_hz = 25.0
+
+    def __init__(self) -> None:
+        self.k = 0
+        self.resets = 0
+
+    def reset(self, mask) -> None:
+        self.k = 0
+        self.resets += 1
+
+    def __call__(self, rel, sp: Setpoints) -> Setpoints:
+        d = CASE.delta_theta_rad
+        k, self.k = self.k, self.k + 1
+        pitch = d if k < 20 else (-d if 40 <= k < 60 else 0.0)
+        roll = -2 * d if 20 <= k < 45 else 0.0
+        return Setpoints(np.full(1, roll), np.full(1, pitch), np.full(1, CASE.v_z_ref_m_s),
+                         np.full(1, CASE.eval_yaw_rel_rad))
+
+
+def direct_trajectory(registry, controller, start, seed: int, duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The evaluation's loop (run_trials for one vehicle) on SimulatedVehicle, recorded at every
+    10 ms sensing tick: settle, then the controller at its rate on the latest observation."""
+    geometry = PlatformGeometry(size_xy_m=CASE.platform_size_m)
+    sim = registry.build("simulator", "mujoco", None, n_envs=1, vehicle=HUMMINGBIRD, platform=geometry,
+                         timestep_s=0.002, gravity_m_s2=9.8, seed=seed)
+    motion = registry.build("platform_motion", "rpm", None, n_envs=1, case=CASE)
+    veh = SimulatedVehicle(sim, motion, vehicle=HUMMINGBIRD, platform=geometry, agent_rate_hz=controller.rate_hz,
+                           seed=seed)
+    one = np.ones(1, dtype=bool)
+    sp = Setpoints.hold(1, CASE.v_z_ref_m_s, CASE.eval_yaw_rel_rad)
+    veh.reset(one, np.asarray([start]), 0.0, sp)
+    controller.reset(one)
+    tick = 1.0 / controller.rate_hz
+    next_tick = veh.settle_intervals * tick
+    t, pos, plat = [0.0], [veh.vehicle_state().position_m[0].copy()], [veh.platform_state().position_m[0]]
+    while veh.t_local[0] < duration_s:
+        if veh.t_local[0] >= next_tick - 1e-6:
+            sp = controller(veh.observation, sp)
+            next_tick += tick
+        veh.advance(sp, duration_s=0.01)
+        t.append(float(veh.t_local[0]))
+        pos.append(veh.vehicle_state().position_m[0].copy())
+        plat.append(veh.platform_state().position_m[0])
+    sim.close()
+    direct_trajectory.platform = np.asarray(plat)
+    return np.asarray(t), np.asarray(pos)
+
+
+def logged(rows) -> tuple[np.ndarray, np.ndarray]:
+    return (np.array([float(r["t_s"]) for r in rows]),
+            np.array([[float(r[f"vehicle_{a}_m"]) for a in "xyz"] for r in rows]))
+
+
+def deviation(t_log, p_log, t_ref, p_ref) -> float:
+    ref = np.stack([np.interp(t_log, t_ref, p_ref[:, i]) for i in range(3)], axis=1)
+    return float(np.abs(p_log - ref).max())
+
+
+START, SEED = (0.8, -0.6, 2.0), 11
+
+
+def test_deploy_loop_reproduces_the_simulation_exactly_through_the_sim_io(registry, tmp_path):
+    """Through the ``sim`` I/O the deploy loop is the evaluation's loop: the v_z and yaw PIDs it runs
+    and the controller timing it keeps give the simulated vehicle's own trajectory, to rounding."""
+    for make in (Manoeuvre, lambda: registry.build("controller", "pi", None, case=CASE, n_envs=1)):
+        io = registry.build("vehicle_io", "sim", SimIOConfig(start_m=START, seed=SEED), case=CASE, registry=registry)
+        log = EpisodeLog(tmp_path / "sim.csv", LOG_FIELDS)
+        fly(io, make(), CASE, config=DeployConfig(t_max_s=4.0), log=log)
+        log.close()
+        io.close()
+        t_ref, p_ref = direct_trajectory(registry, make(), START, SEED, 4.2)
+        t_log, p_log = logged(read_log(tmp_path / "sim.csv"))
+        assert deviation(t_log, p_log, t_ref, p_ref) < 2e-5  # the log's 5-decimal rounding
+        assert np.abs(p_log[-1] - p_log[0]).max() > 0.3  # it did fly somewhere
+
+
+def test_mavlink_sitl_trajectory_agrees_with_the_direct_simulation(registry, tmp_path):
+    """The same manoeuvre through deploy -> UDP -> SITL and through SimulatedVehicle directly.
+
+    The SITL starts frozen in the trial's initial state and its stamps are exact 10 ms ticks, so
+    the only differences are the link's float32 values (1e-7 relative: 5 um over these 4 s when
+    every set-point makes its tick) and set-points that miss their 10 ms tick (the SITL, like an
+    autopilot, does not wait) and fly one tick late. Those cost 2 to 30 mm over the 4 s for 13 to
+    32 misses at speed 3 on a loaded 2-core machine (the open-loop turn integrates them), so this
+    runs in real time, where misses are rare (0 or 1). Tolerance 5 mm; a frame or sign error
+    (metres) or a one-tick time shift of the whole flight (1.6 cm and growing) fails it.
+    """
+    sitl = Sitl("--start", ",".join(map(str, START)), "--seed", str(SEED), speed=1.0)
+    try:
+        io = registry.build("vehicle_io", "mavlink", MavlinkConfig(time_scale=1.0), case=CASE,
+                            connect=f"udpout:127.0.0.1:{sitl.port}")
+        log = EpisodeLog(tmp_path / "mav.csv", LOG_FIELDS)
+        s = fly(io, Manoeuvre(), CASE, config=DeployConfig(t_max_s=4.0), log=log)
+        log.close()
+        io.close()
+    finally:
+        sitl.close()
+    assert s["end"] == "timeout" and s["failsafe_events"] == []
+    t_ref, p_ref = direct_trajectory(registry, Manoeuvre(), START, SEED, 4.2)
+    t_log, p_log = logged(read_log(tmp_path / "mav.csv"))
+    assert np.abs(p_log[0] - np.asarray(START)).max() < 1e-4  # the SITL starts frozen at the trial's state
+    dev = deviation(t_log, p_log, t_ref, p_ref)
+    assert dev < 0.005, (dev, sitl.lines[-1])
+    # the platform, streamed by its own MAVLink system, is where the direct simulation has it, up
+    # to the extrapolation over the receipt-time gap between its sample and the vehicle's (a few
+    # ms of scheduling jitter here, at up to 0.8 m/s: a few mm)
+    plat_log = np.array([[float(r[f"platform_{a}_m"]) for a in "xyz"] for r in read_log(tmp_path / "mav.csv")])
+    assert deviation(t_log, plat_log, t_ref, direct_trajectory.platform) < 0.01
+    assert np.abs(p_log[-1] - p_log[0]).max() > 0.3
+
+
+# ------------------------------------------------------------------ safety on the simulated vehicle
+
+
+class Runaway:
+    """Asks for far more than theta_max toward +x, forever."""
+
+    rate_hz = CASE.f_ag_hz
+
+    def __init__(self) -> None:
+        self.resets = 0
+
+    def reset(self, mask) -> None:
+        self.resets += 1
+
+    def __call__(self, rel, sp):
+        return Setpoints(np.zeros(1), np.full(1, 1.0), np.zeros(1), np.full(1, CASE.eval_yaw_rel_rad))
+
+
+def test_fly_box_fallback_brings_the_vehicle_back_before_handing_control_back(registry, tmp_path):
+    io = registry.build("vehicle_io", "sim", SimIOConfig(start_m=(2.0, 0.0, 2.5), seed=1, platform="static"),
+                        case=CASE, registry=registry)
+    log = EpisodeLog(tmp_path / "flight.csv", LOG_FIELDS)
+    ctrl = Runaway()
+    s = fly(io, ctrl, CASE, config=DeployConfig(t_max_s=20.0), log=log)
+    log.close()
+    io.close()
+    rows = read_log(tmp_path / "flight.csv")
+    pitch = np.array([float(r["pitch_sp_rad"]) for r in rows])
+    assert pitch.max() == pytest.approx(CASE.theta_max_rad, abs=1e-5)  # 1 rad asked, theta_max sent
+    kinds = [e["kind"] for e in s["failsafe_events"]]
+    assert kinds[:2] == ["fly_box", "fly_box_reentry"] and ctrl.resets >= 2
+    x = np.array([float(r["vehicle_x_m"]) for r in rows])
+    fallback = np.array([r["fallback"] == "1" for r in rows])
+    handed_back = np.flatnonzero(fallback[:-1] & ~fallback[1:])
+    assert len(handed_back) and np.all(x[handed_back + 1] <= CASE.x_max_m - DeployConfig().reentry_margin_m + 1e-9)
+    assert x.max() < CASE.x_max_m + 2.0  # the fallback stops the run-away within the margin
+
+
+# ------------------------------------------------------------------ the command
+
+
+def test_deploy_command_prints_json_and_errors_in_one_line(registry, tmp_path):
+    from landing.cli import cli
+    from landing.cli_deploy import deploy_cmd
+
+    if "deploy" not in cli.commands:
+        cli.add_command(deploy_cmd)
+    r = CliRunner().invoke(cli, ["deploy", "--io", "sim", "--controller", "pi", "--out", str(tmp_path / "d"),
+                                 "--json"], obj=None)
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    assert {"success", "touchdown_error_m", "time_to_touchdown_s", "failsafe_events"} <= set(out)
+    assert (tmp_path / "d" / "flight.csv").exists()
+    proc = subprocess.run([sys.executable, "-c", "import sys; from landing.cli import cli, main; "
+                           "from landing.cli_deploy import deploy_cmd; cli.add_command(deploy_cmd); main(sys.argv[1:])",
+                           "deploy", "--controller", "pi", "--out", str(tmp_path / "e")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1 and proc.stderr.strip().count("\n") == 0
+    assert "needs a connection string: --connect" in proc.stderr
