@@ -192,6 +192,12 @@ class SimulatedVehicle:
         self.diverged[mask] = False
         self._state = self.sim.vehicle_state()
 
+    def reseed(self, seed: int) -> None:
+        """Restart every random stream (platform phases, observation noise) from ``seed``."""
+        self.rng = np.random.default_rng(seed)
+        self.env_rngs = [np.random.default_rng([seed, 7, i]) for i in range(self.n)]
+        self.observer.rng = np.random.default_rng([seed, 1])
+
     def observe_now(self, mask: np.ndarray) -> None:
         """Overwrite the masked rows of the observation with the current noise-free relative
         state (acceleration 0): a first observation without a settle interval."""

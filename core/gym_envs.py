@@ -75,8 +75,7 @@ class Basis1DEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         if seed is not None:
-            self.veh.rng = np.random.default_rng([seed, 5])
-            self.veh.observer.rng = np.random.default_rng([seed, 6])
+            self.veh.reseed(seed)
         c = self.case
         x0 = float(np.clip(self.np_random.normal(0, c.init_sigma_m), -c.x_max_m, c.x_max_m)) if self.latest == 0 \
             else float(self.np_random.uniform(-c.x_max_m, c.x_max_m))
@@ -177,8 +176,7 @@ class LandingEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self.core.rng = np.random.default_rng(seed)
-            self.core.veh.rng = np.random.default_rng([seed, 5])
-            self.core.veh.observer.rng = np.random.default_rng([seed, 6])
+            self.core.veh.reseed(seed)
         self.core.reset(np.ones(1, bool))
         return self.core.obs()[0], {}
 
@@ -206,8 +204,7 @@ class LandingVectorEnv(VectorEnv):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         if seed is not None:
             self.core.rng = np.random.default_rng(seed)
-            self.core.veh.rng = np.random.default_rng([seed, 5])
-            self.core.veh.observer.rng = np.random.default_rng([seed, 6])
+            self.core.veh.reseed(seed)
         self.core.reset(np.ones(self.num_envs, bool))
         self._needs_reset[:] = False
         return self.core.obs(), {}
