@@ -423,8 +423,10 @@ def bench_cmd(ctx: click.Context, sim: str, envs: int, seconds: float, as_json: 
                    f"{res['physics_realtime_factor']:.0f}x")
 
 
-from .cli_report import report_cmd, sweep_cmd  # noqa: E402  (they import .cli lazily: no cycle)
+from .cli_deploy import deploy_cmd  # noqa: E402  (these import .cli lazily: no cycle)
+from .cli_report import report_cmd, sweep_cmd  # noqa: E402
 
+cli.add_command(deploy_cmd)
 cli.add_command(report_cmd)
 cli.add_command(sweep_cmd)
 

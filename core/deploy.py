@@ -40,7 +40,7 @@ import numpy as np
 
 from .artifacts import EpisodeLog, RunDir, write_json
 from .case import TrainingCase, get_case
-from .env import VehicleConfig, _touchdown_kernel
+from .env import VehicleConfig, touchdown_test
 from .errors import ConfigError
 from .flight import FlightControllerConfig
 from .observer import Observer, ObserverConfig, relative_state
@@ -48,7 +48,7 @@ from .pid import PID
 from .types import HUMMINGBIRD, PlatformGeometry, PlatformState, Setpoints, VehicleIO, VehicleParams, VehicleState
 
 __all__ = ["SafeAction", "DeployConfig", "LinkHealth", "DeployIO", "hold_attitude", "touchdown_test",
-           "vehicle_max_thrust_n", "emulated_vehicle",
+           "vehicle_max_thrust_n",
            "fly", "build_controller", "run_deploy", "LOG_FIELDS"]
 
 GRAVITY_M_S2 = 9.81
@@ -158,19 +158,6 @@ def hold_attitude(target_m: np.ndarray, position_m: np.ndarray, velocity_m_s: np
     return roll, pitch
 
 
-def touchdown_test(vehicle: VehicleState, platform: PlatformState, params: VehicleParams,
-                   geometry: PlatformGeometry, tolerance_m: float = VehicleConfig().touchdown_tolerance_m) -> np.ndarray:
-    """(N,) bool: the simulator's touchdown test (landing.env) on measured states: a point of the
-    collision geometry (box corner or lowest rotor-rim point) at or below the platform top
-    (+ tolerance) while over the platform square."""
-    return _touchdown_kernel(np.ascontiguousarray(vehicle.position_m, dtype=float),
-                             np.ascontiguousarray(vehicle.quaternion_wxyz, dtype=float),
-                             np.ascontiguousarray(platform.position_m, dtype=float), geometry.size_xy_m / 2,
-                             geometry.top_height_m, float(tolerance_m),
-                             np.asarray(params.collision_box_m, dtype=float) / 2, params.rotor_positions_body_m,
-                             params.rotor_radius_m)
-
-
 LOG_FIELDS = ("t_s", "stamp_s", "vehicle_x_m", "vehicle_y_m", "vehicle_z_m", "platform_x_m", "platform_y_m",
               "platform_z_m", "roll_sp_rad", "pitch_sp_rad", "v_z_sp_m_s", "yaw_rel_sp_rad", "thrust_sp_n",
               "yaw_rate_sp_rad_s", "mode", "in_control", "fallback", "stale_vehicle", "stale_platform",
@@ -217,18 +204,19 @@ def fly(io: DeployIO, controller: Any, case: TrainingCase, *, config: DeployConf
     sp = Setpoints.hold(1, case.v_z_ref_m_s, case.eval_yaw_rel_rad)
     events: list[dict[str, Any]] = []
     _warm_up(vehicle, geometry, observer, controller, case)  # compile the numba kernels now, not while flying
-    io.start()
     t0 = prev = None
     tick_dt = 1.0 / controller.rate_hz
     next_tick = 0.0
     settle = max(1, int(round(VehicleConfig().settle_s * controller.rate_hz)))
-    end, touch, samples, last_status = None, None, 0, 0.0
+    end, touch, samples, last_status, first_tick = None, None, 0, 0.0, True
     rates: deque[float] = deque(maxlen=200)
     last_wall_sample = io.now()
     vs = ps = None
     last_sp = Setpoints(sp.roll_rad, sp.pitch_rad, sp.v_z_m_s, sp.yaw_rel_rad, thrust_n=np.array([hover_n]),
                         yaw_rate_rad_s=np.zeros(1))
     try:
+        io.start()
+        last_wall_sample = io.now()
         while end is None:
             got = io.poll(config.poll_s)
             h = io.health()
@@ -255,15 +243,18 @@ def fly(io: DeployIO, controller: Any, case: TrainingCase, *, config: DeployConf
             if t0 is None:
                 t0 = stamp
                 next_tick = t0 + settle * tick_dt
-            dt = 0.01 if prev is None else float(np.clip(stamp - prev, 1e-3, 0.1))
             if prev is not None and stamp <= prev:
                 continue  # a repeated or reordered sample carries nothing new
+            dt = 0.01 if prev is None else float(np.clip(stamp - prev, 1e-3, 0.1))
             prev = stamp
             samples += 1
             rates.append(stamp)
             pos = vs.position_m[0]
             # controller ticks due now see the samples before this one (the simulation's order)
             while stamp >= next_tick - 1e-6:
+                if first_tick:  # the end of the settle: the evaluation's begin_episode (filter reset)
+                    obs.episode_start(one)
+                    first_tick = False
                 if not box.active:
                     sp = controller(obs.latest, sp)
                 next_tick += tick_dt
@@ -425,39 +416,3 @@ def run_deploy(registry: Any, *, io_name: str, io_config: Any = None, connect: s
                "run_dir": str(rd.path), **provenance()}
     write_json(rd.path / "deploy.json", summary)
     return summary
-
-
-def emulated_vehicle(registry: Any, *, simulator: str, platform: str, case: TrainingCase, seed: int,
-                     start_m: tuple[float, float, float] | None = None, vehicle: VehicleParams = HUMMINGBIRD,
-                     config: VehicleConfig = VehicleConfig()) -> tuple[Any, np.ndarray]:
-    """One simulated vehicle (simulator + platform motion from the registry) reset at its start.
-
-    The shared back end of the ``sim`` vehicle I/O and the MAVLink SITL. ``start_m`` None draws
-    x0, y0 ~ U(-x_max, x_max) from ``seed`` at the case's z_init_eval_m, as the evaluation does;
-    the platform phase comes from ``seed`` too. Returns the vehicle and the (1, 3) start.
-    """
-    from .env import SimulatedVehicle
-
-    geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
-    sim = registry.build("simulator", simulator, None, n_envs=1, vehicle=vehicle, platform=geometry,
-                         timestep_s=config.timestep_s, gravity_m_s2=config.gravity_m_s2, seed=seed)
-    motion = registry.build("platform_motion", platform, None, n_envs=1, case=case,
-                            rng=np.random.default_rng(seed))
-    veh = SimulatedVehicle(sim, motion, vehicle=vehicle, platform=geometry, agent_rate_hz=config.sensing_rate_hz,
-                           config=config, seed=seed)
-    if start_m is None:
-        xy = np.random.default_rng([seed, 7]).uniform(-case.x_max_m, case.x_max_m, 2)
-        start = np.array([[xy[0], xy[1], case.z_init_eval_m]])
-    else:
-        if len(start_m) != 3 or not all(math.isfinite(float(c)) for c in start_m):
-            raise ConfigError(f"start_m = {start_m!r} must be three finite numbers x, y, z (m, ENU)")
-        start = np.asarray(start_m, dtype=float).reshape(1, 3)
-    one, rng_state = np.ones(1, dtype=bool), veh.rng.bit_generator.state
-    # fly one sensing period and start again: every compiled kernel is loaded now, not at the
-    # first tick of a real-time run (a stall there reads as a lost link); the restored random
-    # state redraws the same platform phase, so the run starts where an evaluation trial does
-    veh.reset(one, start, 0.0, Setpoints.hold(1, 0.0, 0.0))
-    veh.advance(duration_s=config.timestep_s * config.physics_per_sensing)
-    veh.rng.bit_generator.state = rng_state
-    veh.reset(one, start, 0.0, Setpoints.hold(1, 0.0, 0.0))
-    return veh, start

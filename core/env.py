@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
@@ -23,9 +24,19 @@ import numpy as np
 from .errors import ConfigError
 from .flight import FlightController, FlightControllerConfig
 from .observer import Observer, ObserverConfig, relative_state
-from .types import PlatformGeometry, PlatformState, RelativeState, Setpoints, Simulator, VehicleParams, VehicleState
+from .case import TrainingCase
+from .types import (
+    HUMMINGBIRD,
+    PlatformGeometry,
+    PlatformState,
+    RelativeState,
+    Setpoints,
+    Simulator,
+    VehicleParams,
+    VehicleState,
+)
 
-__all__ = ["VehicleConfig", "SimulatedVehicle", "Touchdown"]
+__all__ = ["VehicleConfig", "SimulatedVehicle", "Touchdown", "touchdown_test", "emulated_vehicle"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -309,10 +320,7 @@ class SimulatedVehicle:
         new = low & ~td.happened
         if not new.any():
             return
-        hit = _touchdown_kernel(np.ascontiguousarray(state.position_m), np.ascontiguousarray(state.quaternion_wxyz),
-                                np.ascontiguousarray(plat.position_m), self.platform.size_xy_m / 2,
-                                self.platform.top_height_m, self.config.touchdown_tolerance_m, self._box_half,
-                                self._rotor_pos, self.vehicle.rotor_radius_m)
+        hit = touchdown_test(state, plat, self.vehicle, self.platform, self.config.touchdown_tolerance_m)
         new &= hit
         if new.any():
             td.happened |= new
@@ -331,3 +339,50 @@ class SimulatedVehicle:
         state_now = self.sim.vehicle_state()
         for name in ("position_m", "quaternion_wxyz", "velocity_m_s", "angular_velocity_rad_s"):
             getattr(state, name)[bad] = getattr(state_now, name)[bad]
+
+
+def touchdown_test(vehicle: VehicleState, platform: PlatformState, params: VehicleParams,
+                   geometry: PlatformGeometry, tolerance_m: float = 0.005) -> np.ndarray:
+    """(N,) bool: the touchdown test on any states (simulated or measured): a point of the
+    collision geometry (box corner or lowest rotor-rim point) at or below the platform top
+    (+ tolerance) while over the platform square."""
+    return _touchdown_kernel(np.ascontiguousarray(vehicle.position_m, dtype=float),
+                             np.ascontiguousarray(vehicle.quaternion_wxyz, dtype=float),
+                             np.ascontiguousarray(platform.position_m, dtype=float), geometry.size_xy_m / 2,
+                             geometry.top_height_m, float(tolerance_m),
+                             np.asarray(params.collision_box_m, dtype=float) / 2, params.rotor_positions_body_m,
+                             params.rotor_radius_m)
+
+
+def emulated_vehicle(registry: Any, *, simulator: str, platform: str, case: TrainingCase, seed: int,
+                     start_m: tuple[float, float, float] | None = None, vehicle: VehicleParams = HUMMINGBIRD,
+                     config: VehicleConfig = VehicleConfig()) -> tuple[Any, np.ndarray]:
+    """One simulated vehicle (simulator + platform motion from the registry) reset at its start.
+
+    The shared back end of the ``sim`` vehicle I/O and the MAVLink SITL. ``start_m`` None draws
+    x0, y0 ~ U(-x_max, x_max) from ``seed`` at the case's z_init_eval_m, as the evaluation does;
+    the platform phase comes from ``seed`` too. Returns the vehicle and the (1, 3) start.
+    """
+    geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
+    sim = registry.build("simulator", simulator, None, n_envs=1, vehicle=vehicle, platform=geometry,
+                         timestep_s=config.timestep_s, gravity_m_s2=config.gravity_m_s2, seed=seed)
+    motion = registry.build("platform_motion", platform, None, n_envs=1, case=case,
+                            rng=np.random.default_rng(seed))
+    veh = SimulatedVehicle(sim, motion, vehicle=vehicle, platform=geometry, agent_rate_hz=config.sensing_rate_hz,
+                           config=config, seed=seed)
+    if start_m is None:
+        xy = np.random.default_rng([seed, 7]).uniform(-case.x_max_m, case.x_max_m, 2)
+        start = np.array([[xy[0], xy[1], case.z_init_eval_m]])
+    else:
+        if len(start_m) != 3 or not all(math.isfinite(float(c)) for c in start_m):
+            raise ConfigError(f"start_m = {start_m!r} must be three finite numbers x, y, z (m, ENU)")
+        start = np.asarray(start_m, dtype=float).reshape(1, 3)
+    one = np.ones(1, dtype=bool)
+    # fly one sensing period and start again: every compiled kernel is loaded now, not at the
+    # first tick of a real-time run (a stall there reads as a lost link); reseeding restarts
+    # every random stream, so the run starts where an evaluation trial with this seed does
+    veh.reset(one, start, 0.0, Setpoints.hold(1, 0.0, 0.0))
+    veh.advance(duration_s=config.timestep_s * config.physics_per_sensing)
+    veh.reseed(seed)
+    veh.reset(one, start, 0.0, Setpoints.hold(1, 0.0, 0.0))
+    return veh, start

@@ -18,7 +18,7 @@ import numpy as np
 from .case import Scenario, TrainingCase
 from .env import SimulatedVehicle, VehicleConfig
 from .errors import ConfigError
-from .observer import PAPER_NOISE, ObserverConfig
+from .observer import PAPER_NOISE
 from .reward import End
 from .types import PlatformGeometry, RelativeState, Setpoints, VehicleParams
 

@@ -16,7 +16,7 @@ inside the factory, never at module level.
 
 from __future__ import annotations
 
-from typing import Callable, Iterable
+from typing import Callable
 
 import pluggy
 
@@ -94,8 +94,11 @@ def landing_register_controllers(register: Register) -> None:
 def landing_register_vehicle_ios(register: Register) -> None:
     """Register vehicle I/O back-ends (where set-points go and states come from).
 
-    Factory context: ``case`` (:class:`landing.TrainingCase`) plus back-end specific keywords
-    (``connect`` URL for MAVLink). Returns a :class:`landing.VehicleIO`.
+    Factory context: ``case`` (:class:`landing.TrainingCase`), ``registry`` (to build a
+    simulator behind a simulated vehicle), ``vehicle`` (:class:`landing.VehicleParams`),
+    ``platform`` (:class:`landing.PlatformGeometry`), plus back-end specific keywords
+    (``connect`` URL for MAVLink). Returns a :class:`landing.VehicleIO` (``landing deploy``
+    uses the richer ``landing.deploy.DeployIO``: link health and safe actions too).
     """
 
 

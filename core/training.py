@@ -12,7 +12,6 @@ episode counter and curriculum progress. With one env per seed the algorithm is 
 from __future__ import annotations
 
 import enum
-import math
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -248,7 +247,7 @@ class Trainer:
     # ------------------------------------------------------------------ main loop
     def run(self, stop: Callable[[], bool] | None = None) -> list[SeedProgress]:
         """Train until every seed has finished its curriculum (or ``stop()`` returns True)."""
-        c, cfg, veh = self.case, self.config, self.vehicle
+        c, veh = self.case, self.vehicle
         for g, p in enumerate(self.progress):
             if p.step == 0 and p.episodes_started == 0 and not p.finished:
                 self._begin_step(g)

@@ -72,6 +72,7 @@ class MavlinkConfig:
         heartbeat_timeout_s, state_timeout_s: how long start() waits for them.
         ack_timeout_s, command_retries: per-attempt wait for a COMMAND_ACK / PARAM_VALUE, attempts.
         state_rate_hz: stream rate requested for the vehicle and platform states.
+        min_state_rate_hz: start() refuses to engage below this measured rate of either stream.
         setpoint_rate_hz: minimum SET_ATTITUDE_TARGET rate (sent with every state sample anyway).
         prestream_s: set-points streamed before the mode switch (PX4 needs > 1 s at > 2 Hz).
         max_thrust_n: thrust at SET_ATTITUDE_TARGET.thrust = 1 (None: the vehicle's n k_f
@@ -80,7 +81,9 @@ class MavlinkConfig:
         time_scale: vehicle seconds per wall second (1 for a real vehicle; K for a SITL at --speed K).
         signing_key_hex: 64 hex digits to sign (and require signatures on) every message.
         set_guid_options: ArduPilot only: set GUID_OPTIONS bit 3 (thrust as thrust) if missing.
-        use_odometry: request and read ODOMETRY instead of LOCAL_POSITION_NED + ATTITUDE.
+        use_odometry: True: request and read ODOMETRY instead of LOCAL_POSITION_NED + ATTITUDE;
+            None: ODOMETRY if the vehicle accepts to stream it at state_rate_hz, else the pair;
+            False: always the pair.
     """
 
     connect: str | None = None
@@ -98,13 +101,14 @@ class MavlinkConfig:
     ack_timeout_s: float = 0.3
     command_retries: int = 5
     state_rate_hz: float = 100.0
+    min_state_rate_hz: float = 20.0
     setpoint_rate_hz: float = 50.0
     prestream_s: float = 1.5
     max_thrust_n: float | None = None
     time_scale: float = 1.0
     signing_key_hex: str | None = None
     set_guid_options: bool = False
-    use_odometry: bool = False
+    use_odometry: bool | None = None
 
     def __post_init__(self) -> None:
         for key, enum_type in (("autopilot", AutopilotChoice), ("platform_source", PlatformSource)):
@@ -116,7 +120,8 @@ class MavlinkConfig:
                     valid = ", ".join(e.value for e in enum_type)
                     raise ConfigError(f"io.mavlink.{key} = {value!r} is invalid (valid: {valid})") from None
         _check("io.mavlink", self, ("heartbeat_timeout_s", "state_timeout_s", "ack_timeout_s", "state_rate_hz",
-                                    "setpoint_rate_hz", "prestream_s", "max_thrust_n", "time_scale"),
+                                    "setpoint_rate_hz", "prestream_s", "max_thrust_n", "time_scale",
+                                    "min_state_rate_hz"),
                ("vehicle_sysid", "platform_sysid", "source_sysid", "platform_compid", "vehicle_compid"))
         if not (isinstance(self.command_retries, int) and self.command_retries >= 1):
             raise ConfigError(f"io.mavlink.command_retries = {self.command_retries!r} must be an integer >= 1")

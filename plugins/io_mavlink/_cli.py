@@ -66,4 +66,14 @@ def sitl_cmd(ctx: click.Context, simulator: str, platform: str, autopilot: str, 
     click.echo(f"landing sitl: {cfg.autopilot.value} vehicle (system {cfg.sysid}) and platform (system "
                f"{cfg.platform_sysid}) on {listen}, {simulator} + {platform}, start ({s[0]:.2f}, {s[1]:.2f}, "
                f"{s[2]:.2f}) m, speed {speed:g}x", err=False)
-    sitl.run(duration)
+    import signal
+
+    def _stop(signum: int, frame: Any) -> None:  # SIGTERM ends like Ctrl-C: summary printed, link closed
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _stop)
+    try:
+        sitl.run(duration)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        click.echo(f"landing sitl done: {sitl.summary()}")

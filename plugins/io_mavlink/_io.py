@@ -20,27 +20,19 @@ import numpy as np
 
 from landing import LinkError, PlatformState, Setpoints, VehicleState
 from landing.deploy import LinkHealth, SafeAction
-from landing.frames import (euler_zyx_to_quat, frd_to_flu, flu_to_frd, ned_to_enu, quat_enu_flu_to_ned_frd,
-                            quat_ned_frd_to_enu_flu, rotors_to_quat)
-from landing.rotation import rotate, yaw_of
+from landing.frames import flu_to_frd, quat_enu_flu_to_ned_frd, rotors_to_quat
+from landing.rotation import yaw_of
 
 from ._autopilot import GUID_OPTIONS_THRUST_BIT, Autopilot, Mode, Rules, rules_for, thrust_to_unit
 from ._link import Link
+from ._state import StateTracker, finite
 
 __all__ = ["MavlinkIO"]
 
 MSG_LOCAL_POSITION_NED, MSG_ATTITUDE, MSG_ATTITUDE_TARGET, MSG_LANDING_TARGET, MSG_ODOMETRY = 32, 30, 83, 149, 331
 CMD_SET_MODE, CMD_ARM, CMD_MESSAGE_INTERVAL = 176, 400, 511
-FRAME_LOCAL_NED, FRAME_BODY_FRD, FRAME_LOCAL_FRD = 1, 12, 20
 ACCEPTED = 0
 _RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed", 5: "in progress"}
-
-
-def _finite(*values: Any) -> bool:
-    try:
-        return all(math.isfinite(float(v)) and abs(float(v)) < 1e6 for v in values)
-    except (TypeError, ValueError):
-        return False
 
 
 class MavlinkIO:
@@ -57,25 +49,22 @@ class MavlinkIO:
         self.platform_link: Link | None = None
         self.rules: Rules | None = None
         self._t0 = time.monotonic()
-        self._rx: dict[str, float] = {}  # last receipt (vehicle clock) per kind
-        self._pos = self._vel = self._q = self._omega = None
-        self._stamp = -math.inf
-        self._plat_pos = self._plat_vel = None
-        self._lt_prev: tuple[float, np.ndarray] | None = None
-        self._new = False
+        self.state = StateTracker(platform_source=config.platform_source.value, platform_top_m=platform_top_m,
+                                  use_odometry=bool(config.use_odometry))
+        self._rx = self.state.rx  # last receipt (vehicle clock) per kind: heartbeat, link, states
         self.mode, self.mode_name, self.armed = Mode.OTHER, "unknown", False
         self._in_control = False
         self._control_since = math.inf
         self._acks: dict[tuple[int, int], int] = {}
+        self._ack_seq: dict[tuple[int, int], int] = {}
+        self._seq = 0
         self.params: dict[str, float] = {}
         self.texts: list[str] = []
-        self.rejected = 0
         self.other_heartbeats: set[tuple[int, int]] = set()
         self.seen_autopilot: str | None = None
         self._streaming = False
         self._sp: tuple[list[float], float, float] | None = None  # q (NED/FRD), thrust 0..1, yaw rate FRD
         self._last_sp_sent = self._last_hb_sent = -math.inf
-        self._confirmation = 0
 
     # ------------------------------------------------------------------ plumbing
     def now(self) -> float:
@@ -108,7 +97,7 @@ class MavlinkIO:
         for lk in self._links():
             for msg in lk.drain():
                 self._handle(msg, lk is self.platform_link)
-        if wait_s > 0 and not self._new:
+        if wait_s > 0 and not self.state.queue:
             self.link.wait(wait_s / self.time_scale)
             for lk in self._links():
                 for msg in lk.drain():
@@ -118,105 +107,45 @@ class MavlinkIO:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         kind = msg.get_type()
         now = self.now()
+        self._seq += 1  # arrival order, to tell which samples came before an acknowledgement
         if kind == "COMMAND_ACK" and src in (self.vehicle_id, self.platform_id):
             if getattr(msg, "target_system", 0) in (0, self.cfg.source_sysid):
                 self._acks[(src[0], msg.command)] = msg.result
+                self._ack_seq[(src[0], msg.command)] = self._seq
         if src == self.vehicle_id and not from_platform_link:
             self._rx["link"] = now
             self._vehicle_message(kind, msg, now)
         elif src == self.platform_id:
-            self._platform_message(kind, msg, now)
+            self.state.platform(kind, msg, now)
         else:
             if kind == "HEARTBEAT" and getattr(msg, "type", 6) != 6:
                 self.other_heartbeats.add(src)
-            self.rejected += 1
+            self.state.rejected += 1
 
     def _vehicle_message(self, kind: str, m: Any, now: float) -> None:
         if kind == "HEARTBEAT":
             rules = self.rules or rules_for(m.autopilot)
             if rules is None:
-                self.rejected += 1
+                self.state.rejected += 1
                 return
             self.seen_autopilot = rules.autopilot.value
             if self.rules is None and self.cfg.autopilot.value in ("auto", rules.autopilot.value):
                 self.rules = rules
             if self.rules is not rules:
-                self.rejected += 1
+                self.state.rejected += 1
                 return
             self.mode, self.mode_name = rules.decode(m.custom_mode)
             self.armed = bool(m.base_mode & 128)
             self._rx["heartbeat"] = now
             if self._in_control and now > self._control_since and (self.mode is not Mode.EXTERNAL or not self.armed):
                 self._in_control = False  # a pilot or the autopilot's failsafe took over
-        elif kind == "LOCAL_POSITION_NED":
-            if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
-                self.rejected += 1
-                return
-            if self.cfg.use_odometry and "odometry" in self._rx:
-                return
-            self._pos, self._vel = ned_to_enu([m.x, m.y, m.z]), ned_to_enu([m.vx, m.vy, m.vz])
-            self._sample(m.time_boot_ms / 1000.0, now)
-        elif kind == "ATTITUDE":
-            if not _finite(m.roll, m.pitch, m.yaw, m.rollspeed, m.pitchspeed, m.yawspeed):
-                self.rejected += 1
-                return
-            self._q = quat_ned_frd_to_enu_flu(euler_zyx_to_quat(m.roll, m.pitch, m.yaw))
-            self._omega = frd_to_flu([m.rollspeed, m.pitchspeed, m.yawspeed])
-            self._rx["attitude"] = now
-        elif kind == "ODOMETRY" and self.cfg.use_odometry:
-            self._odometry(m, now)
         elif kind == "PARAM_VALUE":
-            if _finite(m.param_value):
+            if finite(m.param_value):
                 self.params[str(m.param_id)] = float(m.param_value)
         elif kind == "STATUSTEXT":
             self.texts = (self.texts + [str(m.text)])[-5:]
-
-    def _odometry(self, m: Any, now: float) -> None:
-        q = np.asarray(m.q, dtype=float)
-        if (m.frame_id not in (FRAME_LOCAL_NED, FRAME_LOCAL_FRD) or not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz, *q)
-                or not 0.5 < np.linalg.norm(q) < 1.5):
-            self.rejected += 1
-            return
-        q_enu = quat_ned_frd_to_enu_flu(q / np.linalg.norm(q))
-        vel = np.array([m.vx, m.vy, m.vz])
-        # PX4 sends the twist in the body frame (child_frame_id BODY_FRD); others in the local frame
-        vel_enu = rotate(q_enu, frd_to_flu(vel)) if m.child_frame_id == FRAME_BODY_FRD else ned_to_enu(vel)
-        self._pos, self._vel, self._q = ned_to_enu([m.x, m.y, m.z]), vel_enu, q_enu
-        self._omega = frd_to_flu([m.rollspeed, m.pitchspeed, m.yawspeed])
-        self._rx["attitude"] = self._rx["odometry"] = now
-        self._sample(m.time_usec / 1e6, now)
-
-    def _sample(self, stamp: float, now: float) -> None:
-        self._rx["position"] = now
-        if self._q is not None and stamp > self._stamp:
-            self._stamp = stamp
-            self._new = True
-
-    def _platform_message(self, kind: str, m: Any, now: float) -> None:
-        source = self.cfg.platform_source.value
-        if kind == "LOCAL_POSITION_NED" and source == "system":
-            if not _finite(m.x, m.y, m.z, m.vx, m.vy, m.vz):
-                self.rejected += 1
-                return
-            self._plat_pos, self._plat_vel = ned_to_enu([m.x, m.y, m.z]), ned_to_enu([m.vx, m.vy, m.vz])
-            self._rx["platform"] = now
-        elif kind == "LANDING_TARGET" and source == "landing_target":
-            if m.frame != FRAME_LOCAL_NED or m.position_valid != 1 or not _finite(m.x, m.y, m.z):
-                self.rejected += 1
-                return
-            # LANDING_TARGET locates the deck; the project's platform origin is on the ground below it
-            pos = ned_to_enu([m.x, m.y, m.z]) - np.array([0.0, 0.0, self.platform_top_m])
-            t = m.time_usec / 1e6 if m.time_usec else now
-            if self._lt_prev is not None and t > self._lt_prev[0]:
-                raw = (pos - self._lt_prev[1]) / (t - self._lt_prev[0])
-                a = min(1.0, (t - self._lt_prev[0]) / 0.05)  # 50 ms first-order filter of the difference
-                self._plat_vel = raw if self._plat_vel is None else (1 - a) * self._plat_vel + a * raw
-            self._lt_prev = (t, pos)
-            self._plat_pos = pos
-            if self._plat_vel is not None:
-                self._rx["platform"] = now
         else:
-            self.rejected += 0 if kind in ("HEARTBEAT", "COMMAND_ACK", "LOCAL_POSITION_NED") else 1
+            self.state.vehicle(kind, m, now, self._seq)
 
     # ------------------------------------------------------------------ commands and params
     def _command(self, target: tuple[int, int], command: int, *params: float, attempts: int | None = None) -> int | None:
@@ -277,7 +206,7 @@ class MavlinkIO:
         self._wait(f"no vehicle state (LOCAL_POSITION_NED and ATTITUDE) from system {self.vehicle_id[0]} within "
                    f"{cfg.state_timeout_s:g} s; the autopilot needs a local position estimate (GPS, mocap or "
                    f"vision) and must stream these messages (PX4: `mavlink stream`, ArduPilot: SRn_POSITION, "
-                   f"SRn_EXTRA1)", lambda: self._new, cfg.state_timeout_s)
+                   f"SRn_EXTRA1)", lambda: "position" in self._rx and "attitude" in self._rx, cfg.state_timeout_s)
         self._wait(f"no platform state ({'LANDING_TARGET' if cfg.platform_source.value == 'landing_target' else 'LOCAL_POSITION_NED'}"
                    f" from system {self.platform_id[0]} component {self.platform_id[1]}) within {cfg.state_timeout_s:g}"
                    f" s; check platform_sysid / platform_source and that the platform streams its position",
@@ -285,12 +214,24 @@ class MavlinkIO:
         if not self.armed:
             raise LinkError(f"the vehicle is disarmed (mode {self.mode_name}); take off, hold at the start point, "
                             f"then run deploy (it never arms or takes off by itself)")
-        # set-points must already stream when the switch is requested (PX4: > 2 Hz for > 1 s)
+        # set-points must already stream when the switch is requested (PX4: > 2 Hz for > 1 s);
+        # meanwhile check that the requested state rates arrive (a lost request is asked again)
         self.write(Setpoints(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1),
                              thrust_n=np.full(1, self.hover_thrust_n), yaw_rate_rad_s=np.zeros(1)))
-        end = self.now() + max(cfg.prestream_s, rules.prestream_s + 0.2)
-        while self.now() < end:
-            self._serve(0.02)
+        for attempt in range(3):
+            counts, t_begin = dict(self.state.counts), self.now()
+            end = t_begin + max(cfg.prestream_s, rules.prestream_s + 0.2)
+            while self.now() < end:
+                self._serve(0.02)
+            rates = {k: (self.state.counts[k] - counts[k]) / (self.now() - t_begin) for k in counts}
+            if min(rates.values()) >= 0.5 * cfg.state_rate_hz:
+                break
+            self._request_streams()
+        slow = {k: r for k, r in rates.items() if r < cfg.min_state_rate_hz}
+        if slow:
+            raise LinkError(f"state streams too slow for the loop: {', '.join(f'{k} {r:.0f} Hz' for k, r in slow.items())}"
+                            f" (need >= {cfg.min_state_rate_hz:g} Hz, asked {cfg.state_rate_hz:g} Hz); raise the "
+                            f"telemetry rate (PX4: mavlink stream -r, ArduPilot: SRn_POSITION) or the link's baud rate")
         self._control_since = self.now()
         give_up = self.now() + cfg.state_timeout_s
         while True:  # a refusal may be temporary (a stream gap restarted PX4's one-second count)
@@ -308,8 +249,8 @@ class MavlinkIO:
                             f"that nothing (RC, geofence, estimator) blocks it")
         self._in_control = True
         self.mode, self.mode_name = Mode.EXTERNAL, rules.name(rules.custom_mode(Mode.EXTERNAL))  # the ACK says so
-        self._new = False
-        self._wait("no vehicle state after the mode switch", lambda: self._new, cfg.state_timeout_s)
+        self.state.drop_before(self._ack_seq[(self.vehicle_id[0], CMD_SET_MODE)])  # start on the new mode's samples
+        self._wait("no vehicle state after the mode switch", lambda: bool(self.state.queue), cfg.state_timeout_s)
 
     def _no_heartbeat_hint(self) -> str:
         hint = (f"no heartbeat from system {self.vehicle_id[0]} component {self.vehicle_id[1]} on {self.url} within "
@@ -344,55 +285,52 @@ class MavlinkIO:
 
     def _request_streams(self) -> None:
         interval_us = 1e6 / self.cfg.state_rate_hz
-        wanted = [(self.vehicle_id, MSG_ODOMETRY if self.cfg.use_odometry else MSG_LOCAL_POSITION_NED),
-                  (self.vehicle_id, MSG_ATTITUDE), (self.vehicle_id, MSG_ATTITUDE_TARGET)]
-        wanted.append((self.platform_id, MSG_LANDING_TARGET if self.cfg.platform_source.value == "landing_target"
-                       else MSG_LOCAL_POSITION_NED))
-        for target, msg_id in wanted:
-            rate = interval_us if msg_id != MSG_ATTITUDE_TARGET else 1e5
-            # an unanswered request is not fatal: some links stream by configuration only, and the
-            # state checks that follow name what is missing
-            self._command(target, CMD_MESSAGE_INTERVAL, float(msg_id), rate, attempts=3)
+        # an unanswered request is not fatal: some links stream by configuration only, and the
+        # rate check before engaging names what is missing
+        if self.cfg.use_odometry is None and not self.state.use_odometry:  # ODOMETRY if the vehicle streams it
+            self.state.use_odometry = self._command(self.vehicle_id, CMD_MESSAGE_INTERVAL, float(MSG_ODOMETRY),
+                                                    interval_us, attempts=2) == ACCEPTED
+            end = self.now() + 1.0
+            while self.state.use_odometry and "odometry" not in self._rx and self.now() < end:
+                self._serve(0.02)  # accepted is not streamed: some autopilots only ever receive ODOMETRY
+            self.state.use_odometry = "odometry" in self._rx
+        vehicle = [MSG_ODOMETRY] if self.state.use_odometry else [MSG_LOCAL_POSITION_NED, MSG_ATTITUDE]
+        for msg_id in vehicle:
+            self._command(self.vehicle_id, CMD_MESSAGE_INTERVAL, float(msg_id), interval_us)
+        self._command(self.vehicle_id, CMD_MESSAGE_INTERVAL, float(MSG_ATTITUDE_TARGET), 1e5)
+        platform = MSG_LANDING_TARGET if self.cfg.platform_source.value == "landing_target" else MSG_LOCAL_POSITION_NED
+        self._command(self.platform_id, CMD_MESSAGE_INTERVAL, float(platform), interval_us)
 
     def poll(self, timeout_s: float) -> bool:
         deadline = self.now() + timeout_s
         while True:
             self._serve(0.0)
-            if self._new:
-                self._new = False
+            if self.state.queue:
                 return True
             left = deadline - self.now()
             if left <= 0:
                 return False
             self._serve(min(left, 0.01))
-            if self._new:
-                self._new = False
+            if self.state.queue:
                 return True
 
     def read(self) -> tuple[VehicleState, PlatformState, float]:
-        """The latest vehicle sample (ENU/FLU) and the platform extrapolated to its receipt time."""
-        if self._pos is None or self._q is None or self._plat_pos is None:
-            raise LinkError("no vehicle or platform state received yet; call start() first")
-        vs = VehicleState(self._pos.reshape(1, 3).copy(), np.asarray(self._q, float).reshape(1, 4).copy(),
-                          self._vel.reshape(1, 3).copy(), np.asarray(self._omega, float).reshape(1, 3).copy())
-        lag = min(max(self._rx.get("position", 0.0) - self._rx.get("platform", 0.0), 0.0), 0.5)
-        plat_vel = self._plat_vel if self._plat_vel is not None else np.zeros(3)
-        ps = PlatformState((self._plat_pos + plat_vel * lag).reshape(1, 3), plat_vel.reshape(1, 3).copy(),
-                           np.zeros((1, 3)))
-        return vs, ps, float(self._stamp)
+        """The oldest unread vehicle sample (ENU/FLU), the platform extrapolated to its receipt time."""
+        return self.state.read()
 
     def write(self, setpoints: Setpoints) -> None:
         """SET_ATTITUDE_TARGET: RotorS roll/pitch at the current yaw, thrust N -> 0..1, body yaw rate."""
-        yaw = float(yaw_of(self._q)) if self._q is not None else 0.0
+        yaw = float(yaw_of(self.state.q)) if self.state.q is not None else 0.0
         q_ned = quat_enu_flu_to_ned_frd(rotors_to_quat(float(setpoints.roll_rad[0]), float(setpoints.pitch_rad[0]), yaw))
         thrust = self.hover_thrust_n if setpoints.thrust_n is None else float(setpoints.thrust_n[0])
         rate = 0.0 if setpoints.yaw_rate_rad_s is None else float(setpoints.yaw_rate_rad_s[0])
-        if not _finite(thrust, rate, *q_ned):
+        if not finite(thrust, rate, *q_ned):
             raise LinkError(f"refusing to send a non-finite set-point (thrust {thrust}, yaw rate {rate})")
         self._sp = ([float(c) for c in q_ned], thrust_to_unit(thrust, self.max_thrust_n),
                     float(flu_to_frd([0.0, 0.0, rate])[2]))
         self._streaming = True
-        self._send_setpoint()
+        if not self.state.queue:  # with newer samples waiting this set-point is superseded at once
+            self._send_setpoint()
 
     def _send_setpoint(self) -> None:
         q, thrust, yaw_rate = self._sp
@@ -407,7 +345,7 @@ class MavlinkIO:
         return LinkHealth(vehicle_age_s=v_age, platform_age_s=now - self._rx.get("platform", -math.inf),
                           link_age_s=now - self._rx.get("link", -math.inf), in_control=self._in_control,
                           mode=self.mode_name, armed=self.armed,
-                          rx_errors=sum(lk.rx_errors for lk in self._links()), rejected=self.rejected)
+                          rx_errors=sum(lk.rx_errors for lk in self._links()), rejected=self.state.rejected)
 
     def failsafe(self, action: SafeAction) -> str:
         """Stop the stream (the autopilot's own timeout then fires too) and request hold or land."""

@@ -24,9 +24,10 @@ def mavutil() -> Any:
     os.environ["MAVLINK20"] = "1"
     from pymavlink import mavutil as mu
 
+    if mu.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # someone imported it first without MAVLINK20
+        mu.set_dialect(mu.current_dialect)
     if mu.mavlink.WIRE_PROTOCOL_VERSION != "2.0":
-        raise LinkError("pymavlink was imported as MAVLink 1 before the landing MAVLink plugin; set MAVLINK20=1 "
-                        "in the environment (or import landing's MAVLink plugin first)")
+        raise LinkError("pymavlink speaks MAVLink 1 in this process; set MAVLINK20=1 in the environment")
     return mu
 
 

@@ -37,7 +37,8 @@ import numpy as np
 
 from landing import PlatformGeometry, Setpoints
 from landing.case import get_case
-from landing.deploy import emulated_vehicle, hold_attitude, touchdown_test, vehicle_max_thrust_n
+from landing.deploy import hold_attitude, vehicle_max_thrust_n
+from landing.env import emulated_vehicle, touchdown_test
 from landing.frames import (enu_to_ned, flu_to_frd, quat_enu_flu_to_ned_frd, quat_ned_frd_to_enu_flu,
                             quat_to_euler_zyx, quat_to_rotors)
 from landing.rotation import yaw_of
@@ -67,14 +68,13 @@ class EmulatedAutopilot:
         self.veh, self.start_m = emulated_vehicle(registry, simulator=config.simulator, platform=config.platform,
                                                   case=self.case, seed=config.seed, start_m=config.start_m)
         self.max_thrust_n = vehicle_max_thrust_n(HUMMINGBIRD)
-        self.hover_n = self.veh.fc.hover_thrust_n
         self.link = Link(config.listen, sysid=config.sysid, compid=1, key=parse_key(config.signing_key_hex))
         self.vehicle_mav = self.link.mav
         self.platform_mav = self.link.encoder(config.platform_sysid, 1)
         self.params = dict(self.rules.params)
         if self.rules.autopilot is Autopilot.ARDUPILOT:
             self.params["GUID_OPTIONS"] = float(config.guid_options)
-        self.t = 0.0
+        self.t, self.ticks = 0.0, 0  # emulated time = ticks x 10 ms, exactly (stamps feed the PIDs' dt)
         self.mode, self.armed, self.running_physics, self.frozen = Mode.HOLD, True, False, True
         self.custom_mode = self.rules.custom_mode(Mode.HOLD)
         self.hold_target = self.start_m.copy()
@@ -91,8 +91,11 @@ class EmulatedAutopilot:
         if config.odometry:
             self.intervals[(config.sysid, 331)] = default
         self.next_due = {k: 0.0 for k in self.intervals}
+        self._landed()  # loads the touchdown kernel now: a first call at the first flying tick stalls it
         self.rejected = 0
-        self.behind = 0
+        self.behind = 0  # times the loop fell more than 0.25 s behind real time x speed
+        self.external_ticks = self.late_ticks = 0
+        self.late_at: list[int] = []  # the first late ticks, counted from the start of external control
         self._stop = False
 
     # ------------------------------------------------------------------ main loop
@@ -122,6 +125,11 @@ class EmulatedAutopilot:
         finally:
             self.close()
 
+    def summary(self) -> str:
+        return (f"{self.external_ticks} ticks under external control, {self.late_ticks} flew a set-point older "
+                f"than one tick (first: {self.late_at}); fell behind real time x{self.cfg.speed:g} {self.behind} times; "
+                f"{self.rejected} messages ignored, {self.link.rx_errors} undecodable")
+
     def close(self) -> None:
         self.link.close()
         self.veh.sim.close()
@@ -135,12 +143,21 @@ class EmulatedAutopilot:
 
     def tick(self) -> None:
         """One sensing period: autopilot logic, physics, telemetry."""
+        if self.mode is Mode.EXTERNAL and self.running_physics:
+            self.external_ticks += 1
+            # the loop answers every state sample; no answer since the last tick means this tick
+            # flies a set-point computed from an older state (the link or the machine is too slow)
+            if self.last_target_t < self.t - 1e-9:
+                self.late_ticks += 1
+                if len(self.late_at) < 5:
+                    self.late_at.append(self.external_ticks - 1)
         sp = self._setpoints()
         if self.running_physics:
             self.veh.advance(sp, duration_s=TICK_S)
         elif not self.frozen:
             self.running_physics = True
-        self.t += TICK_S
+        self.ticks += 1
+        self.t = self.ticks * TICK_S
         self._land_detector()
         self._telemetry()
 
@@ -285,8 +302,9 @@ class EmulatedAutopilot:
                 self.armed = True
                 self._ack(m, 0)
             elif not self.armed or self._landed() or int(m.param2) == FORCE_DISARM:
-                self.armed = False
-                self._text("disarmed")
+                if self.armed:
+                    self.armed = False
+                    self._text("disarmed")
                 self._ack(m, 0)
             else:
                 self._text("disarm refused: not landed")
@@ -334,7 +352,7 @@ class EmulatedAutopilot:
             self._send(*key)
 
     def _send(self, sysid: int, msg_id: int) -> None:
-        ms = int(self.t * 1000) & 0xFFFFFFFF
+        ms, us = self.ticks * 10 & 0xFFFFFFFF, self.ticks * 10_000
         vs, ps = self.veh.vehicle_state(), self.veh.platform_state()
         if sysid == self.cfg.platform_sysid:
             mav = self.platform_mav
@@ -345,7 +363,7 @@ class EmulatedAutopilot:
                 mav.local_position_ned_send(ms, *p, *v)
             elif msg_id == 149:
                 deck = enu_to_ned(ps.position_m[0] + np.array([0.0, 0.0, self.geometry.top_height_m]))
-                mav.landing_target_send(int(self.t * 1e6), 0, 1, 0.0, 0.0, 0.0, 0.0, 0.0, *deck,
+                mav.landing_target_send(us, 0, 1, 0.0, 0.0, 0.0, 0.0, 0.0, *deck,
                                         [1.0, 0.0, 0.0, 0.0], 2, 1)
             return
         mav = self.vehicle_mav
@@ -362,7 +380,7 @@ class EmulatedAutopilot:
             mav.attitude_send(ms, float(r), float(pt), float(y), *w)
         elif msg_id == 331:
             nan21 = [math.nan] + [0.0] * 20
-            mav.odometry_send(int(self.t * 1e6), 1, 1, *p, list(q_ned), *v, *w, nan21, nan21, 0, 0, 100)
+            mav.odometry_send(us, 1, 1, *p, list(q_ned), *v, *w, nan21, nan21, 0, 0, 100)
         elif msg_id == 83 and self.target is not None:
             tg = self.target
             mav.attitude_target_send(ms, tg["mask"], tg["q"], 0.0, 0.0, tg["body_yaw_rate"], tg["thrust"])

@@ -22,7 +22,8 @@ import numpy as np
 
 import landing
 from landing import ConfigError, PlatformState, Setpoints, VehicleState
-from landing.deploy import LinkHealth, SafeAction, emulated_vehicle
+from landing.deploy import LinkHealth, SafeAction
+from landing.env import emulated_vehicle
 
 __all__ = ["SimIOConfig", "SimVehicleIO", "make_sim_io", "landing_register_vehicle_ios"]
 

@@ -104,6 +104,30 @@ def test_registered_and_pymavlink_imported_lazily(registry):
     assert subprocess.run([sys.executable, "-c", code], timeout=60).returncode == 0
 
 
+def test_speaks_mavlink_2_even_if_pymavlink_was_imported_as_mavlink_1():
+    code = ("import os; os.environ.pop('MAVLINK20', None); from pymavlink import mavutil; "
+            "assert mavutil.mavlink.WIRE_PROTOCOL_VERSION == '1.0'; "
+            "from landing.plugins.io_mavlink._link import mavutil as mu; "
+            "assert mu().mavlink.WIRE_PROTOCOL_VERSION == '2.0'")
+    env = {k: v for k, v in os.environ.items() if k != "MAVLINK20"}
+    assert subprocess.run([sys.executable, "-c", code], env=env, timeout=60).returncode == 0
+
+
+def test_vehicle_ios_satisfy_the_deploy_protocol(registry):
+    from landing.deploy import DeployIO
+    from landing.plugins.io_sim import SimIOConfig
+    from landing.testing import check_vehicle_io
+
+    case = landing.get_case("simulation-rpm1.6")
+    io = registry.build("vehicle_io", "mavlink", MavlinkConfig(), case=case, connect="udpout:127.0.0.1:9")
+    assert isinstance(io, DeployIO)
+    sim = registry.build("vehicle_io", "sim", SimIOConfig(start_m=(0.0, 0.0, 2.0)), case=case, registry=registry)
+    assert isinstance(sim, DeployIO)
+    check_vehicle_io(lambda: registry.build("vehicle_io", "sim", SimIOConfig(), case=case, registry=registry))
+    sim.close()
+    io.close()
+
+
 def test_thrust_mapping_is_linear_over_max_thrust_on_both_sides():
     max_n = vehicle_max_thrust_n(landing.HUMMINGBIRD)
     assert max_n == pytest.approx(4 * 8.54858e-06 * 838.0 ** 2) and max_n == pytest.approx(24.0, abs=0.02)
@@ -301,7 +325,8 @@ garbage = st.binary(min_size=0, max_size=300)
 framed = st.tuples(st.sampled_from(FUZZ_IDS), st.binary(min_size=0, max_size=80), st.sampled_from([1, 2, 7, 255]))
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=int(os.environ.get("FUZZ_N", "150")), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.one_of(garbage, framed), min_size=1, max_size=8))
 def test_fuzzed_bytes_never_crash_the_sitl(fuzz_bench, chunks):
     b = fuzz_bench
@@ -318,7 +343,9 @@ def fuzz_bench(registry):
     yield b
     # still serving after the fuzzing (well-framed fuzz from a ground-station id is a legitimate
     # command, so first put the vehicle back: armed, in hold), then a set-point round trip works
-    assert b.command(400, 1.0) == 0 and b.command(176, *PX4.set_mode_params(Mode.HOLD)) == 0
+    acks = [b.command(400, 1.0) for _ in range(3)]
+    assert 0 in acks, (acks, b.sitl.summary())
+    assert b.command(176, *PX4.set_mode_params(Mode.HOLD)) == 0
     b.step(120, send=b.attitude)
     assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 0, b.sitl.__dict__.get("mode")
     b.close()
@@ -336,7 +363,8 @@ def fuzzed_io(registry):
     io.close()
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=int(os.environ.get("FUZZ_N", "150")), deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.lists(st.one_of(garbage, framed), min_size=1, max_size=8))
 def test_fuzzed_bytes_never_crash_the_vehicle_io(fuzzed_io, chunks):
     io, tx, addr = fuzzed_io
@@ -345,10 +373,12 @@ def test_fuzzed_bytes_never_crash_the_vehicle_io(fuzzed_io, chunks):
     io.poll(0.005)
     h = io.health()
     assert h.rx_errors >= 0 and h.rejected >= 0
-    if io._pos is not None and io._q is not None and io._plat_pos is not None:
+    try:
         vs, ps, t = io.read()
-        assert np.isfinite(vs.position_m).all() and np.isfinite(vs.quaternion_wxyz).all()
-        assert np.isfinite(ps.position_m).all() and math.isfinite(t)
+    except landing.LinkError:
+        return  # nothing complete yet: a clear error, never garbage
+    assert np.isfinite(vs.position_m).all() and np.isfinite(vs.quaternion_wxyz).all()
+    assert np.isfinite(ps.position_m).all() and math.isfinite(t)
 
 
 # ------------------------------------------------------------------ the vehicle I/O against a running SITL
@@ -422,6 +452,28 @@ def test_io_engages_px4_and_ignores_foreign_ids_and_unsigned_frames(registry):
         run.close()
 
 
+def test_tcp_link_engages(registry):
+    port = free_port()
+    with socket.socket() as probe:  # the free UDP port may be taken for TCP; ask TCP for one
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    sitl = EmulatedAutopilot(SitlConfig(listen=f"tcpin:127.0.0.1:{port}", speed=4.0, start_m=(0.5, -0.5, 2.0)),
+                             registry, out=open(os.devnull, "w"))
+    thread = threading.Thread(target=sitl.run, daemon=True)
+    thread.start()
+    io = registry.build("vehicle_io", "mavlink", MavlinkConfig(time_scale=4.0, heartbeat_timeout_s=2.0),
+                        case=landing.get_case("simulation-rpm1.6"), connect=f"tcp:127.0.0.1:{port}")
+    try:
+        io.start()
+        assert io.mode_name == "OFFBOARD" and io.poll(0.5)
+        vs, _, _ = io.read()
+        np.testing.assert_allclose(vs.position_m[0], [0.5, -0.5, 2.0], atol=0.01)
+    finally:
+        io.close()
+        sitl.stop()
+        thread.join(timeout=10)
+
+
 def test_ardupilot_without_guid_options_bit_is_refused_then_fixed_on_request(registry):
     run = RunningSitl(registry, autopilot="ardupilot")
     try:
@@ -438,7 +490,8 @@ def test_ardupilot_without_guid_options_bit_is_refused_then_fixed_on_request(reg
 
 
 @pytest.mark.parametrize("kw,io_kw", [({"platform_stream": "landing_target"}, {"platform_source": "landing_target"}),
-                                      ({"odometry": True}, {"use_odometry": True})], ids=["landing_target", "odometry"])
+                                      ({"odometry": True}, {"use_odometry": True}), ({"odometry": True}, {})],
+                         ids=["landing_target", "odometry", "odometry-when-streamed"])
 def test_platform_from_landing_target_and_state_from_odometry(registry, kw, io_kw):
     run = RunningSitl(registry, **kw)
     io = run.io(registry, **io_kw)
@@ -454,6 +507,7 @@ def test_platform_from_landing_target_and_state_from_odometry(registry, kw, io_k
         np.testing.assert_allclose(ps.velocity_m_s[0], truth_p.velocity_m_s[0], atol=0.15)
         np.testing.assert_allclose(vs.position_m[0], truth_v.position_m[0], atol=0.05)
         assert abs(float(np.dot(vs.quaternion_wxyz[0], truth_v.quaternion_wxyz[0]))) > 0.999
+        assert io.state.use_odometry is bool(kw.get("odometry"))
     finally:
         io.close()
         run.close()
