@@ -22,6 +22,7 @@ import numba
 import numpy as np
 
 from .errors import ConfigError
+from .rotation import rotation_into
 from .flight import FlightController, FlightControllerConfig
 from .observer import Observer, ObserverConfig, relative_state
 from .case import TrainingCase
@@ -102,9 +103,7 @@ def _touchdown_kernel(veh_pos, veh_quat, plat_pos, half_edge, top_z, tol, box_ha
     R = np.empty((3, 3))
     for i in range(n):
         w, x, y, z = veh_quat[i, 0], veh_quat[i, 1], veh_quat[i, 2], veh_quat[i, 3]
-        R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - w * z); R[0, 2] = 2 * (x * z + w * y)
-        R[1, 0] = 2 * (x * y + w * z); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - w * x)
-        R[2, 0] = 2 * (x * z - w * y); R[2, 1] = 2 * (y * z + w * x); R[2, 2] = 1 - 2 * (x * x + y * y)
+        rotation_into(w, x, y, z, R)
         limit = plat_pos[i, 2] + top_z + tol
         hit = False
         for sx in (-1.0, 1.0):

@@ -20,6 +20,7 @@ import numba
 import numpy as np
 
 from .errors import ConfigError
+from .rotation import rotation_into
 from .pid import PID, PIDGains
 from .types import BodyWrench, VehicleParams, VehicleState
 
@@ -91,9 +92,7 @@ def _attitude_motor_kernel(quat, omega_b, vel_w, cmd, rotor_speed, speed_cmd, ru
     Rd = np.empty((3, 3))
     for i in range(n):
         w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
-        R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - w * z); R[0, 2] = 2 * (x * z + w * y)
-        R[1, 0] = 2 * (x * y + w * z); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - w * x)
-        R[2, 0] = 2 * (x * z - w * y); R[2, 1] = 2 * (y * z + w * x); R[2, 2] = 1 - 2 * (x * x + y * y)
+        rotation_into(w, x, y, z, R)
         if run_attitude:
             yaw = math.atan2(R[1, 0], R[0, 0])
             cy, sy = math.cos(yaw), math.sin(yaw)

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 __all__ = [
+    "rotation_into",
     "quat_to_matrix",
     "matrix_to_quat",
     "quat_from_euler",
@@ -99,3 +101,11 @@ def wxyz_to_xyzw(q: np.ndarray) -> np.ndarray:
     """Project order (w, x, y, z) -> PyBullet / ROS order (x, y, z, w)."""
     q = np.asarray(q, dtype=float)
     return np.concatenate([q[..., 1:4], q[..., 0:1]], axis=-1)
+
+
+@numba.njit(cache=True, inline="always")
+def rotation_into(w: float, x: float, y: float, z: float, R: np.ndarray) -> None:
+    """Compiled kernels' quaternion -> rotation matrix (body to world), written into R (3, 3)."""
+    R[0, 0] = 1 - 2 * (y * y + z * z); R[0, 1] = 2 * (x * y - w * z); R[0, 2] = 2 * (x * z + w * y)  # noqa: E702
+    R[1, 0] = 2 * (x * y + w * z); R[1, 1] = 1 - 2 * (x * x + z * z); R[1, 2] = 2 * (y * z - w * x)  # noqa: E702
+    R[2, 0] = 2 * (x * z - w * y); R[2, 1] = 2 * (y * z + w * x); R[2, 2] = 1 - 2 * (x * x + y * y)  # noqa: E702
