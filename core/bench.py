@@ -1,6 +1,7 @@
 """Speed of the simulated vehicle: simulated seconds per wall second.
 
-Two figures from one run, so their ratio is meaningful on a shared machine: the full stack
+Two figures from one run, so their ratio is meaningful on a shared machine (and each also per
+CPU second of this process, which a busy machine does not inflate): the full stack
 (physics, flight-controller emulation, observer, touchdown test, the agent-rate loop) and the
 physics alone (the same simulator stepped with a constant hover wrench, no Python control).
 """
@@ -45,11 +46,11 @@ def bench(registry: Any, sim: str, envs: int, seconds: float = 5.0, case_name: s
     veh.reset(np.ones(envs, bool), start, 0.0, sp)
     veh.advance(sp)  # compile and warm up
     n_agent = max(1, int(round(seconds * case.f_ag_hz)))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(n_agent):
         sp.pitch_rad[:] = 0.05 * np.sin(0.3 * k)
         veh.advance(sp)
-    full_wall = time.perf_counter() - t0
+    full_wall, full_cpu = time.perf_counter() - t0, time.process_time() - c0
     simulated = n_agent / case.f_ag_hz
     veh.sim.close()
     # physics only: the same simulator, a constant hover wrench, the platform prescribed
@@ -64,12 +65,14 @@ def bench(registry: Any, sim: str, envs: int, seconds: float = 5.0, case_name: s
     wrench = BodyWrench(rotor, np.zeros((envs, 3)), force, np.zeros((envs, 3)), force.copy(), np.zeros((envs, 3)))
     n_phys = int(round(simulated / config.timestep_s))
     plat = motion.state(np.zeros(envs))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(n_phys):
         simulator.step(wrench, plat)
         simulator.vehicle_state()
-    phys_wall = time.perf_counter() - t0
+    phys_wall, phys_cpu = time.perf_counter() - t0, time.process_time() - c0
     simulator.close()
     return {"sim": sim, "envs": envs, "simulated_s": simulated,
             "realtime_factor": simulated * envs / full_wall, "physics_realtime_factor": simulated * envs / phys_wall,
-            "realtime_factor_per_env": simulated / full_wall, "wall_s": full_wall + phys_wall}
+            "realtime_factor_per_env": simulated / full_wall, "wall_s": full_wall + phys_wall,
+            # CPU-time figures: what an idle core would give (the machines here are shared)
+            "realtime_factor_cpu": simulated * envs / full_cpu, "physics_realtime_factor_cpu": simulated * envs / phys_cpu}
