@@ -52,10 +52,15 @@ def wrap_pi(angle_rad: np.ndarray | float) -> np.ndarray:
     return (np.asarray(angle_rad, dtype=float) + math.pi) % (2 * math.pi) - math.pi
 
 
+_SWAP_ENU_NED = np.array([1, 0, 2])
+_SIGN_ENU_NED = np.array([1.0, 1.0, -1.0])
+_SIGN_FLU_FRD = np.array([1.0, -1.0, -1.0])
+
+
 def enu_to_ned(v: np.ndarray) -> np.ndarray:
     """World vectors (..., 3) from ENU (east, north, up) to NED (north, east, down)."""
-    v = np.asarray(v, dtype=float)
-    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], axis=-1)
+    # index and sign: called every physics step by backends, np.stack would cost 5x
+    return np.asarray(v, dtype=float)[..., _SWAP_ENU_NED] * _SIGN_ENU_NED
 
 
 def ned_to_enu(v: np.ndarray) -> np.ndarray:
@@ -65,8 +70,7 @@ def ned_to_enu(v: np.ndarray) -> np.ndarray:
 
 def flu_to_frd(w: np.ndarray) -> np.ndarray:
     """Body vectors (..., 3) from FLU (forward, left, up) to FRD (forward, right, down)."""
-    w = np.asarray(w, dtype=float)
-    return np.stack([w[..., 0], -w[..., 1], -w[..., 2]], axis=-1)
+    return np.asarray(w, dtype=float) * _SIGN_FLU_FRD
 
 
 def frd_to_flu(w: np.ndarray) -> np.ndarray:

@@ -1,9 +1,11 @@
-"""Units and frames at the JSBSim boundary: imperial <-> SI, NED/FRD <-> ENU/FLU, geodetic <-> ENU.
+"""Units and frames at the JSBSim boundary: imperial <-> SI, structural frame, JSBSim Euler, geodetic <-> ENU.
 
 JSBSim works in feet, pounds-force, slugs and the aerospace frames (world NED, body FRD,
 structural frame x aft / y right / z up in inches); the project works in SI, world ENU and
-body FLU. Every value crossing the boundary goes through one function here, so each
-conversion is written (and tested) once.
+body FLU. Every value crossing the boundary goes through one function: the generic
+NED/FRD <-> ENU/FLU vector and quaternion maps are :mod:`landing.frames`' (imported from
+there, never copied); what is JSBSim's alone, its units, its structural frame, its Euler
+angles and the spherical planet about the origin, is here.
 """
 
 from __future__ import annotations
@@ -12,13 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from landing.frames import quat_to_euler_zyx
+
 __all__ = [
     "FT_M", "IN_M", "LBF_N", "SLUG_KG", "SLUG_FT2_KG_M2", "LBF_FT_N_M", "STANDARD_G_FT_S2",
     "m_to_ft", "ft_to_m", "n_to_lbf", "lbf_to_n", "kg_to_slug", "slug_to_kg",
     "kg_m2_to_slug_ft2", "slug_ft2_to_kg_m2", "n_m_to_lbf_ft", "lbf_ft_to_n_m",
-    "ned_to_enu", "enu_to_ned", "frd_to_flu", "flu_to_frd", "flu_to_structural_in",
-    "quat_multiply", "quat_ned_frd_to_enu_flu", "quat_enu_flu_to_ned_frd", "euler_zyx_from_quat",
-    "quat_enu_flu_from_ned_euler", "ned_euler_from_quat_enu_flu",
+    "flu_to_structural_in", "quat_enu_flu_from_ned_euler", "ned_euler_from_quat_enu_flu",
     "LocalTangentPlane",
 ]
 
@@ -76,28 +78,7 @@ def lbf_ft_to_n_m(x):
 
 # ----------------------------------------------------------------------------- axes
 
-
-# Axis swaps as an index plus a sign: a fancy index and a multiply cost a fraction of a
-# np.stack, and vehicle_state() runs them at every physics step.
-_NED_ENU_INDEX, _NED_ENU_SIGN = [1, 0, 2], np.array([1.0, 1.0, -1.0])
-_FRD_FLU_SIGN = np.array([1.0, -1.0, -1.0])
 _FLU_STRUCTURAL_SIGN = np.array([-1.0, -1.0, 1.0])
-
-
-def ned_to_enu(v: np.ndarray) -> np.ndarray:
-    """(..., 3) north-east-down -> east-north-up. The swap is its own inverse."""
-    return np.asarray(v, dtype=float)[..., _NED_ENU_INDEX] * _NED_ENU_SIGN
-
-
-enu_to_ned = ned_to_enu
-
-
-def frd_to_flu(v: np.ndarray) -> np.ndarray:
-    """(..., 3) body forward-right-down -> forward-left-up (also for rates and torques)."""
-    return np.asarray(v, dtype=float) * _FRD_FLU_SIGN
-
-
-flu_to_frd = frd_to_flu
 
 
 def flu_to_structural_in(p_m: np.ndarray) -> np.ndarray:
@@ -110,58 +91,11 @@ def flu_to_structural_in(p_m: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- attitude
 
-# R_enu_flu = P @ R_ned_frd @ F with P the NED<->ENU swap (a half turn about (1, 1, 0)/sqrt 2)
-# and F the FRD<->FLU flip (a half turn about x); as quaternions q_P (x) q (x) q_F.
-_Q_P = np.array([0.0, np.sqrt(0.5), np.sqrt(0.5), 0.0])
-_Q_F = np.array([0.0, 1.0, 0.0, 0.0])
-
-
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of (..., 4) w-first quaternions: the rotation b followed by a."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
-    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], axis=-1)
-
-
-def _canonical(q: np.ndarray) -> np.ndarray:
-    # q and -q are the same rotation; w >= 0 makes round trips compare equal.
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    return q * np.where(q[..., :1] < 0, -1.0, 1.0)
-
-
-# q -> q_P (x) q (x) q_F is linear in q: one 4x4 matrix, built once from the products of the
-# basis quaternions.
-_FRAME_MAP = np.stack([quat_multiply(quat_multiply(_Q_P, e), _Q_F) for e in np.eye(4)], axis=1)
-
-
-def quat_ned_frd_to_enu_flu(q_ned_frd: np.ndarray) -> np.ndarray:
-    """(..., 4) body-FRD-to-NED quaternions -> body-FLU-to-ENU quaternions, w-first, w >= 0."""
-    return _canonical(np.asarray(q_ned_frd, dtype=float) @ _FRAME_MAP.T)
-
-
-def quat_enu_flu_to_ned_frd(q_enu_flu: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`quat_ned_frd_to_enu_flu` (both half turns are their own inverses)."""
-    return _canonical(np.asarray(q_enu_flu, dtype=float) @ _FRAME_MAP.T)
-
-
-def euler_zyx_from_quat(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(..., 4) w-first quaternion -> (roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll).
-
-    This is JSBSim's (phi, theta, psi) when q rotates FRD into NED. Pitch is clipped to
-    +-pi/2 against rounding; the representation is singular there (not reached by a multirotor).
-    """
-    q = np.asarray(q, dtype=float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1.0, 1.0))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
-
-
+# JSBSim's (phi, theta, psi) are the aerospace ZYX angles of the body-FRD-to-NED rotation,
+# R_ned_frd = Rz(psi) Ry(theta) Rx(phi), psi in [0, 2 pi). The map to the project's attitude
+# is landing.frames.quat_ned_frd_to_enu_flu; R_enu_flu = P R_ned_frd F with P the NED<->ENU
+# swap and F the FRD<->FLU flip.
+#
 # P Rz(psi) Ry(theta) Rx(phi) F = Rz(pi/2 - psi) Ry(-theta) Rx(phi), because P = Rz(pi/2) Rx(pi)
 # and a half turn about x flips the sign of the following y and z rotations. So JSBSim's
 # Euler angles map to the ENU/FLU ones without a quaternion product; these turn them into
@@ -173,8 +107,8 @@ _HALF_OFFSET = np.array([0.0, 0.0, np.pi / 4])
 def quat_enu_flu_from_ned_euler(phi, theta, psi) -> np.ndarray:
     """JSBSim Euler angles (NED/FRD, rad, shape (N,)) -> (N, 4) body-FLU-to-ENU quaternions.
 
-    The fast path of ``quat_ned_frd_to_enu_flu(quat_from_euler(phi, theta, psi))`` (up to
-    sign), written out because it runs at every physics step.
+    The fast path of ``landing.frames.quat_ned_frd_to_enu_flu(landing.rotation.quat_from_euler(
+    phi, theta, psi))`` (up to sign), written out because it runs at every physics step.
     """
     half = np.column_stack([phi, theta, psi]) * _HALF_SIGN + _HALF_OFFSET
     (cr, cp, cy), (sr, sp, sy) = np.cos(half).T, np.sin(half).T
@@ -187,10 +121,9 @@ def quat_enu_flu_from_ned_euler(phi, theta, psi) -> np.ndarray:
     return q
 
 
-
 def ned_euler_from_quat_enu_flu(q_enu_flu: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(..., 4) body-FLU-to-ENU quaternions -> JSBSim's (phi, theta, psi), NED/FRD, rad."""
-    roll, pitch, yaw = euler_zyx_from_quat(q_enu_flu)
+    """(..., 4) body-FLU-to-ENU quaternions -> JSBSim's (phi, theta, psi), NED/FRD, rad, psi in [0, 2 pi)."""
+    roll, pitch, yaw = quat_to_euler_zyx(q_enu_flu)
     return roll, -pitch, np.mod(np.pi / 2 - yaw, 2 * np.pi)
 
 

@@ -21,6 +21,7 @@ from typing import Any, Iterable
 import numpy as np
 
 from landing import BodyWrench, PlatformState, PluginError, VehicleParams, VehicleState
+from landing.frames import enu_to_ned, flu_to_frd, frd_to_flu
 
 from . import model
 from .frames import (
@@ -28,10 +29,7 @@ from .frames import (
     LBF_FT_N_M,
     LBF_N,
     LocalTangentPlane,
-    flu_to_frd,
-    frd_to_flu,
     ned_euler_from_quat_enu_flu,
-    ned_to_enu,
     quat_enu_flu_from_ned_euler,
     slug_ft2_to_kg_m2,
     slug_to_kg,
@@ -190,7 +188,7 @@ class JsbsimSimulator:
             return
         lat, lon, alt = self._ltp.from_enu(np.asarray(vehicle.position_m, dtype=float)[idx])
         phi, theta, psi = ned_euler_from_quat_enu_flu(np.asarray(vehicle.quaternion_wxyz, dtype=float)[idx])
-        v_ned_fps = ned_to_enu(np.asarray(vehicle.velocity_m_s, dtype=float)[idx]) / FT_M
+        v_ned_fps = enu_to_ned(np.asarray(vehicle.velocity_m_s, dtype=float)[idx]) / FT_M
         pqr = flu_to_frd(np.asarray(vehicle.angular_velocity_rad_s, dtype=float)[idx])
         rows = np.column_stack([lat, lon, alt / FT_M, phi, theta, psi, v_ned_fps, pqr]).tolist()
         for i, row in zip(idx.tolist(), rows):

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import landing
+from landing.frames import quat_ned_frd_to_enu_flu
 from landing.registry import build_registry
 from landing.rotation import quat_from_euler, quat_to_matrix, yaw_of
 from landing.testing import check_simulator
@@ -85,33 +86,16 @@ def test_unit_conversions_known_value_and_round_trip(forward, backward, si, impe
     np.testing.assert_allclose(backward(forward(x)), x, rtol=1e-14)
 
 
-def test_axis_swaps_known_values_and_round_trip():
-    np.testing.assert_array_equal(frames.ned_to_enu([1.0, 2.0, 3.0]), [2.0, 1.0, -3.0])
-    np.testing.assert_array_equal(frames.frd_to_flu([1.0, 2.0, 3.0]), [1.0, -2.0, -3.0])
-    # JSBSim's structural frame: x aft, y right, z up, inches
+def test_structural_frame_known_value():
+    # JSBSim's structural frame: x aft, y right, z up, inches (the NED/FRD <-> ENU/FLU maps
+    # are landing.frames', tested in tests/test_frames.py)
     np.testing.assert_allclose(frames.flu_to_structural_in([0.0254, 0.0508, 0.0762]), [-1, -2, 3])
-    v = np.random.default_rng(1).normal(size=(5, 3))
-    np.testing.assert_allclose(frames.enu_to_ned(frames.ned_to_enu(v)), v)
-    np.testing.assert_allclose(frames.flu_to_frd(frames.frd_to_flu(v)), v)
-
-
-def _random_quats(n, seed=2):
-    return landing.rotation.normalize(np.random.default_rng(seed).normal(size=(n, 4)))
-
-
-def test_quaternion_frame_change_matches_the_rotation_matrices():
-    # R_enu_flu = P R_ned_frd F with P the NED<->ENU swap and F the FRD<->FLU flip
-    p = np.array([[0.0, 1, 0], [1, 0, 0], [0, 0, -1]])
-    f = np.diag([1.0, -1, -1])
-    q_ned = _random_quats(20)
-    q_enu = frames.quat_ned_frd_to_enu_flu(q_ned)
-    np.testing.assert_allclose(quat_to_matrix(q_enu), p @ quat_to_matrix(q_ned) @ f, atol=1e-12)
-    back = frames.quat_enu_flu_to_ned_frd(q_enu)
-    np.testing.assert_allclose(quat_to_matrix(back), quat_to_matrix(q_ned), atol=1e-12)
+    np.testing.assert_allclose(frames.flu_to_structural_in([[0.0, 0, 0], [1.0, 0, 0]]),
+                               [[0, 0, 0], [-1 / 0.0254, 0, 0]])
 
 
 def test_level_vehicle_facing_north_has_enu_yaw_plus_90_degrees():
-    q = frames.quat_ned_frd_to_enu_flu(np.array([1.0, 0, 0, 0]))
+    q = quat_ned_frd_to_enu_flu(np.array([1.0, 0, 0, 0]))
     np.testing.assert_allclose(q, [np.sqrt(0.5), 0, 0, np.sqrt(0.5)], atol=1e-15)
     # JSBSim psi = 90 deg (facing east) is ENU yaw 0; theta > 0 (nose up) lifts body x
     q = frames.quat_enu_flu_from_ned_euler(np.array([0.0]), np.array([0.2]), np.array([np.pi / 2]))
@@ -124,7 +108,7 @@ def test_euler_fast_paths_agree_with_the_general_conversion():
     rng = np.random.default_rng(3)
     phi, theta, psi = rng.uniform(-3, 3, 50), rng.uniform(-1.5, 1.5, 50), rng.uniform(0, 6.28, 50)
     fast = frames.quat_enu_flu_from_ned_euler(phi, theta, psi)
-    general = frames.quat_ned_frd_to_enu_flu(quat_from_euler(phi, theta, psi))
+    general = quat_ned_frd_to_enu_flu(quat_from_euler(phi, theta, psi))
     np.testing.assert_allclose(quat_to_matrix(fast), quat_to_matrix(general), atol=1e-12)
     back = frames.ned_euler_from_quat_enu_flu(fast)
     np.testing.assert_allclose(np.column_stack(back), np.column_stack([phi, theta, psi]), atol=1e-9)
