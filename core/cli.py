@@ -358,74 +358,12 @@ def _print_eval_table(results: dict[str, Any], case: Any) -> None:
     Console().print(table)
 
 
-@cli.command("matrix")
-@click.option("--controllers", default="", help="Comma-separated controllers, e.g. pi.")
-@click.option("--agents", "agent_dirs", multiple=True, type=click.Path(file_okay=False),
-              help="Run folder of a trained agent (repeatable).")
-@click.option("--sims", default=None, help="Comma-separated simulators (default: every installed one).")
-@click.option("--case", "case_name", default=None, help="Case for controllers without an agent (default simulation-rpm1.6).")
-@click.option("--scenarios", default=None, help="Comma-separated scenarios (default: all of the case).")
-@click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
-@click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="none", show_default=True)
-@click.option("--out", type=click.Path(dir_okay=False), default=None, help="Also write the JSON here.")
-@click.option("--json", "as_json", is_flag=True)
-@click.pass_context
-def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...], sims: str | None,
-               case_name: str | None, scenarios: str | None, trials: int, noise: str, out: str | None,
-               as_json: bool) -> None:
-    """Success rates of controllers and agents on every simulator, with the spread across them."""
-    from .artifacts import write_json
-    from .matrix import matrix
-    from .progress import Progress
-
-    reg = _registry(ctx)
-    ctrl = [c for c in controllers.split(",") if c]
-    if not ctrl and not agent_dirs:
-        raise ConfigError("nothing to evaluate: give --controllers NAME and/or --agents RUN_DIR")
-    sim_list = [s for s in sims.split(",") if s] if sims else reg.names("simulator")
-    scen = [s for s in scenarios.split(",") if s] if scenarios else None
-    with Progress(enabled=not as_json) as prog:
-        res = matrix(reg, ctrl, [Path(a) for a in agent_dirs], sim_list, trials, noise, case_name, scen,
-                     on_batch=prog.evaluation)
-    if out:
-        write_json(Path(out), res)
-    if as_json:
-        _print_json(res)
-        return
-    from rich.console import Console
-    from rich.table import Table
-
-    table = Table(title=f"success rate [%], {res['case']}, {trials} trials per cell")
-    for col in ("controller", "scenario", "noise", *sim_list, "spread"):
-        table.add_column(col, justify="right" if col in sim_list or col == "spread" else "left")
-    for row in res["rows"].values():
-        table.add_row(row["controller"], row["scenario"], row["noise"],
-                      *[f"{100 * row['success_rate'][s]:.1f}" for s in sim_list], f"{100 * row['spread']:.1f}")
-    Console().print(table)
-
-
-@cli.command("bench")
-@click.option("--sim", default="mujoco", show_default=True, help="Simulator to measure.")
-@click.option("--envs", type=int, default=1, show_default=True, help="Environments stepped together.")
-@click.option("--seconds", type=float, default=5.0, show_default=True, help="Simulated seconds to run.")
-@click.option("--json", "as_json", is_flag=True)
-@click.pass_context
-def bench_cmd(ctx: click.Context, sim: str, envs: int, seconds: float, as_json: bool) -> None:
-    """Simulated seconds per wall second: full stack and physics alone, side by side."""
-    from .bench import bench
-
-    res = bench(_registry(ctx), sim, envs, seconds)
-    if as_json:
-        _print_json(res)
-    else:
-        click.echo(f"{sim}, {envs} env(s): full stack {res['realtime_factor']:.0f}x real time "
-                   f"(aggregate; {res['realtime_factor_per_env']:.1f}x per env), physics alone "
-                   f"{res['physics_realtime_factor']:.0f}x")
-
-
 from .cli_deploy import deploy_cmd  # noqa: E402  (these import .cli lazily: no cycle)
 from .cli_report import report_cmd, sweep_cmd  # noqa: E402
+from .cli_tools import bench_cmd, matrix_cmd  # noqa: E402
 
+cli.add_command(bench_cmd)
+cli.add_command(matrix_cmd)
 cli.add_command(deploy_cmd)
 cli.add_command(report_cmd)
 cli.add_command(sweep_cmd)
