@@ -70,7 +70,7 @@ def table(name: str, res: dict) -> list[str]:
         lines.append("| best | " + " | ".join(f"{x:.1f}" for x in best) + " |")
         if level == "noiseless":
             lines.append("| paper, 4-agent mean | " + " | ".join(f"{PAPER_MEAN[sc]:.1f}" for sc in SCENARIOS) + " |")
-        lines.append(f"| paper, selected agent | " + " | ".join(str(x) for x in PAPER_SELECTED[level]) + " |")
+        lines.append("| paper, selected agent | " + " | ".join(str(x) for x in PAPER_SELECTED[level]) + " |")
         lines.append("")
     return lines
 
