@@ -45,6 +45,18 @@ class PlatformSource(enum.Enum):
     LANDING_TARGET = "landing_target"  # LANDING_TARGET in MAV_FRAME_LOCAL_NED (the deck centre)
 
 
+def _coerce_enums(where: str, cfg: object, fields: tuple) -> None:
+    """Accept an Enum's value (from TOML or the CLI) for each (field, Enum) pair of a frozen config."""
+    for key, enum_type in fields:
+        value = getattr(cfg, key)
+        if not isinstance(value, enum_type):
+            try:
+                object.__setattr__(cfg, key, enum_type(value))
+            except ValueError:
+                valid = ", ".join(e.value for e in enum_type)
+                raise ConfigError(f"{where}.{key} = {value!r} is invalid (valid: {valid})") from None
+
+
 def _check(owner: str, obj: Any, positive: tuple[str, ...] = (), ids: tuple[str, ...] = ()) -> None:
     for key in positive:
         value = getattr(obj, key)
@@ -111,14 +123,7 @@ class MavlinkConfig:
     use_odometry: bool | None = None
 
     def __post_init__(self) -> None:
-        for key, enum_type in (("autopilot", AutopilotChoice), ("platform_source", PlatformSource)):
-            value = getattr(self, key)
-            if not isinstance(value, enum_type):
-                try:
-                    object.__setattr__(self, key, enum_type(value))
-                except ValueError:
-                    valid = ", ".join(e.value for e in enum_type)
-                    raise ConfigError(f"io.mavlink.{key} = {value!r} is invalid (valid: {valid})") from None
+        _coerce_enums("io.mavlink", self, (("autopilot", AutopilotChoice), ("platform_source", PlatformSource)))
         _check("io.mavlink", self, ("heartbeat_timeout_s", "state_timeout_s", "ack_timeout_s", "state_rate_hz",
                                     "setpoint_rate_hz", "prestream_s", "max_thrust_n", "time_scale",
                                     "min_state_rate_hz"),
@@ -175,15 +180,8 @@ class SitlConfig:
     guid_options: int = 0
 
     def __post_init__(self) -> None:
-        for key, enum_type in (("autopilot", Autopilot), ("platform_stream", PlatformSource),
-                               ("failsafe", SafeAction)):
-            value = getattr(self, key)
-            if not isinstance(value, enum_type):
-                try:
-                    object.__setattr__(self, key, enum_type(value))
-                except ValueError:
-                    valid = ", ".join(e.value for e in enum_type)
-                    raise ConfigError(f"sitl.{key} = {value!r} is invalid (valid: {valid})") from None
+        _coerce_enums("sitl", self, (("autopilot", Autopilot), ("platform_stream", PlatformSource),
+                                     ("failsafe", SafeAction)))
         _check("sitl", self, ("speed", "default_rate_hz"), ("sysid", "platform_sysid"))
         if self.sysid == self.platform_sysid:
             raise ConfigError("sitl.platform_sysid must differ from sitl.sysid")
