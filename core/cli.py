@@ -216,7 +216,10 @@ def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: 
     if as_json:
         _print_json(summary)
     else:
-        _print_eval_table({f"dq (seed {summary['selected_seed']})": summary["eval"]}, cfg.case)
+        rows = {f"{cfg.component('agent')[0]} (seed {summary['selected_seed']})": summary["eval"]}
+        if "controller" in summary:
+            rows[summary["controller"]["name"]] = {**summary["controller"], "trials": summary["eval"]["trials"]}
+        _print_eval_table(rows, cfg.case)
         click.echo(f"train {summary['train']['wall_s']:.1f} s, total {summary['wall_s']:.1f} s; run folder {out_dir}")
 
 

@@ -255,9 +255,18 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     write_json(rd.evaluation, ev_out)
     for s in tr["seeds"]:
         s["validation_success"] = val["seeds"][str(s["seed"])]["mean"]
+    if "controller" in cfg.components:  # a baseline to compare against, same trials and protocol
+        name, ctrl_cfg = cfg.component("controller")
+        ctrl = evaluate_controller(registry, cfg, name, ctrl_cfg, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
+                                   on_batch=on_batch)
+        ev_out["controller"] = {"name": name, **ctrl}
+        write_json(rd.evaluation, ev_out)
     summary = {"train": tr, "selected_seed": selected, "eval": {"success_rate": ev["success_rate"],
                                                                 "trials": ev["trials"]},
                "wall_s": time.perf_counter() - t0, "run_dir": str(out), **provenance()}
+    if "controller" in ev_out:
+        summary["controller"] = {"name": ev_out["controller"]["name"],
+                                 "success_rate": ev_out["controller"]["success_rate"]}
     write_json(rd.summary, summary)
     return summary
 

@@ -114,7 +114,9 @@ def test_resume_rejects_a_foreign_checkpoint(registry, tmp_path):
 
 
 def test_run_selects_by_validation_and_evaluates(registry, tmp_path):
-    cfg = _cfg(registry, envs_per_seed=2)
+    cfg = load_run_config(registry, {}, {"controller": "pi"},
+                          {"seeds": 2, "validation_trials": 2, "train": {**TINY, "envs_per_seed": 2},
+                           "eval": {"trials": 2, "batch": 2}})
     summary = runlib.run(registry, cfg, tmp_path)
     val = json.loads((tmp_path / "validation.json").read_text())
     means = {int(k): v["mean"] for k, v in val["seeds"].items()}
@@ -123,3 +125,6 @@ def test_run_selects_by_validation_and_evaluates(registry, tmp_path):
     assert set(ev["success_rate"]) == {"static", "rpm0.4", "rpm0.8", "rpm1.2", "rpm1.6", "eight"}
     assert set(ev["success_rate"]["static"]) == {"noiseless", "noisy"} and ev["trials"] == 2
     assert ev["seed"] == summary["selected_seed"] and "git" in ev and "machine" in ev
+    # --controller pi: the baseline evaluated on the same protocol, beside the agent
+    assert ev["controller"]["name"] == "pi" and set(ev["controller"]["success_rate"]) == set(ev["success_rate"])
+    assert summary["controller"]["success_rate"]["static"]["noiseless"] == 1.0
