@@ -251,6 +251,9 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         raise ConfigError(f"validation_trials = {top['validation_trials']} must be >= 1")
     train = from_dict(TrainConfig, {**data.get("train", {}), **overrides.get("train", {})}, "train")
     vehicle = from_dict(VehicleConfig, data.get("vehicle", {}), "vehicle")
-    ev = from_dict(EvalConfig, {**data.get("eval", {}), **overrides.get("eval", {})}, "eval")
+    eval_table = {**data.get("eval", {}), **overrides.get("eval", {})}
+    if "vehicle" in eval_table:
+        raise ConfigError("unknown key 'eval.vehicle': the simulated vehicle is configured once, in [vehicle]")
+    ev = from_dict(EvalConfig, eval_table, "eval")
     ev = dataclasses.replace(ev, vehicle=vehicle)
     return RunConfig(case=case, components=components, train=train, eval=ev, vehicle=vehicle, **top)

@@ -43,6 +43,7 @@ def test_file_overrides_defaults_and_cli_overrides_file(registry):
     ({"train": {"curriculum": "parallel"}}, "valid: 'sequential', 'no-transfer', 'simultaneous'"),
     ({"vehicle": {"timestep_s": -0.002}}, "timestep_s = -0.002 must be a finite number > 0"),
     ({"seeds": 0}, "seeds = 0 must be >= 1"),
+    ({"eval": {"vehicle": {"timestep_s": 0.001}}}, "configured once, in \\[vehicle\\]"),
 ])
 def test_bad_values_name_the_key_and_the_valid_range(registry, data, message):
     with pytest.raises(ConfigError, match=message):
