@@ -162,9 +162,7 @@ class Trainer:
         self.n_ep = case.steps_per_train_episode
         self._step_wall_start = [time.perf_counter()] * k
         self._step_sim_start = [p.sim_time_s for p in self.progress]
-        for g, p in enumerate(self.progress):
-            if not p.finished and p.episodes_started == 0 and p.episodes_done == 0 and p.step > 0:
-                pass  # resumed at a step boundary: the transfer was applied before the checkpoint
+        for p in self.progress:  # a resumed step keeps its success window; its transfer is in the tables
             if not p.successes:
                 p.successes = deque([0] * config.success_window, maxlen=config.success_window)
             else:
