@@ -32,6 +32,7 @@ from .types import (
     VehicleIO,
     VehicleParams,
     VehicleState,
+    check_simulator_context,
 )
 
 __version__ = "0.1.0"
@@ -65,4 +66,5 @@ __all__ = [
     "VehicleIO",
     "VehicleParams",
     "VehicleState",
+    "check_simulator_context",
 ]

@@ -9,9 +9,13 @@ stability frame (the vehicle's yaw only).
 from __future__ import annotations
 
 from dataclasses import dataclass
+import math
+import numbers
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from .errors import ConfigError
 
 __all__ = [
     "VehicleParams",
@@ -28,6 +32,7 @@ __all__ = [
     "Controller",
     "VehicleIO",
     "HUMMINGBIRD",
+    "check_simulator_context",
 ]
 
 
@@ -296,3 +301,19 @@ class VehicleIO(Protocol):
         """Send set-points to the vehicle."""
 
     def close(self) -> None: ...
+
+
+def check_simulator_context(name: str, n_envs: Any, timestep_s: Any, gravity_m_s2: Any) -> int:
+    """Validate the context every simulator factory receives; returns ``n_envs`` as an int.
+
+    Raises:
+        ConfigError: ``n_envs`` is not an integer >= 1, or ``timestep_s`` / ``gravity_m_s2`` is
+            not a finite number > 0 (the message names the simulator and the argument).
+    """
+    if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
+        raise ConfigError(f"simulator {name}: n_envs must be an integer >= 1, got {n_envs!r}")
+    for key, value in (("timestep_s", timestep_s), ("gravity_m_s2", gravity_m_s2)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) \
+                or value <= 0:
+            raise ConfigError(f"simulator {name}: {key} must be a finite number > 0, got {value!r}")
+    return int(n_envs)

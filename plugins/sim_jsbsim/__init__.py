@@ -133,15 +133,10 @@ def make_simulator(config: JsbsimConfig, *, n_envs: int, vehicle: landing.Vehicl
         ConfigError: an argument is out of range.
         MissingDependencyError: the ``jsbsim`` package is not installed.
     """
-    if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
-        raise ConfigError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+    n_envs = landing.check_simulator_context("jsbsim", n_envs, timestep_s, gravity_m_s2)
     # The explicitly integrated ground springs (10 Hz) need omega * dt well below 1.
     _check_range("timestep_s", timestep_s, 0.0, 0.01)
-    if timestep_s == 0.0:
-        raise ConfigError("timestep_s must be a number in (0, 0.01], got 0")
     _check_range("gravity_m_s2", gravity_m_s2, 0.0, 100.0)
-    if gravity_m_s2 == 0.0:
-        raise ConfigError("gravity_m_s2 must be a number in (0, 100], got 0")
     try:
         import jsbsim
     except ImportError as exc:

@@ -120,11 +120,7 @@ def make_simulator(config: MujocoConfig, *, n_envs: int, vehicle: VehicleParams,
         MissingDependencyError: ``mujoco`` is not installed.
     """
     del seed  # nothing random in the physics
-    if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
-        raise ConfigError(f"simulator mujoco: n_envs must be an integer >= 1, got {n_envs!r}")
-    n_envs = int(n_envs)
-    if not timestep_s > 0:
-        raise ConfigError(f"simulator mujoco: timestep_s must be > 0, got {timestep_s!r}")
+    n_envs = landing.check_simulator_context("mujoco", n_envs, timestep_s, gravity_m_s2)
     if config.contact_timeconst_s < 2 * timestep_s:
         # MuJoCo would silently raise it to 2 steps; make the user choose.
         raise ConfigError(f"sim.mujoco.contact_timeconst_s = {config.contact_timeconst_s} must be "

@@ -87,12 +87,7 @@ def make_simulator(config: PybulletConfig, *, n_envs: int, vehicle: VehicleParam
         ConfigError: an argument is out of range.
         MissingDependencyError: pybullet is not installed.
     """
-    if not _integer(n_envs) or n_envs < 1:
-        raise ConfigError(f"n_envs must be an integer >= 1, got {n_envs!r}")
-    if not _finite(timestep_s) or timestep_s <= 0:
-        raise ConfigError(f"timestep_s must be a finite number > 0, got {timestep_s!r}")
-    if not _finite(gravity_m_s2) or gravity_m_s2 < 0:
-        raise ConfigError(f"gravity_m_s2 must be a finite number >= 0, got {gravity_m_s2!r}")
+    n_envs = landing.check_simulator_context("pybullet", n_envs, timestep_s, gravity_m_s2)
     if not vehicle.mass_kg > 0 or not min(vehicle.inertia_kg_m2) > 0:
         # A zero mass would make PyBullet treat the vehicle as a static body.
         raise ConfigError(f"vehicle mass_kg and inertia_kg_m2 must be > 0, got "
