@@ -47,7 +47,8 @@ def scenario(registry, sim_name: str, motion_name: str = "rpm",
     rec: dict[str, list[np.ndarray]] = {k: [] for k in (
         "position_m", "quaternion_wxyz", "velocity_m_s", "angular_velocity_rad_s", "obs_position_m",
         "obs_velocity_m_s", "obs_acceleration_m_s2", "obs_yaw_rad", "rotor_speed", "cmd", "td_happened",
-        "td_time_s", "td_vehicle_position_m", "td_relative_velocity_m_s")}
+        "td_time_s", "td_vehicle_position_m", "td_relative_velocity_m_s", "td_engine_contact", "clean_rel_v",
+        "samples_taken")}
     for k in range(AGENT_STEPS):
         sp.roll_rad[:] = 0.08 * np.sin(0.37 * k + np.arange(N_ENVS))
         sp.pitch_rad[:] = 0.1 * np.cos(0.23 * k + 2 * np.arange(N_ENVS))
@@ -69,7 +70,9 @@ def scenario(registry, sim_name: str, motion_name: str = "rpm",
                          ("obs_acceleration_m_s2", ob.acceleration_m_s2), ("obs_yaw_rad", ob.yaw_rad),
                          ("rotor_speed", veh.fc.rotor_speed), ("cmd", veh.fc.cmd), ("td_happened", td.happened),
                          ("td_time_s", td.time_s), ("td_vehicle_position_m", td.vehicle_position_m),
-                         ("td_relative_velocity_m_s", td.relative_velocity_m_s)):
+                         ("td_relative_velocity_m_s", td.relative_velocity_m_s),
+                         ("td_engine_contact", td.engine_contact), ("clean_rel_v", veh.clean_rel[1]),
+                         ("samples_taken", veh.observer.samples_taken)):
             rec[key].append(np.array(arr, copy=True))
     veh.sim.close()
     return {key: np.stack(v) for key, v in rec.items()}
