@@ -167,6 +167,11 @@ class SimulatedVehicle:
         self._reach_m = float(max(np.linalg.norm(self._box_half),
                                   np.linalg.norm(self._rotor_pos, axis=1).max() + vehicle.rotor_radius_m))
         self._state = simulator.vehicle_state()
+        self._fused = None
+        if "compiled_step" in getattr(simulator, "features", ()) and callable(getattr(simulator, "compiled_step", None)):
+            from .fastpath import FusedLoop
+
+            self._fused = FusedLoop(self, simulator.compiled_step())
 
     # ------------------------------------------------------------------ episode control
     def reset(self, mask: np.ndarray, position_m: np.ndarray, yaw_rad: np.ndarray | float = 0.0,
@@ -276,6 +281,12 @@ class SimulatedVehicle:
         ps = PlatformState(pos_k[0], vel_k[0], acc_k[0])
         state = self._state
         phase = self._global_steps % k_sense
+        if self._fused is not None and self._fused.sim is sim:  # one compiled call (landing.fastpath)
+            self._fused.run(n_phys, phase, pos_k, vel_k, times)
+            self._global_steps += n_phys
+            self.t_local += n_phys * self.dt
+            self._state = sim.vehicle_state()
+            return
         sim_step, read, control, sense = sim.step, sim.vehicle_state, fc.physics_step, self._sense
         for k in range(n_phys):
             ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]

@@ -6,11 +6,16 @@ views created once at construction, so a step costs a handful of numpy calls wha
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import glob
+import os
 from typing import Any
 
 import numpy as np
 
 from landing.errors import ConfigError, PluginError
+from landing.fastpath import CompiledStep
 from landing.types import BodyWrench, PlatformState, VehicleState
 
 __all__ = ["MujocoSimulator"]
@@ -26,11 +31,12 @@ class MujocoSimulator:
     Attributes:
         n_envs: N.
         timestep_s: physics step (s).
-        features: ``{"contact"}``.
+        features: ``{"contact", "compiled_step"}`` (the latter only where the MuJoCo shared
+            library is found next to the Python bindings).
         env_offsets_m: (N, 3) world offset of each environment inside the MuJoCo model.
     """
 
-    features = frozenset({"contact"})
+    features = frozenset({"contact", "compiled_step"})
 
     def __init__(self, mujoco: Any, model: Any, *, n_envs: int, timestep_s: float,
                  offsets_m: np.ndarray) -> None:
@@ -67,6 +73,10 @@ class MujocoSimulator:
         # after a plain mj_step, d.xmat still holds the pre-integration attitude.
         self._step1 = mujoco.mj_step1
         self._step2 = mujoco.mj_step2
+        self._contact_count = d.sensordata[:n]  # one "found" contact sensor per env (_mjcf)
+        self._c_steps = _c_step_functions(mujoco)
+        if self._c_steps is None:
+            self.features = frozenset({"contact"})
         mujoco.mj_forward(self._m, self._d)
 
     # ------------------------------------------------------------------ construction checks
@@ -179,11 +189,26 @@ class MujocoSimulator:
             out[ve[hit_b, 1]] = True
         return out
 
+    def compiled_step(self) -> CompiledStep:
+        """The step as MuJoCo's C entry points and views of mjData, for the core's fused loop
+        (:mod:`landing.fastpath`): the same two-phase step as :meth:`step`."""
+        if self._c_steps is None:
+            raise PluginError("sim_mujoco: the MuJoCo shared library was not found next to the "
+                              "bindings, so there is no compiled step; use step()")
+        return CompiledStep(self._c_steps[0], self._c_steps[1], self._m._address, self._d._address,
+                            self._qpos_veh, self._qvel_veh, self._qpos_plat, self._qvel_plat,
+                            self._xfrc_veh, self.env_offsets_m, self._contact_count)
+
+    def engine_step(self) -> Any:
+        """A zero-argument callable doing one bare ``mj_step`` of the whole model (the engine's
+        own step rate, the baseline of ``landing bench``); applied wrenches are held."""
+        return functools.partial(self._mj.mj_step, self._m, self._d)
+
     def close(self) -> None:
         """Drop the MuJoCo model and data (views included); the simulator is unusable after."""
         for name in ("_qpos_veh", "_qvel_veh", "_qpos_plat", "_qvel_plat", "_xmat_veh",
                      "_xfrc_veh", "_xfrc_force", "_xfrc_torque", "_warm_veh", "_warm_plat",
-                     "_d", "_m"):
+                     "_contact_count", "_d", "_m"):
             setattr(self, name, None)
 
     # ------------------------------------------------------------------ extras
@@ -201,3 +226,19 @@ class MujocoSimulator:
     def mj_data(self) -> Any:
         """The underlying ``mujoco.MjData`` (world coordinates include ``env_offsets_m``)."""
         return self._d
+
+
+@functools.lru_cache(maxsize=1)
+def _c_step_functions(mujoco: Any) -> tuple[Any, Any] | None:
+    """``mj_step1`` / ``mj_step2`` of the shared library the bindings load, as ctypes functions
+    ``void (size_t model, size_t data)`` (pointers passed as integers), or None if not found."""
+    found = sorted(glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco*")))
+    if not found:
+        return None
+    try:
+        lib = ctypes.CDLL(found[0])
+    except OSError:
+        return None
+    proto = ctypes.CFUNCTYPE(None, ctypes.c_size_t, ctypes.c_size_t)
+    return (proto(ctypes.cast(lib.mj_step1, ctypes.c_void_p).value),
+            proto(ctypes.cast(lib.mj_step2, ctypes.c_void_p).value))

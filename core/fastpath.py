@@ -1,0 +1,278 @@
+"""The fused loop: one compiled call per agent interval instead of ~4 Python calls per physics step.
+
+At small N the simulated vehicle's speed is set by Python crossings, not arithmetic: at N = 1 a
+MuJoCo step of one quadrotor costs a few microseconds, the generic loop of
+:class:`landing.env.SimulatedVehicle` spends several times that in the simulator's ``step`` and
+``vehicle_state`` wrappers, the flight-controller call and per-tick sensing. A simulator that
+can hand out its step as C functions (the optional ``compiled_step`` feature, see
+:class:`CompiledStep`) lets this module run the whole agent interval in one numba kernel:
+
+* every physics step: the core's attitude controller and motor model (the same compiled
+  kernel as the generic path, :func:`landing.flight._attitude_motor_kernel`) reading the
+  engine's state through numpy views of its memory, the world wrench written into the engine,
+  the engine's own two-phase step called through its C entry points;
+* every sensing tick: relative state, observer sample (its no-noise/no-delay fast path), the v_z
+  and yaw PIDs, direct thrust / yaw-rate overrides, the touchdown test and engine contacts.
+
+The loop, the flight controller and the sensing stay the core's (they are the same kernels
+the generic path calls); the simulator stays the real engine. Anything the kernel does not
+cover returns to Python at that sensing tick: an observer with noise, drops or delay (then
+only the physics between ticks is fused) and a diverged state (handled by the generic code).
+Same inputs give the same trajectories as the generic path, bit for bit
+(``tests/test_speed_equivalence.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+
+from .flight import _attitude_motor_kernel
+from .observer import _filter_kernel, _relative_kernel
+from .pid import _pid_kernel
+from .rotation import rotation_into
+
+__all__ = ["CompiledStep", "touchdown_row"]
+
+
+@dataclass(frozen=True)
+class CompiledStep:
+    """A simulator's physics step as C functions plus views of its state (feature ``compiled_step``).
+
+    One physics step is: write the platform rows, ``step1(model, data)``, write the world wrench,
+    ``step2(model, data)`` (MuJoCo's ``mj_step1`` / ``mj_step2``: the wrench is rotated with the
+    attitude of this step, as the generic ``Simulator.step`` does). The arrays are views of the
+    engine's memory, valid until ``Simulator.close``.
+
+    Attributes:
+        step1, step2: ctypes functions ``void f(size_t model, size_t data)``.
+        model, data: their two arguments (addresses).
+        qpos_vehicle: (N, 7) engine positions (env offset included) and quaternions (w, x, y, z).
+        qvel_vehicle: (N, 6) world linear velocity (m/s) and body angular velocity (rad/s).
+        platform_position_m, platform_velocity_m_s: (N, 3) prescribed platform rows (env-local).
+        wrench_world: (N, 6) world force (N) and torque (N m) at the body origin, held by the
+            engine over the step.
+        offsets_m: (N, 3) env offset inside the engine's world.
+        contact_count: (N,) vehicle-platform contacts the last step found (what
+            ``Simulator.contacts`` reports, as numbers).
+    """
+
+    step1: Any
+    step2: Any
+    model: int
+    data: int
+    qpos_vehicle: np.ndarray
+    qvel_vehicle: np.ndarray
+    platform_position_m: np.ndarray
+    platform_velocity_m_s: np.ndarray
+    wrench_world: np.ndarray
+    offsets_m: np.ndarray
+    contact_count: np.ndarray
+
+
+@numba.njit(cache=True)
+def touchdown_row(px0, py0, pz0, w, x, y, z, plat_pos, half_edge, top_z, tol, box_half, rotor_pos, rotor_r, R):
+    """True if a point of one vehicle's collision geometry (the 8 box corners, the lowest rim
+    point of each rotor disc) lies over the platform square at or below its top (+ tol).
+    ``plat_pos`` is the platform row (3,), ``R`` a (3, 3) scratch matrix."""
+    rotation_into(w, x, y, z, R)
+    limit = plat_pos[2] + top_z + tol
+    for sx in (-1.0, 1.0):
+        for sy in (-1.0, 1.0):
+            for sz in (-1.0, 1.0):
+                bx, by, bz = sx * box_half[0], sy * box_half[1], sz * box_half[2]
+                pz = pz0 + R[2, 0] * bx + R[2, 1] * by + R[2, 2] * bz
+                if pz > limit:
+                    continue
+                px = px0 + R[0, 0] * bx + R[0, 1] * by + R[0, 2] * bz - plat_pos[0]
+                py = py0 + R[1, 0] * bx + R[1, 1] * by + R[1, 2] * bz - plat_pos[1]
+                if abs(px) <= half_edge and abs(py) <= half_edge:
+                    return True
+    # lowest rim point of a disc with normal n = R e_z: centre - r (e_z - n_z n) / |e_z - n_z n|
+    nx, ny, nz = R[0, 2], R[1, 2], R[2, 2]
+    dx, dy, dz = -nz * nx, -nz * ny, 1.0 - nz * nz
+    norm = math.sqrt(dx * dx + dy * dy + dz * dz)
+    for r in range(rotor_pos.shape[0]):
+        cx = px0 + R[0, 0] * rotor_pos[r, 0] + R[0, 1] * rotor_pos[r, 1] + R[0, 2] * rotor_pos[r, 2]
+        cy = py0 + R[1, 0] * rotor_pos[r, 0] + R[1, 1] * rotor_pos[r, 1] + R[1, 2] * rotor_pos[r, 2]
+        cz = pz0 + R[2, 0] * rotor_pos[r, 0] + R[2, 1] * rotor_pos[r, 1] + R[2, 2] * rotor_pos[r, 2]
+        if norm > 1e-9:
+            lx, ly, lz = cx - rotor_r * dx / norm, cy - rotor_r * dy / norm, cz - rotor_r * dz / norm
+        else:
+            lx, ly, lz = cx, cy, cz
+        if lz <= limit and abs(lx - plat_pos[0]) <= half_edge and abs(ly - plat_pos[1]) <= half_edge:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, skip_first_sense, sense_here,
+                     qpos, qvel, plat_q, plat_qd, wrench, offsets, contact_count,
+                     plat_pos_k, plat_vel_k, times,
+                     fc_i, fc_f, cmd, rotor_speed, speed_cmd, params, gains, acc_to_speed2, directions, rotor_pos,
+                     fc_out, sp, vz_state, vz_gains, yaw_state, yaw_gains, pid_out,
+                     veh_pos, rel_p, rel_v, rel_yaw, lt_p, lt_v, lt_a, lt_yaw, lt_t, obs_t, all_valid, prev_v,
+                     prev_t, accel, zero_next, samples_taken,
+                     td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f, box_half, rotor_r):
+    """Physics steps ``k_start .. n_phys - 1`` of one interval with their sensing ticks.
+
+    Returns the step index at which Python must take over the sensing tick (a tick with
+    ``sense_here`` False, or a non-finite relative state), or ``n_phys`` when done; ``phase``
+    is that of step ``k_start``. fc_i: step counter, attitude decimation, newest tick sensed here. fc_f: pid dt.
+    sp columns: v_z ref, yaw ref, thrust override (NaN: none), yaw-rate override.
+    td_f: platform half edge, top height, tolerance, reach.
+    """
+    n = qpos.shape[0]
+    o = fc_out.shape[1] - 6
+    R = np.empty((3, 3))
+    for k in range(k_start, n_phys):
+        if phase == 0 and not (skip_first_sense and k == k_start):
+            if not sense_here:
+                return k
+            pp = plat_pos_k[k]
+            for i in range(n):
+                for j in range(3):
+                    veh_pos[i, j] = qpos[i, j] - offsets[i, j]
+            _relative_kernel(veh_pos, qpos[:, 3:7], qvel[:, 0:3], pp, plat_vel_k[k], rel_p, rel_v, rel_yaw)
+            s = 0.0
+            for i in range(n):
+                s += rel_p[i, 0] + rel_p[i, 1] + rel_p[i, 2] + rel_v[i, 0] + rel_v[i, 1] + rel_v[i, 2]
+            if not np.isfinite(s):
+                return k
+            # observer (no noise, drops or delay): the filter writes straight into `latest`
+            for i in range(n):
+                obs_t[i] = times[k, i]
+                for j in range(3):
+                    lt_p[i, j] = rel_p[i, j]
+                    lt_v[i, j] = rel_v[i, j]
+            _filter_kernel(lt_v, all_valid, obs_t, prev_v, prev_t, accel, zero_next, fc_f[1])
+            for i in range(n):
+                for j in range(3):
+                    lt_a[i, j] = accel[i, j]
+                lt_yaw[i] = rel_yaw[i]
+                lt_t[i] = obs_t[i]
+                samples_taken[i] += 1
+            fc_i[2] = 1  # the newest tick's relative state is in rel_p, rel_v, rel_yaw
+            # v_z and yaw PIDs, then the direct overrides
+            for i in range(n):
+                obs_t[i] = sp[i, 0] - (-rel_v[i, 2])
+            _pid_kernel(vz_state, obs_t, fc_f[0], vz_gains[0], vz_gains[1], vz_gains[2], vz_gains[3], vz_gains[4],
+                        vz_gains[5], pid_out)
+            for i in range(n):
+                cmd[i, 3] = pid_out[i]
+                obs_t[i] = sp[i, 1] - rel_yaw[i]
+            _pid_kernel(yaw_state, obs_t, fc_f[0], yaw_gains[0], yaw_gains[1], yaw_gains[2], yaw_gains[3],
+                        yaw_gains[4], yaw_gains[5], pid_out)
+            for i in range(n):
+                cmd[i, 2] = pid_out[i]
+                if np.isfinite(sp[i, 2]):
+                    cmd[i, 3] = sp[i, 2]
+                if np.isfinite(sp[i, 3]):
+                    cmd[i, 2] = sp[i, 3]
+            # touchdown test (engine contact, then the geometric test behind the cheap pre-filter)
+            for i in range(n):
+                if contact_count[i] > 0:
+                    td_contact[i] = True
+                low = veh_pos[i, 2] - td_f[3] <= pp[i, 2] + td_f[1] + td_f[2]
+                if low and not td_happened[i]:
+                    if touchdown_row(veh_pos[i, 0], veh_pos[i, 1], veh_pos[i, 2], qpos[i, 3], qpos[i, 4],
+                                     qpos[i, 5], qpos[i, 6], pp[i], td_f[0], td_f[1], td_f[2], box_half,
+                                     rotor_pos, rotor_r, R):
+                        td_happened[i] = True
+                        td_time[i] = times[k, i]
+                        for j in range(3):
+                            td_veh_pos[i, j] = veh_pos[i, j]
+                            td_plat_pos[i, j] = pp[i, j]
+                            td_rel_v[i, j] = rel_v[i, j]
+        phase += 1
+        if phase == k_sense:
+            phase = 0
+        # one physics step: attitude control + motors, platform rows, the engine's two phases
+        run_att = (fc_i[0] % fc_i[1]) == 0
+        fc_i[0] += 1
+        _attitude_motor_kernel(qpos[:, 3:7], qvel[:, 3:6], qvel[:, 0:3], cmd, rotor_speed, speed_cmd, run_att,
+                               params, gains, acc_to_speed2, directions, rotor_pos, fc_out)
+        for i in range(n):
+            for j in range(3):
+                plat_q[i, j] = plat_pos_k[k, i, j]
+                plat_qd[i, j] = plat_vel_k[k, i, j]
+        step1(mptr, dptr)
+        for i in range(n):
+            for j in range(6):
+                wrench[i, j] = fc_out[i, o + j]
+        step2(mptr, dptr)
+    return n_phys
+
+
+class FusedLoop:
+    """The fused loop bound to one :class:`landing.env.SimulatedVehicle` (built by it when its
+    simulator offers ``compiled_step`` and it flies the core's flight controller)."""
+
+    def __init__(self, veh: Any, compiled: CompiledStep) -> None:
+        self.veh, self.c, self.sim = veh, compiled, veh.sim
+        n = veh.n
+        self._buf = [np.zeros((n, 3)) for _ in range(3)]  # env-local position, relative p, relative v
+        self._yaw = np.zeros(n)
+        self._obs_t = np.zeros(n)
+        self._sp = np.zeros((n, 4))
+        self._pid_out = np.zeros(n)
+        self._fc_i = np.zeros(3, dtype=np.int64)
+        g = veh.config.flight
+        self._vz_gains = np.array([g.v_z.kp, g.v_z.ki, g.v_z.kd, g.v_z.windup, g.v_z.lower, g.v_z.upper])
+        self._yaw_gains = np.array([g.yaw.kp, g.yaw.ki, g.yaw.kd, g.yaw.windup, g.yaw.lower, g.yaw.upper])
+        self._td_f = np.array([veh.platform.size_xy_m / 2, veh.platform.top_height_m,
+                               veh.config.touchdown_tolerance_m, veh._reach_m])
+
+    def compiled_sensing(self) -> bool:
+        """Sensing runs in the kernel when the observer takes its no-noise/drop/delay path."""
+        cfg = self.veh.observer.config
+        return not (cfg.noisy or cfg.drop_probability > 0 or cfg.delay_samples > 0)
+
+    def run(self, n_phys: int, phase: int, pos_k: np.ndarray, vel_k: np.ndarray, times: np.ndarray) -> None:
+        """``n_phys`` physics steps from sensing phase ``phase``; the platform rows and episode
+        times of every step are given ((n_phys + 1, N, ...) arrays)."""
+        veh, c = self.veh, self.c
+        fc, obs, td, sp = veh.fc, veh.observer, veh.touchdown, veh.setpoints
+        spa = self._sp
+        spa[:, 0] = sp.v_z_m_s
+        spa[:, 1] = sp.yaw_rel_rad
+        spa[:, 2] = np.nan if sp.thrust_n is None else sp.thrust_n
+        spa[:, 3] = np.nan if sp.yaw_rate_rad_s is None else sp.yaw_rate_rad_s
+        self._fc_i[:] = fc._step_count, fc.config.attitude_decimation, 0
+        fc_f = np.array([1.0 / veh.config.sensing_rate_hz, obs._cutoff])
+        sense_here = self.compiled_sensing()
+        lt = obs.latest
+        pos, rel_p, rel_v = self._buf
+        k, k_sense, skip = 0, veh.config.physics_per_sensing, False
+        ps = None
+        while True:
+            k_stop = _interval_kernel(
+                c.step1, c.step2, c.model, c.data, k, n_phys, (phase + k) % k_sense, k_sense, skip, sense_here,
+                c.qpos_vehicle, c.qvel_vehicle, c.platform_position_m, c.platform_velocity_m_s, c.wrench_world,
+                c.offsets_m, c.contact_count, pos_k, vel_k, times,
+                self._fc_i, fc_f, fc.cmd, fc.rotor_speed, fc._speed_cmd, fc._params, fc._gains,
+                fc._acc_to_speed2, fc._directions, fc._rotor_pos, fc._out, spa, fc.v_z_pid.state,
+                self._vz_gains, fc.yaw_pid.state, self._yaw_gains, self._pid_out,
+                pos, rel_p, rel_v, self._yaw, lt.position_m, lt.velocity_m_s, lt.acceleration_m_s2, lt.yaw_rad,
+                lt.time_s, self._obs_t, obs._all_valid, obs._prev_v, obs._prev_t, obs._accel, obs._zero_next,
+                obs.samples_taken, td.happened, td.time_s, td.vehicle_position_m, td.platform_position_m,
+                td.relative_velocity_m_s, td.engine_contact, self._td_f, veh._box_half,
+                float(veh.vehicle.rotor_radius_m))
+            if k_stop >= n_phys:
+                break
+            # a sensing tick the kernel leaves to Python (noisy observer, divergence): the
+            # generic code, on the engine's current state, then on with the physics
+            if ps is None:
+                from .types import PlatformState
+                ps = PlatformState(pos_k[0], vel_k[0], pos_k[0])
+            ps.position_m, ps.velocity_m_s = pos_k[k_stop], vel_k[k_stop]
+            veh._sense(veh.sim.vehicle_state(), ps, times[k_stop])
+            self._fc_i[2] = 0
+            k, skip = k_stop, True
+        fc._step_count = int(self._fc_i[0])
+        if self._fc_i[2]:
+            veh.clean_rel = (rel_p.copy(), rel_v.copy(), self._yaw.copy())
