@@ -71,18 +71,31 @@ def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...]
 
 @click.command("bench")
 @click.option("--sim", default="mujoco", show_default=True, help="Simulator to measure.")
-@click.option("--envs", type=int, default=1, show_default=True, help="Environments stepped together.")
+@click.option("--envs", default="1,4,16,64", show_default=True,
+              help="Environments stepped together; a comma-separated list measures each.")
 @click.option("--seconds", type=float, default=5.0, show_default=True, help="Simulated seconds to run.")
-@click.option("--json", "as_json", is_flag=True)
+@click.option("--json", "as_json", is_flag=True, help="One object per N (a list for several N).")
 @click.pass_context
-def bench_cmd(ctx: click.Context, sim: str, envs: int, seconds: float, as_json: bool) -> None:
-    """Simulated seconds per wall second: full stack and physics alone, side by side."""
+def bench_cmd(ctx: click.Context, sim: str, envs: str, seconds: float, as_json: bool) -> None:
+    """Simulated seconds per second: full stack, the engine's own step rate, their ratio."""
     from .bench import bench
 
-    res = bench(_registry(ctx), sim, envs, seconds)
+    try:
+        counts = [int(e) for e in str(envs).split(",") if e.strip()]
+    except ValueError as exc:
+        raise ConfigError(f"--envs {envs!r}: give whole numbers, e.g. 1,4,16,64") from exc
+    for n in counts:
+        if n < 1:
+            raise ConfigError(f"--envs {n}: need at least 1 environment")
+    reg = _registry(ctx)
+    results = [bench(reg, sim, n, seconds) for n in counts]
     if as_json:
-        _print_json(res)
-    else:
-        click.echo(f"{sim}, {envs} env(s): full stack {res['realtime_factor']:.0f}x real time "
-                   f"(aggregate; {res['realtime_factor_per_env']:.1f}x per env), physics alone "
-                   f"{res['physics_realtime_factor']:.0f}x")
+        _print_json(results[0] if len(results) == 1 else results)
+        return
+    for res in results:
+        engine = (f"engine {res['engine_realtime_factor_cpu']:.0f}x, full stack / engine "
+                  f"{res['ratio_to_engine']:.2f}" if res["ratio_to_engine"] is not None else "engine n/a")
+        click.echo(f"{sim}, {res['envs']:3d} env(s), per CPU second: full stack {res['realtime_factor_cpu']:.0f}x "
+                   f"real time ({res['realtime_factor_cpu'] / res['envs']:.1f}x per env), {engine}, python "
+                   f"physics loop {res['physics_realtime_factor_cpu']:.0f}x; wall: full stack "
+                   f"{res['realtime_factor']:.0f}x")
