@@ -18,10 +18,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
+import math
+
+import numba
 import numpy as np
 
 from landing import BodyWrench, PlatformState, PluginError, VehicleParams, VehicleState
-from landing.frames import enu_to_ned, flu_to_frd, frd_to_flu
+from landing.frames import enu_to_ned, flu_to_frd
 
 from . import model
 from .frames import (
@@ -30,7 +33,6 @@ from .frames import (
     LBF_N,
     LocalTangentPlane,
     ned_euler_from_quat_enu_flu,
-    quat_enu_flu_from_ned_euler,
     slug_ft2_to_kg_m2,
     slug_to_kg,
 )
@@ -58,8 +60,6 @@ TURBULENCE_W20_PROP = "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"
 TURBULENCE_SEED_PROP = "atmosphere/randomseed"
 TERRAIN_PROP = "ic/terrain-elevation-ft"
 # ned_to_enu and ft -> m fused into one index and one multiply on the raw state rows.
-_VEL_NED_AS_ENU = [7, 6, 8]
-_VEL_FPS_NED_TO_M_S_ENU = np.array([FT_M, FT_M, -FT_M])
 # Switches of the models that must not run a zero-length step (see _reevaluate).
 GEAR_ENABLED_PROP = "simulation/models/FGGroundReactions/enabled"
 WINDS_ENABLED_PROP = "simulation/models/FGWinds/enabled"
@@ -159,6 +159,7 @@ class JsbsimSimulator:
         check_properties(catalog, READ_PROPS, "R")
         self._step_setters, self._ic_setters, self._getters = [], [], []
         self._gear_on, self._winds_on = [], []
+        self._wrench_buf = np.zeros((n_envs, 3 * model.N_ROTORS + 3))
         for fdm in self._fdms:
             pm = fdm.get_property_manager()
             self._step_setters.append([pm.get_node(p, False).set_double_value for p in STEP_PROPS])
@@ -217,8 +218,8 @@ class JsbsimSimulator:
         if forces.shape != (self.n_envs, model.N_ROTORS, 3) or torques.shape != (self.n_envs, 3):
             raise ValueError(f"wrench must have rotor forces ({self.n_envs}, {model.N_ROTORS}, 3) and "
                              f"torques ({self.n_envs}, 3), got {forces.shape} and {torques.shape}")
-        values = np.concatenate([flu_to_frd(forces).reshape(self.n_envs, -1) / LBF_N,
-                                 flu_to_frd(torques) / LBF_FT_N_M], axis=1).tolist()
+        _wrench_kernel(forces, torques, self._wrench_buf)
+        values = self._wrench_buf.tolist()
         for i, (fdm, setters, row) in enumerate(zip(self._fdms, self._step_setters, values)):
             for set_value, value in zip(setters, row):
                 set_value(value)
@@ -235,10 +236,22 @@ class JsbsimSimulator:
         position, Euler angles, local NED velocity and body rates.
         """
         raw = np.array([[get() for get in getters] for getters in self._getters])
-        position = self._ltp.ecef_to_enu(raw[:, 0:3] * FT_M)
-        quat = quat_enu_flu_from_ned_euler(raw[:, 3], raw[:, 4], raw[:, 5])
-        velocity = raw[:, _VEL_NED_AS_ENU] * _VEL_FPS_NED_TO_M_S_ENU
-        return VehicleState(position, quat, velocity, frd_to_flu(raw[:, 9:12]))
+        n = raw.shape[0]
+        position, quat, velocity, omega = np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
+        # one compiled pass instead of ~15 small numpy operations per physics step
+        _state_kernel(raw, self._ltp._origin, self._ltp._basis, position, quat, velocity, omega)
+        return VehicleState(position, quat, velocity, omega)
+
+    def engine_step(self) -> Any:
+        """A zero-argument callable running each executive once (``FGFDMExec.run``), the
+        engine's own step (``landing bench``'s baseline); the last wrench is held."""
+        fdms = list(self._fdms)
+
+        def run_all() -> None:
+            for fdm in fdms:
+                fdm.run()
+
+        return run_all
 
     def contacts(self) -> np.ndarray:
         """All False: JSBSim has no platform body to touch (the core tests touchdown)."""
@@ -304,3 +317,47 @@ class JsbsimSimulator:
                if not np.isclose(got[k], want[k], rtol=1e-12 if "radius" in k else 1e-6, atol=0.0)]
         if bad:
             raise PluginError("the generated JSBSim model does not match the vehicle: " + ", ".join(bad))
+
+
+@numba.njit(cache=True)
+def _wrench_kernel(forces, torques, out):
+    """Rotor forces (N, n_rotors, 3) and pure torques (N, 3), body FLU, SI -> JSBSim's FRD
+    pounds-force and pound-feet, one row per environment (the STEP_PROPS order)."""
+    nr = forces.shape[1]
+    for i in range(forces.shape[0]):
+        for r in range(nr):
+            out[i, 3 * r] = forces[i, r, 0] / LBF_N
+            out[i, 3 * r + 1] = (forces[i, r, 1] * -1.0) / LBF_N
+            out[i, 3 * r + 2] = (forces[i, r, 2] * -1.0) / LBF_N
+        out[i, 3 * nr] = torques[i, 0] / LBF_FT_N_M
+        out[i, 3 * nr + 1] = (torques[i, 1] * -1.0) / LBF_FT_N_M
+        out[i, 3 * nr + 2] = (torques[i, 2] * -1.0) / LBF_FT_N_M
+
+
+@numba.njit(cache=True)
+def _state_kernel(raw, origin, basis, position, quat, velocity, omega):
+    """STATE_PROPS rows (ECEF ft, NED/FRD Euler rad, NED ft/s, FRD rad/s) -> env-local ENU
+    position (m), FLU-to-ENU quaternion, ENU velocity (m/s), FLU rates: the compiled form of
+    ``LocalTangentPlane.ecef_to_enu``, ``frames.quat_enu_flu_from_ned_euler`` and the swaps."""
+    for i in range(raw.shape[0]):
+        d0 = raw[i, 0] * FT_M - origin[0]
+        d1 = raw[i, 1] * FT_M - origin[1]
+        d2 = raw[i, 2] * FT_M - origin[2]
+        for r in range(3):
+            position[i, r] = d0 * basis[r, 0] + d1 * basis[r, 1] + d2 * basis[r, 2]
+        h0 = raw[i, 3] * 0.5 + 0.0
+        h1 = raw[i, 4] * -0.5 + 0.0
+        h2 = raw[i, 5] * -0.5 + math.pi / 4
+        cr, cp, cy = math.cos(h0), math.cos(h1), math.cos(h2)
+        sr, sp, sy = math.sin(h0), math.sin(h1), math.sin(h2)
+        crcp, srcp, crsp, srsp = cr * cp, sr * cp, cr * sp, sr * sp
+        quat[i, 0] = crcp * cy + srsp * sy
+        quat[i, 1] = srcp * cy - crsp * sy
+        quat[i, 2] = crsp * cy + srcp * sy
+        quat[i, 3] = crcp * sy - srsp * cy
+        velocity[i, 0] = raw[i, 7] * FT_M
+        velocity[i, 1] = raw[i, 6] * FT_M
+        velocity[i, 2] = raw[i, 8] * -FT_M
+        omega[i, 0] = raw[i, 9] * 1.0
+        omega[i, 1] = raw[i, 10] * -1.0
+        omega[i, 2] = raw[i, 11] * -1.0

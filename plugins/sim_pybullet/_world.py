@@ -15,11 +15,12 @@ import weakref
 from types import ModuleType
 from typing import Any
 
+import numba
 import numpy as np
 
 from landing import BodyWrench, PlatformGeometry, PlatformState, VehicleParams, VehicleState
 from landing.errors import LandingError
-from landing.rotation import rotate, wxyz_to_xyzw, xyzw_to_wxyz
+from landing.rotation import rotate, wxyz_to_xyzw
 
 from ._urdf import vehicle_urdf
 
@@ -87,6 +88,7 @@ class PybulletSimulator:
         self._state: VehicleState | None = None  # cache; None = must read the engine
         self._last_accel = np.zeros((self.n_envs, 3))
         self._moved = np.zeros(self.n_envs, dtype=bool)  # reset since the last step
+        self._step_buf = np.zeros((self.n_envs, 15))  # force, torque, platform pos, vel, drive
 
     # ------------------------------------------------------------------ construction
 
@@ -180,28 +182,30 @@ class PybulletSimulator:
         to the prescribed pose and velocity.
         """
         n = self.n_envs
-        force = np.asarray(wrench.force_body_n, dtype=float).reshape(n, 3).tolist()
-        torque = np.asarray(wrench.torque_body_nm, dtype=float).reshape(n, 3).tolist()
-        ppos = (np.asarray(platform.position_m, dtype=float).reshape(n, 3)
-                + self._platform_com).tolist()
-        pvel = np.asarray(platform.velocity_m_s, dtype=float).reshape(n, 3).tolist()
         self._last_accel = np.asarray(platform.acceleration_m_s2, dtype=float).reshape(n, 3)
-        # Cancel the platform's weight and give it the prescribed acceleration, so that within
-        # the step its surface moves as prescribed (to the solver's reaction to the vehicle).
-        drive = (self._platform_mass_kg * (self._last_accel + self._gravity)).tolist()
+        # One compiled pass packs what the per-body calls take (the numpy operations per step
+        # cost more than the calls at small N). The platform's drive cancels its weight and
+        # gives it the prescribed acceleration, so that within the step its surface moves as
+        # prescribed (to the solver's reaction to the vehicle).
+        _pack_step(np.asarray(wrench.force_body_n, dtype=float).reshape(n, 3),
+                   np.asarray(wrench.torque_body_nm, dtype=float).reshape(n, 3),
+                   np.asarray(platform.position_m, dtype=float).reshape(n, 3),
+                   np.asarray(platform.velocity_m_s, dtype=float).reshape(n, 3), self._last_accel,
+                   self._platform_com, self._gravity, self._platform_mass_kg, self._step_buf)
+        rows = self._step_buf.tolist()
         pb, cid = self._pb, self._client
         # Bound methods and constants in locals: this loop is the per-step Python cost.
         apply_force, apply_torque = pb.applyExternalForce, pb.applyExternalTorque
         reset_pose, reset_vel = pb.resetBasePositionAndOrientation, pb.resetBaseVelocity
         link, vehicles, platforms = pb.LINK_FRAME, self._vehicles, self._platforms
         for i in range(n):
-            plat = platforms[i]
-            reset_pose(plat, ppos[i], _IDENTITY_XYZW, physicsClientId=cid)
-            reset_vel(plat, pvel[i], _ZERO3, physicsClientId=cid)
+            plat, row = platforms[i], rows[i]
+            reset_pose(plat, row[6:9], _IDENTITY_XYZW, physicsClientId=cid)
+            reset_vel(plat, row[9:12], _ZERO3, physicsClientId=cid)
             # The platform is never rotated, so its link frame has the world's axes.
-            apply_force(plat, -1, drive[i], _ZERO3, link, physicsClientId=cid)
-            apply_force(vehicles[i], -1, force[i], _ZERO3, link, physicsClientId=cid)
-            apply_torque(vehicles[i], -1, torque[i], link, physicsClientId=cid)
+            apply_force(plat, -1, row[12:15], _ZERO3, link, physicsClientId=cid)
+            apply_force(vehicles[i], -1, row[0:3], _ZERO3, link, physicsClientId=cid)
+            apply_torque(vehicles[i], -1, row[3:6], link, physicsClientId=cid)
         pb.stepSimulation(physicsClientId=cid)
         self._state = None
         self._moved[:] = False
@@ -211,17 +215,17 @@ class PybulletSimulator:
         if self._state is None:
             pb, cid = self._pb, self._client
             get_pose, get_vel = pb.getBasePositionAndOrientation, pb.getBaseVelocity
-            rows = []
+            raw = []
             for body in self._vehicles:
                 pos, orn = get_pose(body, physicsClientId=cid)
                 lin, ang = get_vel(body, physicsClientId=cid)
-                # getBaseVelocity gives the angular velocity in the world frame; rotating it per
-                # body in plain floats costs ~1 us, numpy's batched rotation ~25 us at small N.
-                rows.append((*pos, *orn, *lin, *_world_to_body(orn, ang)))
-            a = np.array(rows, dtype=float)
-            self._state = VehicleState(position_m=a[:, 0:3] - self._offset,
-                                       quaternion_wxyz=xyzw_to_wxyz(a[:, 3:7]),
-                                       velocity_m_s=a[:, 7:10], angular_velocity_rad_s=a[:, 10:13])
+                raw.append((*pos, *orn, *lin, *ang))
+            n = self.n_envs
+            out = (np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3)))
+            # env-local position, w-first quaternion, and the angular velocity PyBullet gives
+            # in the world frame rotated into the body frame, in one compiled pass
+            _unpack_state(np.array(raw, dtype=float), self._offset, *out)
+            self._state = VehicleState(*out)
         return self._state
 
     def contacts(self) -> np.ndarray:
@@ -240,6 +244,14 @@ class PybulletSimulator:
             else:
                 out[i] = _touching(pb.getContactPoints(v, p, physicsClientId=cid))
         return out
+
+    def engine_step(self) -> Any:
+        """A zero-argument callable doing one bare ``stepSimulation`` of the whole world (the
+        engine's own step rate, ``landing bench``'s baseline); PyBullet clears applied forces
+        after every step, so the vehicles fall."""
+        import functools
+
+        return functools.partial(self._pb.stepSimulation, physicsClientId=self._client)
 
     def close(self) -> None:
         """Disconnect the PyBullet client (idempotent)."""
@@ -284,6 +296,34 @@ def _world_to_body(q_xyzw: tuple[float, ...], v: tuple[float, ...]) -> tuple[flo
     tx, ty, tz = 2 * (vy * uz - vz * uy), 2 * (vz * ux - vx * uz), 2 * (vx * uy - vy * ux)
     return (vx + w * tx - (uy * tz - uz * ty), vy + w * ty - (uz * tx - ux * tz),
             vz + w * tz - (ux * ty - uy * tx))
+
+
+@numba.njit(cache=True)
+def _pack_step(force, torque, ppos, pvel, accel, com, gravity, mass, out):
+    for i in range(force.shape[0]):
+        for j in range(3):
+            out[i, j] = force[i, j]
+            out[i, 3 + j] = torque[i, j]
+            out[i, 6 + j] = ppos[i, j] + com[i, j]
+            out[i, 9 + j] = pvel[i, j]
+            out[i, 12 + j] = mass * (accel[i, j] + gravity[j])
+
+
+@numba.njit(cache=True)
+def _unpack_state(raw, offset, position, quat, velocity, omega):
+    """Rows (position, quaternion x y z w, world linear and angular velocity) -> env-local
+    position, (w, x, y, z), velocity, body angular velocity (``_world_to_body``'s formula)."""
+    for i in range(raw.shape[0]):
+        for j in range(3):
+            position[i, j] = raw[i, j] - offset[i, j]
+            velocity[i, j] = raw[i, 7 + j]
+        ux, uy, uz, w = raw[i, 3], raw[i, 4], raw[i, 5], raw[i, 6]
+        quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3] = w, ux, uy, uz
+        vx, vy, vz = raw[i, 10], raw[i, 11], raw[i, 12]
+        tx, ty, tz = 2 * (vy * uz - vz * uy), 2 * (vz * ux - vx * uz), 2 * (vx * uy - vy * ux)
+        omega[i, 0] = vx + w * tx - (uy * tz - uz * ty)
+        omega[i, 1] = vy + w * ty - (uz * tx - ux * tz)
+        omega[i, 2] = vz + w * tz - (ux * ty - uy * tx)
 
 
 def _disconnect(pb: ModuleType, client: int) -> None:
