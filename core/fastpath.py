@@ -57,8 +57,12 @@ class CompiledStep:
         wrench_world: (N, 6) world force (N) and torque (N m) at the body origin, held by the
             engine over the step.
         offsets_m: (N, 3) env offset inside the engine's world.
-        contact_count: (N,) vehicle-platform contacts the last step found (what
-            ``Simulator.contacts`` reports, as numbers).
+
+    Engine contacts are still read through ``Simulator.contacts``, and only at the sensing
+    ticks where they can matter: some vehicle reaches low enough to touch its platform and has
+    not touched it yet this episode (the touchdown test's pre-filter, a necessary condition).
+    (MuJoCo's contact sensors would do it in the engine, but each scans every contact: at
+    N = 150 landed vehicles they doubled the step's cost.)
     """
 
     step1: Any
@@ -71,7 +75,6 @@ class CompiledStep:
     platform_velocity_m_s: np.ndarray
     wrench_world: np.ndarray
     offsets_m: np.ndarray
-    contact_count: np.ndarray
 
 
 @numba.njit(cache=True)
@@ -111,7 +114,7 @@ def touchdown_row(px0, py0, pz0, w, x, y, z, plat_pos, half_edge, top_z, tol, bo
 
 @numba.njit(cache=True)
 def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, skip_first_sense, sense_here,
-                     qpos, qvel, plat_q, plat_qd, wrench, offsets, contact_count,
+                     contacts_ready, qpos, qvel, plat_q, plat_qd, wrench, offsets, contact_now,
                      plat_pos_k, plat_vel_k, times,
                      fc_i, fc_f, cmd, rotor_speed, speed_cmd, params, gains, acc_to_speed2, directions, rotor_pos,
                      fc_out, sp, vz_state, vz_gains, yaw_state, yaw_gains, pid_out,
@@ -120,9 +123,11 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                      td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f, box_half, rotor_r):
     """Physics steps ``k_start .. n_phys - 1`` of one interval with their sensing ticks.
 
-    Returns the step index at which Python must take over the sensing tick (a tick with
-    ``sense_here`` False, or a non-finite relative state), or ``n_phys`` when done; ``phase``
-    is that of step ``k_start``. fc_i: step counter, attitude decimation, newest tick sensed here. fc_f: pid dt.
+    Returns the step index k at which Python must take over the sensing tick (a tick with
+    ``sense_here`` False, or a non-finite relative state), ``-(k + 1)`` when the tick at k
+    needs the engine's contacts in ``contact_now`` (then call again from k with
+    ``contacts_ready``), or ``n_phys`` when done; ``phase`` is that of step ``k_start``.
+    fc_i: step counter, attitude decimation, newest tick sensed here. fc_f: pid dt, filter cutoff.
     sp columns: v_z ref, yaw ref, thrust override (NaN: none), yaw-rate override.
     td_f: platform half edge, top height, tolerance, reach.
     """
@@ -143,6 +148,11 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                 s += rel_p[i, 0] + rel_p[i, 1] + rel_p[i, 2] + rel_v[i, 0] + rel_v[i, 1] + rel_v[i, 2]
             if not np.isfinite(s):
                 return k
+            if not (contacts_ready and k == k_start):
+                for i in range(n):
+                    low = veh_pos[i, 2] - td_f[3] <= pp[i, 2] + td_f[1] + td_f[2]
+                    if low and not td_contact[i]:
+                        return -(k + 1)
             # observer (no noise, drops or delay): the filter writes straight into `latest`
             for i in range(n):
                 obs_t[i] = times[k, i]
@@ -175,9 +185,9 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                     cmd[i, 2] = sp[i, 3]
             # touchdown test (engine contact, then the geometric test behind the cheap pre-filter)
             for i in range(n):
-                if contact_count[i] > 0:
-                    td_contact[i] = True
                 low = veh_pos[i, 2] - td_f[3] <= pp[i, 2] + td_f[1] + td_f[2]
+                if low and contact_now[i]:  # a vehicle above its low reach cannot touch the platform
+                    td_contact[i] = True
                 if low and not td_happened[i]:
                     if touchdown_row(veh_pos[i, 0], veh_pos[i, 1], veh_pos[i, 2], qpos[i, 3], qpos[i, 4],
                                      qpos[i, 5], qpos[i, 6], pp[i], td_f[0], td_f[1], td_f[2], box_half,
@@ -216,6 +226,7 @@ class FusedLoop:
         self.veh, self.c, self.sim = veh, compiled, veh.sim
         n = veh.n
         self._buf = [np.zeros((n, 3)) for _ in range(3)]  # env-local position, relative p, relative v
+        self._contact_now = np.zeros(n, dtype=np.bool_)
         self._yaw = np.zeros(n)
         self._obs_t = np.zeros(n)
         self._sp = np.zeros((n, 4))
@@ -247,13 +258,13 @@ class FusedLoop:
         sense_here = self.compiled_sensing()
         lt = obs.latest
         pos, rel_p, rel_v = self._buf
-        k, k_sense, skip = 0, veh.config.physics_per_sensing, False
+        k, k_sense, skip, ready = 0, veh.config.physics_per_sensing, False, False
         ps = None
         while True:
             k_stop = _interval_kernel(
                 c.step1, c.step2, c.model, c.data, k, n_phys, (phase + k) % k_sense, k_sense, skip, sense_here,
-                c.qpos_vehicle, c.qvel_vehicle, c.platform_position_m, c.platform_velocity_m_s, c.wrench_world,
-                c.offsets_m, c.contact_count, pos_k, vel_k, times,
+                ready, c.qpos_vehicle, c.qvel_vehicle, c.platform_position_m, c.platform_velocity_m_s,
+                c.wrench_world, c.offsets_m, self._contact_now, pos_k, vel_k, times,
                 self._fc_i, fc_f, fc.cmd, fc.rotor_speed, fc._speed_cmd, fc._params, fc._gains,
                 fc._acc_to_speed2, fc._directions, fc._rotor_pos, fc._out, spa, fc.v_z_pid.state,
                 self._vz_gains, fc.yaw_pid.state, self._yaw_gains, self._pid_out,
@@ -264,6 +275,10 @@ class FusedLoop:
                 float(veh.vehicle.rotor_radius_m))
             if k_stop >= n_phys:
                 break
+            if k_stop < 0:  # the engine's contacts for this tick, then the tick in the kernel
+                self._contact_now[:] = veh.sim.contacts()
+                k, skip, ready = -k_stop - 1, False, True
+                continue
             # a sensing tick the kernel leaves to Python (noisy observer, divergence): the
             # generic code, on the engine's current state, then on with the physics
             if ps is None:
@@ -272,7 +287,7 @@ class FusedLoop:
             ps.position_m, ps.velocity_m_s = pos_k[k_stop], vel_k[k_stop]
             veh._sense(veh.sim.vehicle_state(), ps, times[k_stop])
             self._fc_i[2] = 0
-            k, skip = k_stop, True
+            k, skip, ready = k_stop, True, False
         fc._step_count = int(self._fc_i[0])
         if self._fc_i[2]:
             veh.clean_rel = (rel_p.copy(), rel_v.copy(), self._yaw.copy())

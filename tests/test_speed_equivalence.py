@@ -80,9 +80,10 @@ def _fly(registry, config, generic: bool, poison_at: int | None = None) -> dict[
 
 
 @pytest.mark.parametrize("variant", ["noisy-delayed-observer", "attitude-decimation", "divergence"])
-def test_fused_loop_equals_generic_loop(variant: str) -> None:
+def test_fused_loop_equals_generic_loop(variant: str, tmp_path, monkeypatch) -> None:
     """Sensing ticks handed back to Python (noisy, delayed observer; a diverged state) and a
     decimated attitude controller give the generic loop's numbers exactly."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its instability warnings to MUJOCO_LOG.TXT here
     from landing.env import VehicleConfig
     from landing.flight import FlightControllerConfig
     from landing.observer import ObserverConfig

@@ -115,8 +115,4 @@ def build_mjcf(config, *, n_envs: int, vehicle: VehicleParams, platform: Platfor
             '<compiler angle="radian" inertiafromgeom="false"/>'
             + option
             + "<worldbody>" + ground + "".join(vehicles) + "".join(platforms) + "</worldbody>"
-            # contacts of vehicle i with platform i as numbers in sensordata (what a compiled
-            # loop reads); sensors do not act on the dynamics
-            + "<sensor>" + "".join(f'<contact geom1="vehicle{i}_box" geom2="platform{i}_box" num="1" '
-                                   f'data="found"/>' for i in range(n_envs)) + "</sensor>"
             "</mujoco>")

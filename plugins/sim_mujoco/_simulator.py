@@ -73,7 +73,6 @@ class MujocoSimulator:
         # after a plain mj_step, d.xmat still holds the pre-integration attitude.
         self._step1 = mujoco.mj_step1
         self._step2 = mujoco.mj_step2
-        self._contact_count = d.sensordata[:n]  # one "found" contact sensor per env (_mjcf)
         self._c_steps = _c_step_functions(mujoco)
         if self._c_steps is None:
             self.features = frozenset({"contact"})
@@ -197,7 +196,7 @@ class MujocoSimulator:
                               "bindings, so there is no compiled step; use step()")
         return CompiledStep(self._c_steps[0], self._c_steps[1], self._m._address, self._d._address,
                             self._qpos_veh, self._qvel_veh, self._qpos_plat, self._qvel_plat,
-                            self._xfrc_veh, self.env_offsets_m, self._contact_count)
+                            self._xfrc_veh, self.env_offsets_m)
 
     def engine_step(self) -> Any:
         """A zero-argument callable doing one bare ``mj_step`` of the whole model (the engine's
@@ -208,7 +207,7 @@ class MujocoSimulator:
         """Drop the MuJoCo model and data (views included); the simulator is unusable after."""
         for name in ("_qpos_veh", "_qvel_veh", "_qpos_plat", "_qvel_plat", "_xmat_veh",
                      "_xfrc_veh", "_xfrc_force", "_xfrc_torque", "_warm_veh", "_warm_plat",
-                     "_contact_count", "_d", "_m"):
+                     "_d", "_m"):
             setattr(self, name, None)
 
     # ------------------------------------------------------------------ extras
