@@ -59,12 +59,31 @@ def n_curriculum_steps(platform_size_m: float, x_max_m: float, sigma: float) -> 
 
 @dataclass(frozen=True)
 class Scenario:
-    """One evaluation scenario: a platform motion with its parameters."""
+    """One evaluation scenario: a platform motion with its config, plus optional conditions.
+
+    Attributes:
+        name: display name; results are keyed by it.
+        motion: a registered platform-motion component name.
+        params: the motion's config table as (key, value) pairs (validated against its dataclass).
+        vehicle: ``[vehicle]`` sub-tables this scenario overrides, as (table, dict) pairs, e.g.
+            ``("true_body", {"scale": {"mass_kg": 1.2}})`` or ``("observer", {"delay_samples": 3})``.
+    """
 
     name: str
     motion: str
-    speed_m_s: float = 0.0
-    radius_m: float = 0.0
+    params: tuple[tuple[str, Any], ...] = ()
+    vehicle: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def motion_config(self) -> dict[str, Any]:
+        return dict(self.params)
+
+    def to_json(self) -> dict[str, Any]:
+        """The full definition (what a results file records)."""
+        out: dict[str, Any] = {"name": self.name, "motion": self.motion, "params": dict(self.params)}
+        if self.vehicle:
+            out["vehicle"] = dict(self.vehicle)
+        return out
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -241,9 +260,12 @@ class TrainingCase:
     @property
     def scenarios(self) -> tuple[Scenario, ...]:
         out = [Scenario("static", "static")]
-        out += [Scenario(f"rpm{s:g}", "rpm", s, self.r_mp_m) for s in self.eval_speeds_m_s]
-        out.append(Scenario("eight", "eight", self.v_mp_m_s, self.r_mp_m))
+        out += [self._rpm(f"rpm{s:g}", s) for s in self.eval_speeds_m_s]
+        out.append(Scenario("eight", "eight", (("speed_m_s", self.v_mp_m_s), ("radius_m", self.r_mp_m))))
         return tuple(out)
+
+    def _rpm(self, name: str, speed_m_s: float) -> Scenario:
+        return Scenario(name, "rpm", (("speed_m_s", float(speed_m_s)), ("radius_m", self.r_mp_m)))
 
     def scenario(self, name: str) -> Scenario:
         for s in self.scenarios:
@@ -254,8 +276,8 @@ class TrainingCase:
                 speed = float(name[3:])
             except ValueError:
                 speed = -1.0
-            if speed >= 0:
-                return Scenario(name, "rpm", speed, self.r_mp_m)
+            if speed >= 0 and math.isfinite(speed):
+                return self._rpm(name, speed)
         raise ConfigError(f"unknown scenario '{name}' (available: "
                           f"{', '.join(s.name for s in self.scenarios)}, or rpmSPEED such as rpm0.6)")
 

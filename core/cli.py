@@ -267,7 +267,12 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
 @click.option("--controller", "controllers", multiple=True, help="Controller(s) to evaluate, e.g. pi.")
 @click.option("--sim", default=None, help="Simulator (default: the run's, else mujoco).")
 @click.option("--case", "case_name", default=None, help="Case for controllers (default simulation-rpm1.6).")
-@click.option("--scenarios", default=None, help="Comma-separated scenarios (default: all of the case).")
+@click.option("--scenarios", default=None,
+              help="Comma-separated scenarios: case scenarios (static, rpm1.6, eight, rpmSPEED), names from "
+                   "[[eval.scenarios]], or platform motions MOTION[:KEY=VALUE...] (default: the run's).")
+@click.option("--config", "conditions", type=click.Path(dir_okay=False), default=None,
+              help="TOML file of conditions: [vehicle...] (body, true_body, observer, disturbance) and "
+                   "[eval...] tables, [[eval.scenarios]].")
 @click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
 @click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="both", show_default=True)
 @click.option("--eval-seed", type=int, default=None, help="Seed of the trial draws (default: the final evaluation's).")
@@ -277,7 +282,8 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
 def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | None, controllers: tuple[str, ...],
-             sim: str | None, case_name: str | None, scenarios: str | None, trials: int, noise: str,
+             sim: str | None, case_name: str | None, scenarios: str | None, conditions: str | None, trials: int,
+             noise: str,
              eval_seed: int | None, wind_m_s: float | None, out: str | None, as_json: bool) -> None:
     """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
     from . import run as runlib
@@ -289,16 +295,20 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
     reg = _registry(ctx)
     if wind_m_s is not None:
         _sim_pair(reg, sim or "mujoco", wind_m_s)  # fail before any work if the simulator has no wind
+    from .config import load_toml, overlay_conditions
+
     results: dict[str, Any] = {}
     case = None
-    scen_list = [s for s in scenarios.split(",") if s] if scenarios else None
+    cond = load_toml(conditions) if conditions else None
     with Progress(enabled=not as_json) as prog:
         for rd in run_dirs:
             cfg, disc, agent, s = runlib.load_agent(reg, Path(rd), agent_seed)
             if case_name and case_name != cfg.case.name:
                 raise ConfigError(f"{rd} was trained for case {cfg.case.name}, not {case_name}; drop --case")
+            if cond is not None:
+                cfg = overlay_conditions(reg, cfg, cond, conditions)
             case = cfg.case
-            names = runlib.check_scenarios(case, scen_list)
+            names = runlib.check_scenarios(reg, cfg, scenarios)
             ev = _eval_config(cfg, trials, noise)
             sim_pair = _sim_pair(reg, sim or cfg.component("sim")[0], wind_m_s) if (sim or wind_m_s) else None
             res = runlib.evaluate_agent(reg, cfg, disc, agent, names, ev,
@@ -306,12 +316,12 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
                                         sim=sim_pair, on_batch=prog.evaluation)
             results[f"{Path(rd).name} (seed {s})"] = {**res, "seed": s, "simulator": sim or cfg.component("sim")[0]}
         for name in controllers:
-            cfg = _run_config(ctx, sim, None, name, None, case_name or (case.name if case else None), None, None,
-                              None, None, None)
+            cfg = _run_config(ctx, sim, None, name, None, case_name or (case.name if case else None), conditions,
+                              None, None, None, None)
             if case is not None and cfg.case.name != case.name:
                 raise ConfigError("controllers and agents must be evaluated on the same case")
             case = cfg.case
-            names = runlib.check_scenarios(case, scen_list)
+            names = runlib.check_scenarios(reg, cfg, scenarios)
             ev = _eval_config(cfg, trials, noise)
             res = runlib.evaluate_controller(reg, cfg, name, cfg.component("controller")[1], names, ev,
                                              eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET,

@@ -29,15 +29,18 @@ def _print_json(data):  # noqa: ANN001, ANN202
               help="Run folder of a trained agent (repeatable).")
 @click.option("--sims", default=None, help="Comma-separated simulators (default: every installed one).")
 @click.option("--case", "case_name", default=None, help="Case for controllers without an agent (default simulation-rpm1.6).")
-@click.option("--scenarios", default=None, help="Comma-separated scenarios (default: all of the case).")
+@click.option("--scenarios", default=None,
+              help="Comma-separated scenarios (as in landing eval; default: each entry's).")
+@click.option("--config", "conditions", type=click.Path(dir_okay=False), default=None,
+              help="TOML file of conditions ([vehicle...], [eval...] tables) for every entry.")
 @click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
 @click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="none", show_default=True)
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Also write the JSON here.")
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
 def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...], sims: str | None,
-               case_name: str | None, scenarios: str | None, trials: int, noise: str, out: str | None,
-               as_json: bool) -> None:
+               case_name: str | None, scenarios: str | None, conditions: str | None, trials: int, noise: str,
+               out: str | None, as_json: bool) -> None:
     """Success rates of controllers and agents on every simulator, with the spread across them."""
     from .artifacts import write_json
     from .matrix import matrix
@@ -48,10 +51,12 @@ def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...]
     if not ctrl and not agent_dirs:
         raise ConfigError("nothing to evaluate: give --controllers NAME and/or --agents RUN_DIR")
     sim_list = [s for s in sims.split(",") if s] if sims else reg.names("simulator")
-    scen = [s for s in scenarios.split(",") if s] if scenarios else None
+    from .config import load_toml
+
+    cond = load_toml(conditions) if conditions else None
     with Progress(enabled=not as_json) as prog:
-        res = matrix(reg, ctrl, [Path(a) for a in agent_dirs], sim_list, trials, noise, case_name, scen,
-                     on_batch=prog.evaluation)
+        res = matrix(reg, ctrl, [Path(a) for a in agent_dirs], sim_list, trials, noise, case_name, scenarios,
+                     on_batch=prog.evaluation, conditions=cond)
     if out:
         write_json(Path(out), res)
     if as_json:

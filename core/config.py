@@ -18,13 +18,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .case import DEFAULT_CASE, TrainingCase, get_case
+from .body import body_spec, body_table, resolve_body
+from .case import DEFAULT_CASE, Scenario, TrainingCase, get_case
 from .env import VehicleConfig
 from .errors import ConfigError
 from .evaluation import EvalConfig
 from .training import TrainConfig
+from .types import HUMMINGBIRD, VehicleParams
 
-__all__ = ["RunConfig", "from_dict", "to_dict", "load_toml", "dump_toml", "load_run_config"]
+__all__ = ["RunConfig", "from_dict", "to_dict", "load_toml", "dump_toml", "load_run_config", "overlay_conditions"]
 
 
 def _type_name(tp: Any) -> str:
@@ -134,15 +136,24 @@ def dump_toml(data: dict[str, Any]) -> str:
     """Minimal TOML writer for nested tables of scalars and lists (None values are left out)."""
     lines: list[str] = []
 
-    def table(d: dict[str, Any], path: list[str]) -> None:
-        scalars = [(k, v) for k, v in d.items() if not isinstance(v, dict) and v is not None]
+    def is_tables(v: Any) -> bool:
+        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+    def table(d: dict[str, Any], path: list[str], header: str | None = None) -> None:
+        scalars = [(k, v) for k, v in d.items() if not isinstance(v, dict) and not is_tables(v) and v is not None]
         subs = [(k, v) for k, v in d.items() if isinstance(v, dict)]
-        if path and (scalars or not subs):
+        arrays = [(k, v) for k, v in d.items() if is_tables(v)]
+        if header is not None:
+            lines.append(header)
+        elif path and (scalars or not (subs or arrays)):
             lines.append(f"\n[{'.'.join(path)}]")
         for k, v in scalars:
             lines.append(f"{k} = {_toml_value(v)}")
         for k, v in subs:
             table(v, path + [k])
+        for k, v in arrays:
+            for item in v:
+                table(item, path + [k], f"\n[[{'.'.join(path + [k])}]]")
 
     table(data, [])
     return "\n".join(lines).lstrip("\n") + "\n"
@@ -172,6 +183,14 @@ class RunConfig:
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    body: VehicleParams = HUMMINGBIRD
+    true_body: VehicleParams = HUMMINGBIRD
+    scenarios: tuple[Scenario, ...] | None = None
+
+    @property
+    def eval_scenarios(self) -> list[Scenario]:
+        """The scenarios of validation and evaluation: ``[[eval.scenarios]]``, else the case's."""
+        return list(self.scenarios) if self.scenarios is not None else list(self.case.scenarios)
 
     def component(self, slot: str) -> tuple[str, Any]:
         return self.components[slot]
@@ -187,7 +206,16 @@ class RunConfig:
             out[slot] = {name: to_dict(cfg)}
         out["train"] = to_dict(self.train)
         out["eval"] = {k: v for k, v in to_dict(self.eval).items() if k != "vehicle"}
+        if self.scenarios is not None:
+            out["eval"]["scenarios"] = [{"name": s.name, "motion": s.motion, **dict(s.params),
+                                         **({"vehicle": dict(s.vehicle)} if s.vehicle else {})}
+                                        for s in self.scenarios]
         out["vehicle"] = to_dict(self.vehicle)
+        # the bodies fully resolved, so the run folder says what flew even if presets change
+        out["vehicle"]["body"] = body_table(self.body)
+        out["vehicle"].pop("true_body", None)
+        if self.true_body != self.body:
+            out["vehicle"]["true_body"] = body_table(self.true_body)
         return out
 
 
@@ -250,10 +278,59 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
     if top.get("validation_trials", 30) < 1:
         raise ConfigError(f"validation_trials = {top['validation_trials']} must be >= 1")
     train = from_dict(TrainConfig, {**data.get("train", {}), **overrides.get("train", {})}, "train")
-    vehicle = from_dict(VehicleConfig, data.get("vehicle", {}), "vehicle")
-    eval_table = {**data.get("eval", {}), **overrides.get("eval", {})}
+    vehicle = from_dict(VehicleConfig, _table(data, "vehicle"), "vehicle")
+    body = resolve_body(registry, vehicle.body, HUMMINGBIRD, "vehicle.body")
+    true_body = resolve_body(registry, vehicle.true_body, body, "vehicle.true_body")
+    # what was resolved is what the config says from now on (a run folder records the bodies)
+    vehicle = dataclasses.replace(vehicle, body=body_spec(body),
+                                  true_body=body_spec(true_body) if true_body != body else None)
+    eval_table = {**_table(data, "eval"), **overrides.get("eval", {})}
     if "vehicle" in eval_table:
         raise ConfigError("unknown key 'eval.vehicle': the simulated vehicle is configured once, in [vehicle]")
+    scen_tables = eval_table.pop("scenarios", None)
     ev = from_dict(EvalConfig, eval_table, "eval")
     ev = dataclasses.replace(ev, vehicle=vehicle)
-    return RunConfig(case=case, components=components, train=train, eval=ev, vehicle=vehicle, **top)
+    scenarios = None
+    if scen_tables is not None:
+        if not isinstance(scen_tables, list) or not scen_tables:
+            raise ConfigError("eval.scenarios must be a non-empty array of tables ([[eval.scenarios]] with name, "
+                              "motion and the motion's keys)")
+        from .scenarios import scenario_from_table
+
+        scenarios = tuple(scenario_from_table(registry, case, t, i) for i, t in enumerate(scen_tables))
+        names = [s.name for s in scenarios]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ConfigError(f"eval.scenarios: the name '{dup[0]}' is used twice")
+    return RunConfig(case=case, components=components, train=train, eval=ev, vehicle=vehicle, body=body,
+                     true_body=true_body, scenarios=scenarios, **top)
+
+
+def _table(data: dict[str, Any], key: str) -> dict[str, Any]:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise ConfigError(f"[{key}] must be a table of settings, got {value!r}")
+    return value
+
+
+def overlay_conditions(registry: Any, cfg: RunConfig, data: dict[str, Any], where: str = "--config") -> RunConfig:
+    """``cfg`` with a conditions file's ``[vehicle...]`` and ``[eval...]`` tables laid over it.
+
+    What ``landing eval RUN --config FILE`` uses: the run keeps its case, components and tables;
+    the file changes the conditions it is evaluated under (a ``body`` or ``true_body`` table
+    replaces the run's whole; other tables merge key by key).
+    """
+    extra = sorted(set(data) - {"vehicle", "eval"})
+    if extra:
+        raise ConfigError(f"{where}: key '{extra[0]}' cannot change an evaluation; a conditions file sets only "
+                          f"[vehicle...] and [eval...] tables")
+    merged = cfg.to_toml_dict()
+    for key in ("vehicle", "eval"):
+        table = _table(data, key)
+        base = merged.setdefault(key, {})
+        for k, v in table.items():
+            if k in ("body", "true_body", "scenarios") or not (isinstance(v, dict) and isinstance(base.get(k), dict)):
+                base[k] = v
+            else:
+                base[k] = {**base[k], **v}
+    return load_run_config(registry, merged, {}, {})

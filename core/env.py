@@ -25,6 +25,7 @@ from .errors import ConfigError
 from .rotation import rotation_into
 from .flight import FlightController, FlightControllerConfig
 from .observer import Observer, ObserverConfig, relative_state
+from .body import BodySpec
 from .case import TrainingCase
 from .types import (
     HUMMINGBIRD,
@@ -54,6 +55,10 @@ class VehicleConfig:
             platform top counts as touching (a contact sensor fires before penetration).
         flight: the flight-controller emulation.
         observer: the observation pipeline (noise, latency, filter reset).
+        body: the airframe the flight controller believes (``[vehicle.body]``: a preset plus
+            overrides and scale factors; default the RotorS Hummingbird).
+        true_body: the airframe the physics flies, relative to ``body`` (model mismatch);
+            None: the same.
     """
 
     timestep_s: float = 0.002
@@ -63,6 +68,8 @@ class VehicleConfig:
     touchdown_tolerance_m: float = 0.005
     flight: FlightControllerConfig = field(default_factory=FlightControllerConfig)
     observer: ObserverConfig = field(default_factory=ObserverConfig)
+    body: BodySpec = field(default_factory=BodySpec)
+    true_body: BodySpec | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.timestep_s, (int, float)) and math.isfinite(self.timestep_s)
@@ -142,16 +149,19 @@ class SimulatedVehicle:
 
     def __init__(self, simulator: Simulator, motion: object, *, vehicle: VehicleParams,
                  platform: PlatformGeometry, agent_rate_hz: float, config: VehicleConfig = VehicleConfig(),
-                 seed: int = 0) -> None:
+                 seed: int = 0, true_vehicle: VehicleParams | None = None) -> None:
+        """``vehicle``: the body the flight controller believes; ``true_vehicle`` (default the
+        same): the body the simulator was built with, whose rotors and geometry fly."""
         if not agent_rate_hz > 0:
             raise ConfigError(f"agent_rate_hz = {agent_rate_hz} must be > 0")
         self.sim, self.motion, self.vehicle, self.platform, self.config = simulator, motion, vehicle, platform, config
+        self.true_vehicle = true_vehicle = true_vehicle or vehicle
         self.n = n = simulator.n_envs
         self.dt = config.timestep_s
         self.agent_dt = 1.0 / agent_rate_hz
         self.rng = np.random.default_rng(seed)
         self.env_rngs = [np.random.default_rng([seed, 7, i]) for i in range(n)]
-        self.fc = FlightController(vehicle, n, self.dt, config.flight, config.gravity_m_s2)
+        self.fc = FlightController(vehicle, n, self.dt, config.flight, config.gravity_m_s2, true_vehicle)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
         self.setpoints = Setpoints.hold(n)
         self.t_local = np.zeros(n)  # episode clock of each env (s)
@@ -162,10 +172,10 @@ class SimulatedVehicle:
                                    np.zeros((n, 3)), np.zeros(n, bool))
         self.diverged = np.zeros(n, dtype=bool)
         self.clean_rel = (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
-        self._rotor_pos = vehicle.rotor_positions_body_m
-        self._box_half = np.asarray(vehicle.collision_box_m, dtype=float) / 2
+        self._rotor_pos = true_vehicle.rotor_positions_body_m
+        self._box_half = np.asarray(true_vehicle.collision_box_m, dtype=float) / 2
         self._reach_m = float(max(np.linalg.norm(self._box_half),
-                                  np.linalg.norm(self._rotor_pos, axis=1).max() + vehicle.rotor_radius_m))
+                                  np.linalg.norm(self._rotor_pos, axis=1).max() + true_vehicle.rotor_radius_m))
         self._state = simulator.vehicle_state()
 
     # ------------------------------------------------------------------ episode control
@@ -319,7 +329,7 @@ class SimulatedVehicle:
         new = low & ~td.happened
         if not new.any():
             return
-        hit = touchdown_test(state, plat, self.vehicle, self.platform, self.config.touchdown_tolerance_m)
+        hit = touchdown_test(state, plat, self.true_vehicle, self.platform, self.config.touchdown_tolerance_m)
         new &= hit
         if new.any():
             td.happened |= new

@@ -107,14 +107,18 @@ def _jitter(history: np.ndarray, duration_s: np.ndarray) -> np.ndarray:
 def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[int], Any],
                make_motion: Callable[[int], Any], case: TrainingCase, vehicle_params: VehicleParams,
                platform: PlatformGeometry, vconfig: VehicleConfig, n: int, seed_seq: list[int],
-               record: bool = False) -> dict[str, Any]:
-    """Run ``n`` landings side by side; per-trial outcome arrays (and trajectories if ``record``)."""
+               record: bool = False, true_vehicle: VehicleParams | None = None) -> dict[str, Any]:
+    """Run ``n`` landings side by side; per-trial outcome arrays (and trajectories if ``record``).
+
+    ``vehicle_params`` is the body the flight controller believes, ``true_vehicle`` (default
+    the same) the one ``make_simulator`` built.
+    """
     controller = make_controller(n)
     sim = make_simulator(n)
     try:
         veh = SimulatedVehicle(sim, make_motion(n), vehicle=vehicle_params, platform=platform,
                                agent_rate_hz=controller.rate_hz, config=vconfig, seed=int(np.random.SeedSequence(
-                                   seed_seq).generate_state(1)[0]))
+                                   seed_seq).generate_state(1)[0]), true_vehicle=true_vehicle)
         rng = np.random.default_rng(seed_seq)
         x0 = rng.uniform(-case.x_max_m, case.x_max_m, n)
         y0 = rng.uniform(-case.x_max_m, case.x_max_m, n)
@@ -207,30 +211,40 @@ def summarize(outcome: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[int], Any],
-             make_motion: Callable[[Scenario, int], Any], case: TrainingCase, scenarios: list[str],
+def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[int, VehicleParams], Any],
+             make_motion: Callable[[Scenario, int], Any], case: TrainingCase, scenarios: list[Scenario],
              config: EvalConfig, seed: int, vehicle_params: VehicleParams,
-             on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
+             on_batch: Callable[[str, str, int], None] | None = None,
+             true_body: Callable[[VehicleConfig], VehicleParams] | None = None) -> dict[str, Any]:
     """Run the protocol over ``scenarios`` and the configured noise levels.
 
-    Returns ``{"success_rate": {scenario: {level: fraction}}, "metrics": {...}, "trials": n}``.
+    ``make_simulator(n, body)`` builds n environments of the physics' body; ``true_body`` maps a
+    scenario's vehicle config (the run's, with the scenario's ``[vehicle]`` tables merged) to
+    that body (default: the believed ``vehicle_params``).
+
+    Returns ``{"success_rate": {scenario: {level: fraction}}, "metrics": {...}, "trials": n,
+    "scenarios": {scenario: definition}}``.
     """
+    from .scenarios import apply_vehicle_tables
+
     platform = PlatformGeometry(size_xy_m=case.platform_size_m)
     rates: dict[str, dict[str, float]] = {}
     metrics: dict[str, dict[str, Any]] = {}
-    for name in scenarios:
-        scen = case.scenario(name)
+    for scen in scenarios:
+        name = scen.name
+        base = apply_vehicle_tables(config.vehicle, scen.vehicle, f"scenario '{name}'")
+        body = true_body(base) if true_body is not None else vehicle_params
         for level in config.levels:
-            obs = replace(config.vehicle.observer, **NOISE_LEVELS[level])
-            vconfig = replace(config.vehicle, observer=obs)
+            obs = replace(base.observer, **NOISE_LEVELS[level])
+            vconfig = replace(base, observer=obs)
             outcomes = []
             done = 0
             batch_index = 0
             while done < config.trials:
                 n = min(config.batch, config.trials - done)
-                outcomes.append(run_trials(make_controller, make_simulator, lambda m: make_motion(scen, m), case,
-                                           vehicle_params, platform, vconfig, n,
-                                           trial_seed(seed, name, level, batch_index)))
+                outcomes.append(run_trials(make_controller, lambda m: make_simulator(m, body),
+                                           lambda m: make_motion(scen, m), case, vehicle_params, platform, vconfig,
+                                           n, trial_seed(seed, name, level, batch_index), true_vehicle=body))
                 done += n
                 batch_index += 1
                 if on_batch is not None:
@@ -239,7 +253,8 @@ def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[in
             s = summarize(merged)
             rates.setdefault(name, {})[level] = s["success_rate"]
             metrics.setdefault(name, {})[level] = s
-    return {"success_rate": rates, "metrics": metrics, "trials": config.trials}
+    return {"success_rate": rates, "metrics": metrics, "trials": config.trials,
+            "scenarios": {s.name: s.to_json() for s in scenarios}}
 
 
 def paper_table_order(case: TrainingCase) -> list[str]:

@@ -14,7 +14,7 @@ code interpreted).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
@@ -24,7 +24,8 @@ from .rotation import rotation_into
 from .pid import PID, PIDGains
 from .types import BodyWrench, VehicleParams, VehicleState
 
-__all__ = ["AttitudeGains", "FlightControllerConfig", "FlightController", "allocation_matrix"]
+__all__ = ["AttitudeGains", "FlightControllerConfig", "FlightController", "allocation_matrix", "rotor_physics",
+           "scaled_v_z_gains"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -33,6 +34,9 @@ class AttitudeGains:
 
     attitude: tuple[float, float, float] = (0.7, 0.7, 0.035)
     angular_rate: tuple[float, float, float] = (0.1, 0.1, 0.025)
+    #: the inertia these torque gains were tuned for: RotorS normalises them by inertia, so a
+    #: body with inertia J flies the same attitude response with gains scaled by J / J_ref
+    reference_inertia_kg_m2: tuple[float, float, float] = (0.007, 0.007, 0.012)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -46,6 +50,9 @@ class FlightControllerConfig:
         pid_rate_hz: rate of the v_z and yaw PIDs and of sensing.
         attitude_decimation: run the attitude controller every k-th physics step (1 = at the
             physics rate, as RotorS does; larger values hold its rotor commands in between).
+        reference_mass_kg: the mass the v_z PID (output in N) was tuned for; a body of mass m
+            uses its gains and limits scaled by m / reference_mass_kg, so every airframe gets
+            the same vertical response in m/s^2.
     """
 
     attitude: AttitudeGains = AttitudeGains()
@@ -53,8 +60,13 @@ class FlightControllerConfig:
     yaw: PIDGains = PIDGains(kp=8.0, ki=1.0, windup=5.0, lower=-math.pi, upper=math.pi)
     pid_rate_hz: float = 100.0
     attitude_decimation: int = 1
+    reference_mass_kg: float = 0.716
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.reference_mass_kg, (int, float)) and self.reference_mass_kg > 0):
+            raise ConfigError(f"flight controller: reference_mass_kg = {self.reference_mass_kg!r} must be > 0")
+        if not all(j > 0 for j in self.attitude.reference_inertia_kg_m2):
+            raise ConfigError("flight controller: attitude.reference_inertia_kg_m2 must be three numbers > 0")
         if not self.pid_rate_hz > 0:
             raise ConfigError(f"flight controller: pid_rate_hz = {self.pid_rate_hz} must be > 0")
         if not (isinstance(self.attitude_decimation, int) and self.attitude_decimation >= 1):
@@ -74,23 +86,24 @@ def _attitude_motor_kernel(quat, omega_b, vel_w, cmd, rotor_speed, speed_cmd, ru
                            acc_to_speed2, directions, rotor_pos, out):
     """One physics step of attitude control, motor lag and rotor forces for N vehicles.
 
-    cmd columns: roll_ref, pitch_ref, yaw_rate_cmd, thrust_cmd. params: dt, max_speed, tau_up,
-    tau_down, k_f, k_m, c_d, c_r. gains rows: K_R / J, K_omega / J. out columns: rotor forces
+    cmd columns: roll_ref, pitch_ref, yaw_rate_cmd, thrust_cmd. params (N, 8), the rotor physics
+    of each vehicle's true body: dt, max_speed, tau_up, tau_down, k_f, k_m, c_d, c_r. vel_w: the
+    air-relative velocity (world frame) the rotors see. gains rows: K_R / J, K_omega / J. out columns: rotor forces
     (n_rotors x 3), pure torques (3), force body (3), torque body (3), force world (3), torque world (3).
     """
-    dt, max_speed, tau_up, tau_down = params[0], params[1], params[2], params[3]
-    kf, km, cd, cr = params[4], params[5], params[6], params[7]
     gain_r = gains[0]
     gain_w = gains[1]
     nr_ = rotor_speed.shape[1]
     o_t = 3 * nr_
     n = quat.shape[0]
     nr = rotor_speed.shape[1]
-    alpha_up = math.exp(-dt / tau_up)
-    alpha_down = math.exp(-dt / tau_down)
     R = np.empty((3, 3))
     Rd = np.empty((3, 3))
     for i in range(n):
+        dt, max_speed, tau_up, tau_down = params[i, 0], params[i, 1], params[i, 2], params[i, 3]
+        kf, km, cd, cr = params[i, 4], params[i, 5], params[i, 6], params[i, 7]
+        alpha_up = math.exp(-dt / tau_up)
+        alpha_down = math.exp(-dt / tau_down)
         w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
         rotation_into(w, x, y, z, R)
         if run_attitude:
@@ -131,7 +144,7 @@ def _attitude_motor_kernel(quat, omega_b, vel_w, cmd, rotor_speed, speed_cmd, ru
                       + acc_to_speed2[r, 2] * acc2 + acc_to_speed2[r, 3] * cmd[i, 3])
                 s = math.sqrt(s2) if s2 > 0.0 else 0.0
                 speed_cmd[i, r] = s if s < max_speed else max_speed
-        # body-frame air velocity (no wind): v_b = R^T v_w
+        # body-frame air velocity: v_b = R^T v_air
         vb0 = R[0, 0] * vel_w[i, 0] + R[1, 0] * vel_w[i, 1] + R[2, 0] * vel_w[i, 2]
         vb1 = R[0, 1] * vel_w[i, 0] + R[1, 1] * vel_w[i, 1] + R[2, 1] * vel_w[i, 2]
         fx = 0.0; fy = 0.0; fz = 0.0
@@ -167,6 +180,23 @@ def _attitude_motor_kernel(quat, omega_b, vel_w, cmd, rotor_speed, speed_cmd, ru
             out[i, o_t + 12 + k] = R[k, 0] * ttx + R[k, 1] * tty + R[k, 2] * ttz
 
 
+def rotor_physics(vehicle: VehicleParams, timestep_s: float) -> np.ndarray:
+    """(8,) kernel parameters of a body's rotors: dt, max speed, tau up/down, k_f, k_m, c_d, c_r."""
+    return np.array([timestep_s, vehicle.max_rotor_speed_rad_s, vehicle.motor_time_constant_up_s,
+                     vehicle.motor_time_constant_down_s, vehicle.rotor_force_constant_n_s2,
+                     vehicle.rotor_moment_constant_m, vehicle.rotor_drag_coefficient,
+                     vehicle.rolling_moment_coefficient])
+
+
+def scaled_v_z_gains(config: FlightControllerConfig, vehicle: VehicleParams) -> PIDGains:
+    """The v_z PID for ``vehicle``: gains and limits (N) scaled by mass / reference mass."""
+    k = vehicle.mass_kg / config.reference_mass_kg
+    if k == 1.0:
+        return config.v_z
+    g = config.v_z
+    return replace(g, kp=g.kp * k, ki=g.ki * k, kd=g.kd * k, lower=g.lower * k, upper=g.upper * k)
+
+
 class FlightController:
     """The low-level stack of N vehicles: v_z and yaw PIDs, RotorS attitude control, motors.
 
@@ -176,7 +206,9 @@ class FlightController:
 
     def __init__(self, vehicle: VehicleParams, n_envs: int, timestep_s: float,
                  config: FlightControllerConfig = FlightControllerConfig(),
-                 gravity_m_s2: float = 9.8) -> None:
+                 gravity_m_s2: float = 9.8, true_vehicle: VehicleParams | None = None) -> None:
+        """``vehicle`` is the body the controller believes (gains, allocation, hover);
+        ``true_vehicle`` (default: the same) the one whose rotors fly (motor lag, constants)."""
         if n_envs < 1:
             raise ConfigError(f"n_envs = {n_envs} must be >= 1")
         if not timestep_s > 0:
@@ -187,19 +219,19 @@ class FlightController:
         alloc = allocation_matrix(vehicle)
         scale = np.diag(np.concatenate([inertia, [1.0]]))
         self._acc_to_speed2 = alloc.T @ np.linalg.inv(alloc @ alloc.T) @ scale
-        self._gains = np.stack([np.asarray(config.attitude.attitude) / inertia,
-                                np.asarray(config.attitude.angular_rate) / inertia])
-        self._params = np.array([self.dt, vehicle.max_rotor_speed_rad_s, vehicle.motor_time_constant_up_s,
-                                 vehicle.motor_time_constant_down_s, vehicle.rotor_force_constant_n_s2,
-                                 vehicle.rotor_moment_constant_m, vehicle.rotor_drag_coefficient,
-                                 vehicle.rolling_moment_coefficient])
+        # RotorS normalises the gains by inertia: angular acceleration gains K / J_ref
+        j_ref = np.asarray(config.attitude.reference_inertia_kg_m2, dtype=float)
+        self._gains = np.stack([np.asarray(config.attitude.attitude) / j_ref,
+                                np.asarray(config.attitude.angular_rate) / j_ref])
+        self.true_vehicle = true_vehicle or vehicle
+        self._params = np.tile(rotor_physics(self.true_vehicle, self.dt), (n_envs, 1))
         self._directions = np.asarray(vehicle.rotor_directions, dtype=float)
         self._rotor_pos = vehicle.rotor_positions_body_m
         nr = len(vehicle.rotor_angles_rad)
         self.rotor_speed = np.zeros((n_envs, nr))
         self._speed_cmd = np.zeros((n_envs, nr))
         self.cmd = np.zeros((n_envs, 4))  # roll_ref, pitch_ref, yaw_rate_cmd, thrust_cmd
-        self.v_z_pid = PID(config.v_z, n_envs)
+        self.v_z_pid = PID(scaled_v_z_gains(config, vehicle), n_envs)
         self.yaw_pid = PID(config.yaw, n_envs)
         self._out = np.zeros((n_envs, 3 * nr + 15))
         o = 3 * nr
@@ -228,7 +260,7 @@ class FlightController:
         mask = np.asarray(mask, dtype=bool)
         self.rotor_speed[mask] = self.hover_rotor_speed_rad_s
         self._speed_cmd[mask] = self.hover_rotor_speed_rad_s
-        self.v_z_pid.reset(mask, integral=self.hover_thrust_n / self.config.v_z.ki)
+        self.v_z_pid.reset(mask, integral=self.hover_thrust_n / self.v_z_pid.gains.ki)
         self.yaw_pid.reset(mask)
         self.cmd[mask] = (0.0, 0.0, 0.0, self.hover_thrust_n)
 
@@ -247,11 +279,20 @@ class FlightController:
         self.cmd[:, 3] = self.v_z_pid(v_z_ref_m_s - v_z_m_s, dt_s)
         self.cmd[:, 2] = self.yaw_pid(yaw_rel_ref_rad - yaw_rel_rad, dt_s)
 
-    def physics_step(self, state: VehicleState) -> BodyWrench:
-        """Attitude control, motor lag and rotor forces for one physics step."""
+    def set_true_vehicle(self, mask: np.ndarray, true_vehicle: VehicleParams) -> None:
+        """The masked vehicles' rotors fly ``true_vehicle``'s constants from now on (randomization)."""
+        self._params[np.asarray(mask, dtype=bool)] = rotor_physics(true_vehicle, self.dt)
+
+    def physics_step(self, state: VehicleState, air_velocity_m_s: np.ndarray | None = None) -> BodyWrench:
+        """Attitude control, motor lag and rotor forces for one physics step.
+
+        ``air_velocity_m_s`` (N, 3): velocity relative to the air, world frame (default: the
+        ground velocity, i.e. no wind); rotor drag and rolling moments see it.
+        """
         run_att = (self._step_count % self.config.attitude_decimation) == 0
         self._step_count += 1
-        _attitude_motor_kernel(state.quaternion_wxyz, state.angular_velocity_rad_s, state.velocity_m_s, self.cmd,
+        vel = state.velocity_m_s if air_velocity_m_s is None else air_velocity_m_s
+        _attitude_motor_kernel(state.quaternion_wxyz, state.angular_velocity_rad_s, vel, self.cmd,
                                self.rotor_speed, self._speed_cmd, run_att, self._params, self._gains,
                                self._acc_to_speed2, self._directions, self._rotor_pos, self._out)
         return self._wrench

@@ -103,6 +103,18 @@ def landing_register_vehicle_ios(register: Register) -> None:
 
 
 @hookspec
+def landing_register_vehicles(register: Register) -> None:
+    """Register airframes (vehicle bodies) as :class:`landing.VehicleParams` presets.
+
+    Call ``register(name, landing.VehicleParams, factory, summary=...)`` where
+    ``factory(config, **context)`` returns the preset's :class:`landing.VehicleParams` (the
+    ``config`` argument is ignored; overrides are applied by the core). ``[vehicle.body]
+    preset = NAME`` selects it; every field can then be overridden or scaled there. Units
+    are SI (kg, kg m^2, m, rad/s, N s^2); cite the parameter source in the summary or docstring.
+    """
+
+
+@hookspec
 def landing_register_commands(register: Register) -> None:
     """Add commands to the ``landing`` CLI.
 
@@ -119,4 +131,5 @@ KINDS: dict[str, str] = {
     "agent": "landing_register_agents",
     "controller": "landing_register_controllers",
     "vehicle_io": "landing_register_vehicle_ios",
+    "vehicle": "landing_register_vehicles",
 }

@@ -199,15 +199,16 @@ def record_trajectories(registry: Any, run: RunData, trials: int, scenario: str 
     cfg, disc, agent, seed = runlib.load_agent(registry, run.path, seed if seed is not None else run.selected_seed)
     case = cfg.case
     scenario = scenario or default_scenario(case)
-    scen = case.scenario(scenario)
+    scen = runlib.scenarios_of(registry, cfg, [scenario])[0]
     vehicle = cfg.eval.vehicle
     noiseless = dataclasses.replace(vehicle.observer, **NOISE_LEVELS["noiseless"])
     vconfig = dataclasses.replace(vehicle, observer=noiseless)
     make_motion, make_sim = runlib.motion_factory(registry, case), runlib.simulator_factory(registry, cfg, case)
     out = run_trials(lambda n: AgentController(agent, disc, case, n), make_sim, lambda n: make_motion(scen, n),
-                     case, runlib.VEHICLE,
+                     case, cfg.body,
                      PlatformGeometry(size_xy_m=case.platform_size_m), vconfig, trials,
-                     trial_seed(cfg.seed + runlib.EVAL_SEED_OFFSET, scenario, "noiseless", 0), record=True)
+                     trial_seed(cfg.seed + runlib.EVAL_SEED_OFFSET, scenario, "noiseless", 0), record=True,
+                     true_vehicle=cfg.true_body)
     traj = out["trajectory"]
     time_s = out.get("trajectory_time_s")
     if time_s is None:  # an older run_trials: row i is recorded after agent step i + 1, after the settling
@@ -320,7 +321,7 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]],
             for i, (d, n) in enumerate(zip(run_dirs, names))]
     if scenario is not None and trials:
         for r in runs:
-            r.config.case.scenario(scenario)  # raises with the valid names before anything is written
+            runlib.scenarios_of(registry, r.config, [scenario])  # raises with the valid names before any write
     out = Path(out)  # created only once every run folder has been read
     out.mkdir(parents=True, exist_ok=True)
     plots: dict[str, Plot] = {}
@@ -339,7 +340,7 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]],
             entry["trajectories"] = {"scenario": rec["scenario"], "seed": rec["seed"], "end": rec["end"],
                                      "end_time_s": rec["end_time_s"].tolist()}
         numbers["runs"].append(entry)
-    scenarios = list(dict.fromkeys(s.name for r in runs for s in r.config.case.scenarios))
+    scenarios = list(dict.fromkeys(s.name for r in runs for s in r.config.eval_scenarios))
     plots["success"] = plot_success(numbers["success"], scenarios, out / "success.png")
     cases = list({r.config.case.name: r.config.case for r in runs}.values())
     plots["theta_max"] = plot_theta_max(cases, out / "theta_max.png")

@@ -24,12 +24,14 @@ from .env import SimulatedVehicle
 from .errors import ArtifactError
 from .evaluation import AgentController, EvalConfig, evaluate
 from .training import EPISODE_FIELDS, SeedProgress, Trainer
-from .types import PlatformGeometry, VehicleParams
+from .body import resolve_body
+from .scenarios import motion_config, resolve_scenario
+from .types import HUMMINGBIRD, PlatformGeometry, VehicleParams
 
 __all__ = ["train", "validate", "evaluate_agent", "evaluate_controller", "run", "load_agent", "provenance",
            "simulator_factory", "motion_factory"]
 
-VEHICLE = VehicleParams()
+VEHICLE = HUMMINGBIRD  # the default body (a run's own is RunConfig.body / true_body)
 VALIDATION_SEED_OFFSET = 10_007  # validation trials use seed streams disjoint from the evaluation's
 EVAL_SEED_OFFSET = 20_011
 
@@ -50,26 +52,43 @@ def provenance() -> dict[str, Any]:
 
 
 def simulator_factory(registry: Any, cfg: RunConfig, case: TrainingCase,
-                      sim: tuple[str, Any] | None = None) -> Callable[[int], Any]:
+                      sim: tuple[str, Any] | None = None) -> Callable[..., Any]:
+    """``make(n, body=None)``: n environments of the physics' body (default the run's true body)."""
     name, sim_cfg = sim or cfg.component("sim")
     comp = registry.get("simulator", name)
     geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
 
-    def make(n: int) -> Any:
-        return comp.build(sim_cfg, n_envs=n, vehicle=VEHICLE, platform=geometry, timestep_s=cfg.vehicle.timestep_s,
-                          gravity_m_s2=cfg.vehicle.gravity_m_s2, seed=cfg.seed)
+    def make(n: int, body: VehicleParams | None = None) -> Any:
+        return comp.build(sim_cfg, n_envs=n, vehicle=body or cfg.true_body, platform=geometry,
+                          timestep_s=cfg.vehicle.timestep_s, gravity_m_s2=cfg.vehicle.gravity_m_s2, seed=cfg.seed)
 
     return make
 
 
 def motion_factory(registry: Any, case: TrainingCase) -> Callable[[Scenario, int], Any]:
     def make(scen: Scenario, n: int) -> Any:
-        comp = registry.get("platform_motion", scen.motion)
-        fields = {f.name for f in dataclasses.fields(comp.config_type)}
-        kw = {k: v for k, v in (("speed_m_s", scen.speed_m_s), ("radius_m", scen.radius_m)) if k in fields}
-        return comp.build(comp.config_type(**kw), n_envs=n, case=case)
+        config = motion_config(registry, scen.motion, scen.motion_config, f"scenario '{scen.name}'")
+        return registry.build("platform_motion", scen.motion, config, n_envs=n, case=case)
 
     return make
+
+
+def true_body_resolver(registry: Any, cfg: RunConfig) -> Callable[[Any], VehicleParams]:
+    """Maps a (scenario's) vehicle config to the body the physics flies."""
+    def resolve(vconfig: Any) -> VehicleParams:
+        if vconfig.true_body is None:
+            return cfg.body
+        return resolve_body(registry, vconfig.true_body, cfg.body, "vehicle.true_body")
+
+    return resolve
+
+
+def scenarios_of(registry: Any, cfg: RunConfig, names: list[str] | list[Scenario] | None) -> list[Scenario]:
+    """Scenario objects from names (the run's ``[[eval.scenarios]]``, the case's, or motions)."""
+    if names is None:
+        return cfg.eval_scenarios
+    defined = {s.name: s for s in cfg.scenarios or ()}
+    return [n if isinstance(n, Scenario) else resolve_scenario(registry, cfg.case, n, defined) for n in names]
 
 
 def _agent_meta(cfg: RunConfig, disc: Any) -> dict[str, Any]:
@@ -132,9 +151,10 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     plat_name, plat_cfg = cfg.component("platform")
     sim = simulator_factory(registry, cfg, case)(n)
     motion = registry.build("platform_motion", plat_name, plat_cfg, n_envs=n, case=case)
-    vehicle = SimulatedVehicle(sim, motion, vehicle=VEHICLE, platform=PlatformGeometry(size_xy_m=case.platform_size_m),
+    vehicle = SimulatedVehicle(sim, motion, vehicle=cfg.body, platform=PlatformGeometry(size_xy_m=case.platform_size_m),
                                agent_rate_hz=case.f_ag_hz, config=cfg.vehicle,
-                               seed=cfg.seed * 1000 + len(progress[0].episodes_per_step if progress else []))
+                               seed=cfg.seed * 1000 + len(progress[0].episodes_per_step if progress else []),
+                               true_vehicle=cfg.true_body)
     t0 = time.perf_counter()
     last_ckpt = [t0]
 
@@ -196,21 +216,25 @@ def load_agent(registry: Any, run_dir: Path, seed: int | None = None) -> tuple[R
     return cfg, disc, agent, seed
 
 
-def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenarios: list[str], ev: EvalConfig,
-                   seed: int, sim: tuple[str, Any] | None = None,
+def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenarios: list[str] | list[Scenario] | None,
+                   ev: EvalConfig, seed: int, sim: tuple[str, Any] | None = None,
                    on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
     return evaluate(lambda n: AgentController(agent, disc, case, n), simulator_factory(registry, cfg, case, sim),
-                    motion_factory(registry, case), case, scenarios, ev, seed, VEHICLE, on_batch)
+                    motion_factory(registry, case), case, scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body,
+                    on_batch, true_body_resolver(registry, cfg))
 
 
-def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg: Any, scenarios: list[str],
-                        ev: EvalConfig, seed: int, sim: tuple[str, Any] | None = None,
+def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg: Any,
+                        scenarios: list[str] | list[Scenario] | None, ev: EvalConfig, seed: int,
+                        sim: tuple[str, Any] | None = None,
                         on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
     comp = registry.get("controller", name)
-    return evaluate(lambda n: comp.build(controller_cfg, case=case, n_envs=n), simulator_factory(registry, cfg, case, sim),
-                    motion_factory(registry, case), case, scenarios, ev, seed, VEHICLE, on_batch)
+    return evaluate(lambda n: comp.build(controller_cfg, case=case, n_envs=n, vehicle=cfg.body),
+                    simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
+                    scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch,
+                    true_body_resolver(registry, cfg))
 
 
 def validate(registry: Any, cfg: RunConfig, out: Path,
@@ -219,7 +243,7 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
     draws disjoint from the final evaluation's); the best mean success is selected."""
     rd = RunDir(out)
     ev = dataclasses.replace(cfg.eval, trials=cfg.validation_trials, batch=min(cfg.eval.batch, cfg.validation_trials))
-    scenarios = [s.name for s in cfg.case.scenarios]
+    scenarios = cfg.eval_scenarios
     results = {}
     for k in range(cfg.seeds):
         seed = cfg.seed + k
@@ -245,7 +269,7 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     val = validate(registry, cfg, out, on_batch=on_batch)
     selected = val["selected_seed"]
     _, disc, agent, _ = load_agent(registry, out, selected)
-    scenarios = [s.name for s in cfg.case.scenarios]
+    scenarios = cfg.eval_scenarios
     ev = evaluate_agent(registry, cfg, disc, agent, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
                         on_batch=on_batch)
     rd = RunDir(out)
@@ -271,9 +295,9 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     return summary
 
 
-def check_scenarios(case: TrainingCase, names: list[str] | None) -> list[str]:
-    if not names:
-        return [s.name for s in case.scenarios]
-    for n in names:
-        case.scenario(n)  # raises with the valid names
-    return list(names)
+def check_scenarios(registry: Any, cfg: RunConfig, text: str | None) -> list[Scenario]:
+    """The scenarios of a ``--scenarios`` value (None: the run's), validated before any work."""
+    from .scenarios import parse_scenario_list
+
+    parsed = parse_scenario_list(registry, cfg.case, text, {s.name: s for s in cfg.scenarios or ()})
+    return parsed if parsed is not None else cfg.eval_scenarios

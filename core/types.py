@@ -59,6 +59,52 @@ class VehicleParams:
     rotor_drag_coefficient: float = 8.06428e-05
     rolling_moment_coefficient: float = 1e-06
     collision_box_m: tuple[float, float, float] = (0.1, 0.1, 0.12)
+    body_drag_coefficients_n_s2_m2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        def bad(key: str, rule: str) -> ConfigError:
+            return ConfigError(f"vehicle body: {key} = {getattr(self, key)!r} is invalid; it must be {rule}")
+
+        def number(v: Any) -> bool:
+            return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+
+        for key in ("mass_kg", "arm_length_m", "rotor_radius_m", "rotor_force_constant_n_s2",
+                    "motor_time_constant_up_s", "motor_time_constant_down_s", "max_rotor_speed_rad_s"):
+            if not (number(getattr(self, key)) and getattr(self, key) > 0):
+                raise bad(key, "a finite number > 0")
+        for key in ("rotor_moment_constant_m", "rotor_drag_coefficient", "rolling_moment_coefficient"):
+            if not (number(getattr(self, key)) and getattr(self, key) >= 0):
+                raise bad(key, "a finite number >= 0")
+        if not number(self.rotor_hub_height_m):
+            raise bad("rotor_hub_height_m", "a finite number")
+        for key, low in (("inertia_kg_m2", 0.0), ("collision_box_m", 0.0), ("body_drag_coefficients_n_s2_m2", None)):
+            v = getattr(self, key)
+            if not (isinstance(v, (tuple, list)) and len(v) == 3 and all(number(x) for x in v)):
+                raise bad(key, "three finite numbers (x, y, z)")
+            if low is not None and not all(x > low for x in v):
+                raise bad(key, "three numbers > 0")
+            if low is None and not all(x >= 0 for x in v):
+                raise bad(key, "three numbers >= 0")
+        n = len(self.rotor_angles_rad) if isinstance(self.rotor_angles_rad, (tuple, list)) else 0
+        if n < 3 or not all(number(a) for a in self.rotor_angles_rad):
+            raise bad("rotor_angles_rad", "a list of at least 3 finite angles (one per rotor)")
+        dirs = self.rotor_directions
+        if not (isinstance(dirs, (tuple, list)) and len(dirs) == n and all(d in (-1, 1) for d in dirs)):
+            raise bad("rotor_directions", f"a list of {n} values +1 or -1 (one per rotor angle)")
+        if sum(dirs) != 0:
+            raise bad("rotor_directions", "balanced: as many +1 (counter-clockwise) as -1 rotors, or yaw is uncontrollable")
+        hover_ratio = n * self.rotor_force_constant_n_s2 * self.max_rotor_speed_rad_s ** 2 / (self.mass_kg * 9.81)
+        if hover_ratio <= 1.05:
+            raise ConfigError(f"vehicle body: thrust-to-weight ratio {hover_ratio:.2f} (n_rotors * "
+                              f"rotor_force_constant_n_s2 * max_rotor_speed_rad_s^2 / (mass_kg g)) must exceed 1.05 "
+                              f"to hover with margin; raise max_rotor_speed_rad_s or rotor_force_constant_n_s2, or "
+                              f"lower mass_kg")
+
+    @property
+    def thrust_to_weight(self) -> float:
+        """Maximum total thrust over weight (g = 9.81)."""
+        n = len(self.rotor_angles_rad)
+        return n * self.rotor_force_constant_n_s2 * self.max_rotor_speed_rad_s ** 2 / (self.mass_kg * 9.81)
 
     @property
     def rotor_positions_body_m(self) -> np.ndarray:

@@ -117,7 +117,7 @@ def test_scripted_controller_lands_on_static_and_moving_platforms(registry, case
         n = 6
         scen = case.scenario(scenario)
         comp = registry.get("platform_motion", scen.motion)
-        cfg = comp.config_type() if scen.motion == "static" else comp.config_type(speed_m_s=scen.speed_m_s)
+        cfg = comp.config_type(**scen.motion_config)
         veh = _vehicle(registry, case, n=n, motion=comp.build(cfg, n_envs=n, case=case))
         start = np.stack([rng.uniform(-3, 3, n), rng.uniform(-3, 3, n), np.full(n, case.z_init_eval_m)], axis=1)
         veh.reset(np.ones(n, bool), start, 0.0, Setpoints.hold(n, -0.1, np.pi / 4))
