@@ -102,7 +102,8 @@ class WindConfig:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ConfigError(f"wind: {key} = {value!r} must be a finite number")
         if self.speed_m_s < 0:
-            raise ConfigError(f"wind: speed_m_s = {self.speed_m_s} must be >= 0 (set direction_deg for the direction)")
+            raise ConfigError(f"wind: speed_m_s = {self.speed_m_s} must be >= 0 "
+                              "(direction_deg sets the direction)")
         if not 0 < self.reference_altitude_m <= _MAX_LOW_ALTITUDE_M:
             raise ConfigError(f"wind: reference_altitude_m = {self.reference_altitude_m} must be in (0, "
                               f"{_MAX_LOW_ALTITUDE_M:.1f}] (the low-altitude model's range)")
@@ -129,7 +130,8 @@ class WindConfig:
         return np.array([self.speed_m_s * math.cos(psi), self.speed_m_s * math.sin(psi), self.vertical_m_s])
 
 
-def low_altitude_turbulence(speed_m_s: np.ndarray | float, altitude_m: float) -> tuple[np.ndarray, np.ndarray]:
+def low_altitude_turbulence(speed_m_s: np.ndarray | float,
+                            altitude_m: float) -> tuple[np.ndarray, np.ndarray]:
     """MIL-HDBK-1797 low-altitude Dryden parameters: (sigma (..., 3) m/s, length (3,) m) for u, v, w.
 
     ``speed_m_s`` is W20, the wind speed at 20 ft; ``altitude_m`` the height above ground.
@@ -176,7 +178,8 @@ class Wind:
         self._velocity = np.zeros((self.n, 3))
         n = self.n  # filter coefficients per environment (u: OU; v, w: columns 0, 1 of the 2x2 forms)
         self._sigma, self._a_u, self._b_u = np.zeros((n, 3)), np.ones(n), np.zeros(n)
-        self._p11, self._p12, self._p21, self._p22 = np.ones((n, 2)), np.zeros((n, 2)), np.zeros((n, 2)), np.ones((n, 2))
+        self._p11, self._p22 = np.ones((n, 2)), np.ones((n, 2))
+        self._p12, self._p21 = np.zeros((n, 2)), np.zeros((n, 2))
         self._l11, self._l21, self._l22 = np.zeros((n, 2)), np.zeros((n, 2)), np.zeros((n, 2))
         self._update_coefficients(np.ones(self.n, dtype=bool))
         self.reset(np.ones(self.n, dtype=bool))
@@ -191,7 +194,8 @@ class Wind:
     @property
     def mean_m_s(self) -> np.ndarray:
         """Current mean wind (N, 3), ENU."""
-        return np.stack([self._speed * np.cos(self._psi), self._speed * np.sin(self._psi), self._vertical], axis=-1)
+        speed, psi = self._speed, self._psi
+        return np.stack([speed * np.cos(psi), speed * np.sin(psi), self._vertical], axis=-1)
 
     @property
     def sigma_m_s(self) -> np.ndarray:
@@ -262,7 +266,8 @@ class Wind:
     def _mask(self, mask: np.ndarray) -> np.ndarray:
         mask = np.asarray(mask)
         if mask.shape != (self.n,) or mask.dtype != bool:
-            raise ConfigError(f"Wind: mask must be a boolean array of shape ({self.n},), got {mask.dtype} {mask.shape}")
+            raise ConfigError(f"Wind: mask must be a boolean array of shape ({self.n},), "
+                              f"got {mask.dtype} {mask.shape}")
         return mask
 
     def _values(self, value: float | np.ndarray, mask: np.ndarray, k: int, key: str) -> np.ndarray:
@@ -272,7 +277,8 @@ class Wind:
         elif arr.shape == (self.n,) and k != self.n:
             arr = arr[mask]
         if arr.shape != (k,) or not np.all(np.isfinite(arr)):
-            raise ConfigError(f"Wind.set_mean: {key} must be a finite scalar or {k} (masked) or {self.n} values, "
+            raise ConfigError(f"Wind.set_mean: {key} must be a finite scalar or {k} (masked) or "
+                              f"{self.n} values, "
                               f"got shape {arr.shape}")
         return arr
 
@@ -330,7 +336,8 @@ def _seed_list(seed: object, key: str) -> list[int]:
         values = list(seed)
     else:
         values = []
-    if not values or not all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 0 for v in values):
+    ok = all(isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= 0 for v in values)
+    if not values or not ok:
         raise ConfigError(f"Wind: {key} = {seed!r} must be an integer >= 0 or a non-empty list of them")
     return [int(v) for v in values]
 
@@ -347,7 +354,7 @@ def drag_force_world_n(air_velocity_world_m_s: np.ndarray, quaternion_wxyz: np.n
     """
     c = np.asarray(coefficients_n_s2_m2, dtype=float)
     if c.shape[-1:] != (3,) or not np.all(np.isfinite(c)) or np.any(c < 0):
-        raise ConfigError(f"drag_force_world_n: coefficients_n_s2_m2 must be 3 finite numbers >= 0 per body axis, "
-                          f"got {c.tolist() if c.size <= 6 else c.shape}")
+        raise ConfigError("drag_force_world_n: coefficients_n_s2_m2 must be 3 finite numbers >= 0 "
+                          f"per body axis, got {c.tolist() if c.size <= 6 else c.shape}")
     v_b = rotate_inverse(quaternion_wxyz, np.asarray(air_velocity_world_m_s, dtype=float))
     return rotate(quaternion_wxyz, -c * np.abs(v_b) * v_b)

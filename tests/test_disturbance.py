@@ -88,7 +88,8 @@ def test_autocorrelation_at_one_length_scale():
     dt = 0.05
     wind = Wind(cfg, 200, dt, [2])
     g = gust_frame(history(wind, 1500), 0.0, cfg.mean_m_s)
-    for k, length, expected in ((0, 8.0, math.exp(-1)), (1, 8.0, math.exp(-1) / 2), (2, 4.0, math.exp(-1) / 2)):
+    cases = ((0, 8.0, math.exp(-1)), (1, 8.0, math.exp(-1) / 2), (2, 4.0, math.exp(-1) / 2))
+    for k, length, expected in cases:
         lag = round(length / 4.0 / dt)
         x = g[:, :, k]
         rho = np.mean(x[:-lag] * x[lag:]) / np.mean(x * x)
@@ -102,7 +103,45 @@ def test_exact_discretisation_at_a_coarse_step():
     g = gust_frame(history(Wind(cfg, 400, 1.0, [4]), 300), 0.0, cfg.mean_m_s)
     u = g[:, :, 0]
     assert abs(np.mean(u[:-1] * u[1:]) / np.mean(u * u) - math.exp(-0.5)) < 0.02
+    for k in (1, 2):  # second order: rho(xi) = (1 - xi / (2 L)) e^(-xi/L) at xi / L = 0.5, 1, 1.5
+        x = g[:, :, k]
+        for lag in (1, 2, 3):
+            rho = np.mean(x[:-lag] * x[lag:]) / np.mean(x * x)
+            assert abs(rho - (1 - lag / 4) * math.exp(-lag / 2)) < 0.02, (k, lag, rho)
     np.testing.assert_allclose(g.std(axis=(0, 1)), 1.0, rtol=0.03)
+
+
+def _expm(m: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a Taylor series (independent of the module)."""
+    x, out, term = m / 2**16, np.eye(len(m)), np.eye(len(m))
+    for k in range(1, 25):
+        term = term @ x / k
+        out = out + term
+    for _ in range(16):
+        out = out @ out
+    return out
+
+
+@pytest.mark.parametrize("dt_s", [1e-4, 0.01, 0.3, 2.0])
+def test_second_order_discretisation_matches_van_loan(dt_s):
+    # continuous form of 1 / (1 + T s)^2 driven by unit white noise, discretised numerically
+    # (Van Loan), in the module's normalised state z = diag(2 a^1.5, 2 a^0.5) x, a = 1 / T
+    length, speed = 6.0, 3.0
+    a = speed / length
+    cfg = dryden(speed_m_s=speed, gust_sigma_m_s=(1.0, 1.0, 1.0), gust_length_m=(length,) * 3)
+    wind = Wind(cfg, 1, dt_s, 0)
+    a_c = np.array([[0.0, 1.0], [-a * a, -2 * a]])
+    van_loan = np.zeros((4, 4))
+    van_loan[:2, :2], van_loan[:2, 2:], van_loan[2:, 2:] = -a_c, np.diag([0.0, 1.0]), a_c.T
+    f = _expm(van_loan * dt_s)
+    phi, q = f[2:, 2:].T, f[2:, 2:].T @ f[:2, 2:]
+    scale = np.diag([2 * a**1.5, 2 * a**0.5])
+    phi_n, q_n = scale @ phi @ np.linalg.inv(scale), scale @ q @ scale
+    phi_mod = np.array([[wind._p11[0, 0], wind._p12[0, 0]], [wind._p21[0, 0], wind._p22[0, 0]]])
+    chol = np.array([[wind._l11[0, 0], 0.0], [wind._l21[0, 0], wind._l22[0, 0]]])
+    np.testing.assert_allclose(phi_mod, phi_n, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(chol @ chol.T, q_n, rtol=1e-6, atol=1e-15)
+    np.testing.assert_allclose(phi_n @ phi_n.T + q_n, np.eye(2), atol=1e-9)  # stationary: unit covariance
 
 
 def test_gusts_without_mean_wind_use_the_advection_floor():
@@ -120,7 +159,8 @@ def test_mean_wind_vector_follows_direction():
     assert wind.active
     for v in (wind.velocity_m_s, wind.step(), wind.step()):
         np.testing.assert_allclose(v, [[0.0, 3.0, -0.5]] * 2, atol=1e-12)
-    np.testing.assert_allclose(WindConfig(speed_m_s=2.0, direction_deg=180.0).mean_m_s, [-2, 0, 0], atol=1e-12)
+    west = WindConfig(speed_m_s=2.0, direction_deg=180.0)
+    np.testing.assert_allclose(west.mean_m_s, [-2, 0, 0], atol=1e-12)
     calm = Wind(WindConfig(), 3, 0.01, 0)
     assert not calm.active
     np.testing.assert_array_equal(calm.step(), np.zeros((3, 3)))
