@@ -332,6 +332,8 @@ class Wind:
 def _seed_list(seed: object, key: str) -> list[int]:
     if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
         values = [int(seed)]
+    elif isinstance(seed, np.ndarray) and seed.ndim == 1 and seed.size > 0:
+        values = list(seed)
     elif isinstance(seed, Sequence) and not isinstance(seed, str) and len(seed) > 0:
         values = list(seed)
     else:

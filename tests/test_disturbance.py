@@ -52,7 +52,7 @@ def test_env_streams_independent_of_batch_composition():
     # resetting env 2 with a new seed gives the stream a batch of one gets from that seed, and
     # leaves the other environments' streams untouched
     four.reset(np.array([False, False, True, False]), seeds=[[42, 9]])
-    one.reset(np.ones(1, dtype=bool), seeds=[[42, 9]])
+    one.reset(np.ones(1, dtype=bool), seeds=[np.array([42, 9])])
     three.reset(np.zeros(3, dtype=bool))
     h4, h1, h3 = history(four, 400), history(one, 400), history(three, 400)
     np.testing.assert_array_equal(h4[:, 2], h1[:, 0])
