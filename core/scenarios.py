@@ -48,7 +48,10 @@ def motion_config(registry: Any, motion: str, params: dict[str, Any], where: str
     from .config import from_dict
 
     comp = registry.get("platform_motion", motion)
-    return from_dict(comp.config_type, params, where)
+    try:
+        return from_dict(comp.config_type, params, motion)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 def resolve_scenario(registry: Any, case: TrainingCase, item: str,

@@ -31,6 +31,7 @@ at zero.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, fields
 
@@ -74,6 +75,8 @@ class PIConfig:
             ``case.eval_yaw_rel_rad`` (pi/4, A16).
         hover_thrust_n: thrust the z integral carries after a reset; None: the vehicle's
             m g (Hummingbird: 0.716 kg * 9.8 m/s^2 = 7.02 N). 0 starts with an empty integral.
+        reference_mass_kg: the mass the vertical loop (gains and thrust limits in N) was tuned
+            for; another body's loop is scaled by its mass over this one.
     """
 
     outer_rate_hz: float = 50.0
@@ -103,6 +106,7 @@ class PIConfig:
     thrust_max_n: float = 20.0
     yaw_rel_rad: float | None = None
     hover_thrust_n: float | None = None
+    reference_mass_kg: float = 0.716
 
     def __post_init__(self) -> None:
         def bad(key: str, rule: str) -> ConfigError:
@@ -236,10 +240,16 @@ def make_pi(config: PIConfig, *, case: TrainingCase, n_envs: int, vehicle: Vehic
     """Build the cascade; ``vehicle`` and ``gravity_m_s2`` (if the core passes them) set the hover thrust."""
     if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
         raise ConfigError(f"controller pi: n_envs = {n_envs!r} must be an integer >= 1")
+    mass = (vehicle or landing.HUMMINGBIRD).mass_kg
+    k = mass / config.reference_mass_kg
+    if k != 1.0:  # the vertical loop's gains and limits are in N, tuned for reference_mass_kg
+        c = config
+        config = dataclasses.replace(c, z_inner_kp_n_per_m_s=c.z_inner_kp_n_per_m_s * k,
+                                     z_inner_ki_n_per_m=c.z_inner_ki_n_per_m * k, thrust_min_n=c.thrust_min_n * k,
+                                     thrust_max_n=c.thrust_max_n * k)
     if config.hover_thrust_n is not None:
         hover = config.hover_thrust_n
     else:
-        mass = (vehicle or landing.HUMMINGBIRD).mass_kg
         hover = mass * (gravity_m_s2 if gravity_m_s2 is not None else GRAVITY_M_S2)
         config._check_hover_reachable(hover)
     return CascadedPI(config, case, int(n_envs), hover)
