@@ -277,14 +277,17 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
 @click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="both", show_default=True)
 @click.option("--eval-seed", type=int, default=None, help="Seed of the trial draws (default: the final evaluation's).")
 @click.option("--wind", "wind_m_s", type=click.FloatRange(min=0), default=None,
-              help="Mean wind speed (m/s) for simulators with a wind model.")
+              help="Mean wind speed (m/s), on every simulator ([vehicle.disturbance.wind] speed_m_s).")
+@click.option("--wind-direction", "wind_dir_deg", type=float, default=None,
+              help="Direction the wind blows toward, degrees from +x (east) counter-clockwise (default 0).")
+@click.option("--gusts", is_flag=True, help="Dryden turbulence on top of the mean wind (MIL-HDBK-1797 low altitude).")
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Also write the results JSON here.")
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
 def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | None, controllers: tuple[str, ...],
              sim: str | None, case_name: str | None, scenarios: str | None, conditions: str | None, trials: int,
-             noise: str,
-             eval_seed: int | None, wind_m_s: float | None, out: str | None, as_json: bool) -> None:
+             noise: str, eval_seed: int | None, wind_m_s: float | None, wind_dir_deg: float | None, gusts: bool,
+             out: str | None, as_json: bool) -> None:
     """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
     from . import run as runlib
     from .artifacts import write_json
@@ -293,31 +296,31 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
     if not run_dirs and not controllers:
         raise ConfigError("nothing to evaluate: give a run folder and/or --controller NAME")
     reg = _registry(ctx)
-    if wind_m_s is not None:
-        _sim_pair(reg, sim or "mujoco", wind_m_s)  # fail before any work if the simulator has no wind
-    from .config import load_toml, overlay_conditions
+    from .config import overlay_conditions
 
     results: dict[str, Any] = {}
     case = None
-    cond = load_toml(conditions) if conditions else None
+    cond = _conditions(conditions, wind_m_s, wind_dir_deg, gusts)
     with Progress(enabled=not as_json) as prog:
         for rd in run_dirs:
             cfg, disc, agent, s = runlib.load_agent(reg, Path(rd), agent_seed)
             if case_name and case_name != cfg.case.name:
                 raise ConfigError(f"{rd} was trained for case {cfg.case.name}, not {case_name}; drop --case")
             if cond is not None:
-                cfg = overlay_conditions(reg, cfg, cond, conditions)
+                cfg = overlay_conditions(reg, cfg, cond, conditions or "--wind")
             case = cfg.case
             names = runlib.check_scenarios(reg, cfg, scenarios)
             ev = _eval_config(cfg, trials, noise)
-            sim_pair = _sim_pair(reg, sim or cfg.component("sim")[0], wind_m_s) if (sim or wind_m_s) else None
+            sim_pair = _sim_pair(reg, sim) if sim else None
             res = runlib.evaluate_agent(reg, cfg, disc, agent, names, ev,
                                         (eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET),
                                         sim=sim_pair, on_batch=prog.evaluation)
             results[f"{Path(rd).name} (seed {s})"] = {**res, "seed": s, "simulator": sim or cfg.component("sim")[0]}
         for name in controllers:
-            cfg = _run_config(ctx, sim, None, name, None, case_name or (case.name if case else None), conditions,
+            cfg = _run_config(ctx, sim, None, name, None, case_name or (case.name if case else None), None,
                               None, None, None, None)
+            if cond is not None:
+                cfg = overlay_conditions(reg, cfg, cond, conditions or "--wind")
             if case is not None and cfg.case.name != case.name:
                 raise ConfigError("controllers and agents must be evaluated on the same case")
             case = cfg.case
@@ -325,7 +328,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
             ev = _eval_config(cfg, trials, noise)
             res = runlib.evaluate_controller(reg, cfg, name, cfg.component("controller")[1], names, ev,
                                              eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET,
-                                             sim=_sim_pair(reg, cfg.component("sim")[0], wind_m_s),
+                                             sim=cfg.component("sim"),
                                              on_batch=prog.evaluation)
             results[name] = {**res, "simulator": cfg.component("sim")[0]}
     for res in results.values():
@@ -340,11 +343,27 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
         _print_eval_table(results, case)
 
 
-def _sim_pair(reg: Any, name: str, wind_m_s: float | None = None) -> tuple[str, Any]:
-    if wind_m_s is None:
-        return name, reg.get("simulator", name).config_type()
-    comp = reg.require("simulator", name, "wind")
-    return name, comp.config_type(wind=True, wind_speed_m_s=wind_m_s)
+def _sim_pair(reg: Any, name: str) -> tuple[str, Any]:
+    return name, reg.get("simulator", name).config_type()
+
+
+def _conditions(path: str | None, wind_m_s: float | None, wind_dir_deg: float | None,
+                gusts: bool) -> dict[str, Any] | None:
+    """A conditions file's tables with the wind flags laid over them (None: neither given)."""
+    from .config import load_toml
+
+    data = load_toml(path) if path else {}
+    if wind_m_s is None and (wind_dir_deg is not None or gusts):
+        raise ConfigError("--wind-direction and --gusts need --wind SPEED (the turbulence scales with the mean wind; "
+                          "set gust_sigma_m_s in [vehicle.disturbance.wind] for gusts in calm air)")
+    if wind_m_s is not None:
+        wind = data.setdefault("vehicle", {}).setdefault("disturbance", {}).setdefault("wind", {})
+        wind["speed_m_s"] = wind_m_s
+        if wind_dir_deg is not None:
+            wind["direction_deg"] = wind_dir_deg
+        if gusts:
+            wind["gusts"] = "dryden"
+    return data if (path or wind_m_s is not None) else None
 
 
 def _eval_config(cfg: Any, trials: int, noise: str) -> Any:

@@ -26,6 +26,7 @@ from .rotation import rotation_into
 from .flight import FlightController, FlightControllerConfig
 from .observer import Observer, ObserverConfig, relative_state
 from .body import BodySpec
+from .disturbance import DisturbanceConfig, Wind, add_disturbance
 from .case import TrainingCase
 from .types import (
     HUMMINGBIRD,
@@ -59,6 +60,8 @@ class VehicleConfig:
             overrides and scale factors; default the RotorS Hummingbird).
         true_body: the airframe the physics flies, relative to ``body`` (model mismatch);
             None: the same.
+        disturbance: wind with gusts, external force and torque (``[vehicle.disturbance]``),
+            the same on every simulator: the core folds them into the wrench it hands over.
     """
 
     timestep_s: float = 0.002
@@ -70,6 +73,7 @@ class VehicleConfig:
     observer: ObserverConfig = field(default_factory=ObserverConfig)
     body: BodySpec = field(default_factory=BodySpec)
     true_body: BodySpec | None = None
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.timestep_s, (int, float)) and math.isfinite(self.timestep_s)
@@ -176,7 +180,31 @@ class SimulatedVehicle:
         self._box_half = np.asarray(true_vehicle.collision_box_m, dtype=float) / 2
         self._reach_m = float(max(np.linalg.norm(self._box_half),
                                   np.linalg.norm(self._rotor_pos, axis=1).max() + true_vehicle.rotor_radius_m))
+        dist = config.disturbance
+        self.wind = Wind(dist.wind, n, 1.0 / config.sensing_rate_hz, [seed, 11])
+        self._wind_v = self.wind.velocity_m_s
+        self._air_v = np.zeros((n, 3))
+        self.external_force_world_n = np.tile(np.asarray(dist.external_force_world_n, dtype=float), (n, 1))
+        self.external_torque_body_nm = np.tile(np.asarray(dist.external_torque_body_nm, dtype=float), (n, 1))
+        self._drag_c = np.asarray(true_vehicle.body_drag_coefficients_n_s2_m2, dtype=float)
+        self._mean_rotor_m = self._rotor_pos.mean(axis=0)
+        self._update_disturbed()
         self._state = simulator.vehicle_state()
+
+    def _update_disturbed(self) -> None:
+        # the undisturbed loop stays exactly today's (no air-velocity or wrench work per step)
+        self.disturbed = bool(self.wind.active or self._drag_c.any() or self.external_force_world_n.any()
+                              or self.external_torque_body_nm.any())
+
+    def set_disturbance(self, mask: np.ndarray, *, force_world_n: np.ndarray | None = None,
+                        torque_body_nm: np.ndarray | None = None) -> None:
+        """Per-environment external force (world) and torque (body) from now on (randomization)."""
+        mask = np.asarray(mask, dtype=bool)
+        if force_world_n is not None:
+            self.external_force_world_n[mask] = force_world_n
+        if torque_body_nm is not None:
+            self.external_torque_body_nm[mask] = torque_body_nm
+        self._update_disturbed()
 
     # ------------------------------------------------------------------ episode control
     def reset(self, mask: np.ndarray, position_m: np.ndarray, yaw_rad: np.ndarray | float = 0.0,
@@ -203,6 +231,9 @@ class SimulatedVehicle:
         self.sim.reset(mask, vs, self.motion.state(self.t_local))
         self.fc.reset(mask)
         self.observer.reset(mask)
+        if self.wind.active:
+            self.wind.reset(mask)
+            self._wind_v = self.wind.velocity_m_s
         if setpoints is not None:
             self.set_setpoints(setpoints, mask)
         td = self.touchdown
@@ -287,6 +318,27 @@ class SimulatedVehicle:
         state = self._state
         phase = self._global_steps % k_sense
         sim_step, read, control, sense = sim.step, sim.vehicle_state, fc.physics_step, self._sense
+        if self.disturbed:
+            air, drag_c, mean_r = self._air_v, self._drag_c, self._mean_rotor_m
+            f_ext, tau_ext = self.external_force_world_n, self.external_torque_body_nm
+            for k in range(n_phys):
+                ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]
+                if phase == 0:
+                    if self.wind.active:
+                        self._wind_v = self.wind.step()
+                    sense(state, ps, times[k])
+                phase += 1
+                if phase == k_sense:
+                    phase = 0
+                np.subtract(state.velocity_m_s, self._wind_v, out=air)
+                wrench = control(state, air)
+                add_disturbance(wrench, state.quaternion_wxyz, air, drag_c, f_ext, tau_ext, mean_r)
+                sim_step(wrench, ps)
+                state = read()
+            self._global_steps += n_phys
+            self.t_local += n_phys * self.dt
+            self._state = state
+            return
         for k in range(n_phys):
             ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]
             if phase == 0:

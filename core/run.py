@@ -216,13 +216,23 @@ def load_agent(registry: Any, run_dir: Path, seed: int | None = None) -> tuple[R
     return cfg, disc, agent, seed
 
 
+def conditions_json(cfg: RunConfig) -> dict[str, Any]:
+    """What an evaluation flew besides its scenarios: the bodies and the vehicle tables."""
+    from .body import body_table
+    from .config import to_dict
+
+    vehicle = {k: v for k, v in to_dict(cfg.vehicle).items() if k not in ("body", "true_body")}
+    return {"body": body_table(cfg.body), "true_body": body_table(cfg.true_body), "vehicle": vehicle}
+
+
 def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenarios: list[str] | list[Scenario] | None,
                    ev: EvalConfig, seed: int, sim: tuple[str, Any] | None = None,
                    on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
-    return evaluate(lambda n: AgentController(agent, disc, case, n), simulator_factory(registry, cfg, case, sim),
-                    motion_factory(registry, case), case, scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body,
-                    on_batch, true_body_resolver(registry, cfg))
+    res = evaluate(lambda n: AgentController(agent, disc, case, n), simulator_factory(registry, cfg, case, sim),
+                   motion_factory(registry, case), case, scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body,
+                   on_batch, true_body_resolver(registry, cfg))
+    return {**res, "conditions": conditions_json(cfg)}
 
 
 def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg: Any,
@@ -231,10 +241,11 @@ def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg
                         on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
     comp = registry.get("controller", name)
-    return evaluate(lambda n: comp.build(controller_cfg, case=case, n_envs=n, vehicle=cfg.body),
-                    simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
-                    scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch,
-                    true_body_resolver(registry, cfg))
+    res = evaluate(lambda n: comp.build(controller_cfg, case=case, n_envs=n, vehicle=cfg.body),
+                   simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
+                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch,
+                   true_body_resolver(registry, cfg))
+    return {**res, "conditions": conditions_json(cfg)}
 
 
 def validate(registry: Any, cfg: RunConfig, out: Path,

@@ -50,8 +50,14 @@ def test_hparams_json_matches_the_paper():
     (["eval", "/nonexistent/run"], "error: run folder /nonexistent/run not found"),
     (["bench", "--envs", "0"], "error: --envs 0: need at least 1 environment"),
     (["eval", "--controller", "pi", "--scenarios", "rpm1.6,nowhere", "--trials", "1"], "error: unknown scenario 'nowhere'"),
-    (["eval", "--controller", "pi", "--sim", "mujoco", "--wind", "3"],
-     "error: simulator 'mujoco' has no wind model (available with wind: jsbsim)"),
+    (["eval", "--controller", "pi", "--gusts"],
+     "error: --wind-direction and --gusts need --wind SPEED"),
+    (["eval", "--controller", "pi", "--scenarios", "static,wobble"],
+     "error: unknown scenario 'wobble' (scenarios: static, rpm0.4"),
+    (["eval", "--controller", "pi", "--scenarios", "eight:speed=1"],
+     "error: scenario 'eight:speed=1': unknown key 'eight.speed' (valid keys in [eight]: speed_m_s, radius_m)"),
+    (["eval", "--controller", "pi", "--scenarios", "rpm:speed_m_s=-1"],
+     "error: scenario 'rpm:speed_m_s=-1': speed_m_s = -1.0 must be >= 0"),
     (["matrix", "--controllers", "pi", "--sims", "mujoco,gazebo"], "error: unknown simulator 'gazebo'"),
 ])
 def test_user_errors_are_one_line_with_exit_1(args, message):

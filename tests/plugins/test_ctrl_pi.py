@@ -271,5 +271,7 @@ def test_hover_thrust_from_the_vehicle_and_gravity_in_the_context():
     heavy = landing.VehicleParams(mass_kg=0.9)
     ctrl = build_registry().build("controller", "pi", None, case=SIM, n_envs=2, vehicle=heavy,
                                   gravity_m_s2=9.81)
-    assert ctrl.inner[2].integral * -2.0 == pytest.approx(np.full(2, 0.9 * 9.81))
+    # the vertical loop is scaled by the mass (gains in N were tuned for 0.716 kg): Ki I = m g
+    assert ctrl.inner[2].gains.ki == pytest.approx(-2.0 * 0.9 / 0.716)
+    assert ctrl.inner[2].integral * ctrl.inner[2].gains.ki == pytest.approx(np.full(2, 0.9 * 9.81))
     assert make(config=PIConfig(hover_thrust_n=0.0)).inner[2].integral[0] == 0.0
