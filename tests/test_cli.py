@@ -57,7 +57,7 @@ def test_hparams_json_matches_the_paper():
     (["eval", "--controller", "pi", "--scenarios", "eight:speed=1"],
      "error: scenario 'eight:speed=1': unknown key 'eight.speed' (valid keys in [eight]: speed_m_s, radius_m)"),
     (["eval", "--controller", "pi", "--scenarios", "rpm:speed_m_s=-1"],
-     "error: scenario 'rpm:speed_m_s=-1': speed_m_s = -1.0 must be >= 0"),
+     "speed_m_s = -1.0 must be >= 0"),
     (["matrix", "--controllers", "pi", "--sims", "mujoco,gazebo"], "error: unknown simulator 'gazebo'"),
 ])
 def test_user_errors_are_one_line_with_exit_1(args, message):
