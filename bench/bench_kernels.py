@@ -11,12 +11,14 @@ import time
 import numpy as np
 
 import landing
-from landing.flight import FlightController, _attitude_motor_kernel
+from landing.flight import RotorsEmulation, _attitude_motor_kernel
 from landing.types import VehicleState
 
 
-def per_call_us(fc: FlightController, state: VehicleState, kernel, calls: int) -> float:
-    args = (state.quaternion_wxyz, state.angular_velocity_rad_s, state.velocity_m_s, fc.cmd, fc.rotor_speed,
+def per_call_us(fc: RotorsEmulation, state: VehicleState, kernel, calls: int) -> float:
+    cmd = np.zeros((fc.n_envs, 4))
+    cmd[:, 3] = 0.716 * 9.8
+    args = (state.quaternion_wxyz, state.angular_velocity_rad_s, state.velocity_m_s, cmd, fc.rotor_speed,
             fc._speed_cmd, True, fc._params, fc._gains, fc._acc_to_speed2, fc._directions, fc._rotor_pos, fc._out)
     kernel(*args)
     t0 = time.perf_counter()
@@ -27,7 +29,7 @@ def per_call_us(fc: FlightController, state: VehicleState, kernel, calls: int) -
 
 def main() -> None:
     for n in (1, 64):
-        fc = FlightController(landing.HUMMINGBIRD, n, 0.002)
+        fc = RotorsEmulation(landing.HUMMINGBIRD, n, 0.002)
         fc.reset(np.ones(n, bool))
         state = VehicleState.at_rest(np.tile([0.0, 0.0, 3.0], (n, 1)))
         compiled = per_call_us(fc, state, _attitude_motor_kernel, 20000)

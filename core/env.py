@@ -1,7 +1,8 @@
-"""The simulated vehicle: simulator + platform motion + flight-controller emulation + observer.
+"""The simulated vehicle: simulator + platform motion + v_z/yaw PIDs + flight controller + observer.
 
 One class drives every simulator with the same timing (METHOD.md 7.6): physics at
-``1 / timestep_s`` (500 Hz), the attitude controller and motor model at the physics rate,
+``1 / timestep_s`` (500 Hz), the flight controller (default: the RotorS emulation) and the
+rotor model at the physics rate,
 sensing, the v_z and yaw PIDs and the touchdown test at ``sensing_rate_hz`` (100 Hz), and the
 agent or controller at its own rate. All N environments advance together, one agent interval
 per :meth:`SimulatedVehicle.advance` call; each keeps its own episode clock.
@@ -23,11 +24,13 @@ import numpy as np
 
 from .errors import ConfigError
 from .rotation import rotation_into
-from .flight import FlightController, FlightControllerConfig
+from .flight import FlightControllerConfig
+from .stack import FlightStack
 from .observer import Observer, ObserverConfig, relative_state
 from .case import TrainingCase
 from .types import (
     HUMMINGBIRD,
+    FlightController,
     PlatformGeometry,
     PlatformState,
     RelativeState,
@@ -52,7 +55,7 @@ class VehicleConfig:
             rounded to whole agent intervals, at least one.
         touchdown_tolerance_m: a point of the collision geometry within this height above the
             platform top counts as touching (a contact sensor fires before penetration).
-        flight: the flight-controller emulation.
+        flight: the core's v_z and yaw PIDs above the flight controller.
         observer: the observation pipeline (noise, latency, filter reset).
     """
 
@@ -138,11 +141,16 @@ def _touchdown_kernel(veh_pos, veh_quat, plat_pos, half_edge, top_z, tol, box_ha
 
 
 class SimulatedVehicle:
-    """N simulated vehicles over N platforms, advanced one agent interval at a time."""
+    """N simulated vehicles over N platforms, advanced one agent interval at a time.
+
+    ``flight_controller``: a built :class:`landing.FlightController` for ``simulator.n_envs``
+    vehicles (``registry.build("flight_controller", name, ...)``); None: the RotorS emulation.
+    ``veh.fc`` is the core's stack above it (v_z and yaw PIDs, the command ``veh.fc.cmd``).
+    """
 
     def __init__(self, simulator: Simulator, motion: object, *, vehicle: VehicleParams,
                  platform: PlatformGeometry, agent_rate_hz: float, config: VehicleConfig = VehicleConfig(),
-                 seed: int = 0) -> None:
+                 seed: int = 0, flight_controller: FlightController | None = None) -> None:
         if not agent_rate_hz > 0:
             raise ConfigError(f"agent_rate_hz = {agent_rate_hz} must be > 0")
         self.sim, self.motion, self.vehicle, self.platform, self.config = simulator, motion, vehicle, platform, config
@@ -151,7 +159,7 @@ class SimulatedVehicle:
         self.agent_dt = 1.0 / agent_rate_hz
         self.rng = np.random.default_rng(seed)
         self.env_rngs = [np.random.default_rng([seed, 7, i]) for i in range(n)]
-        self.fc = FlightController(vehicle, n, self.dt, config.flight, config.gravity_m_s2)
+        self.fc = FlightStack(vehicle, n, self.dt, config.flight, config.gravity_m_s2, flight_controller)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
         self.setpoints = Setpoints.hold(n)
         self.t_local = np.zeros(n)  # episode clock of each env (s)

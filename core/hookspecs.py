@@ -112,6 +112,26 @@ def landing_register_commands(register: Register) -> None:
     """
 
 
+# --------------------------------------------------------------------- flight controllers
+
+
+@hookspec
+def landing_register_flight_controllers(register: Register) -> None:
+    """Register flight controllers: set-points + vehicle state -> rotor forces, physics rate.
+
+    Factory context: ``n_envs`` (int >= 1), ``vehicle`` (:class:`landing.VehicleParams`, what
+    the flight controller believes it flies), ``timestep_s`` (physics step, s),
+    ``gravity_m_s2`` (magnitude), ``seed`` (int), ``workdir`` (a :class:`pathlib.Path` the
+    component may keep files in, e.g. firmware settings, or None: choose a temporary folder).
+    Returns a :class:`landing.FlightController`. The core's v_z and yaw PIDs stay above it;
+    each physics step it gets the command (roll_ref, pitch_ref in rad, yaw_rate_cmd in rad/s,
+    thrust_cmd in N), the vehicle state and the air-relative velocity, and returns the
+    :class:`landing.BodyWrench`, computed through the core's rotor model
+    (:class:`landing.flight.RotorModel`) so that the rotor physics is the same for every one.
+    Check a new one with :func:`landing.testing.check_flight_controller`.
+    """
+
+
 KINDS: dict[str, str] = {
     "simulator": "landing_register_simulators",
     "platform_motion": "landing_register_platform_motions",
@@ -119,4 +139,5 @@ KINDS: dict[str, str] = {
     "agent": "landing_register_agents",
     "controller": "landing_register_controllers",
     "vehicle_io": "landing_register_vehicle_ios",
+    "flight_controller": "landing_register_flight_controllers",
 }

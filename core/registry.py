@@ -22,6 +22,7 @@ KIND_LABELS = {
     "agent": "agent",
     "controller": "controller",
     "vehicle_io": "vehicle I/O",
+    "flight_controller": "flight controller",
 }
 
 

@@ -18,11 +18,12 @@ import numpy as np
 from .case import TrainingCase, get_case
 from .env import SimulatedVehicle, VehicleConfig
 from .errors import PluginError
+from .rigid_body import RigidBody
 from .rotation import quat_to_matrix
 from .types import HUMMINGBIRD, PlatformGeometry, PlatformState, RelativeState, Setpoints, VehicleState
 
 __all__ = ["ConformanceError", "check_simulator", "check_platform_motion", "check_discretizer", "check_agent",
-           "check_controller", "check_vehicle_io", "step_response"]
+           "check_controller", "check_vehicle_io", "check_flight_controller", "step_response"]
 
 
 class ConformanceError(PluginError, AssertionError):
@@ -35,12 +36,22 @@ def _require(ok: bool, message: str) -> None:
 
 
 def _vehicle(component: Any, motion: Any, n: int, case: TrainingCase, rate_hz: float | None = None,
-             config: Any = None, vconfig: VehicleConfig = VehicleConfig(), seed: int = 0) -> SimulatedVehicle:
+             config: Any = None, vconfig: VehicleConfig = VehicleConfig(), seed: int = 0,
+             flight_controller: Any = None, fc_config: Any = None, workdir: Any = None) -> SimulatedVehicle:
+    """``component``: a simulator Component, or None for the core's reference rigid body;
+    ``flight_controller``: a flight-controller Component, or None for the RotorS emulation."""
     geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
-    sim = component.build(config, n_envs=n, vehicle=HUMMINGBIRD, platform=geometry, timestep_s=vconfig.timestep_s,
-                          gravity_m_s2=vconfig.gravity_m_s2, seed=seed)
+    if component is None:
+        sim = RigidBody(HUMMINGBIRD, n, vconfig.timestep_s, vconfig.gravity_m_s2)
+    else:
+        sim = component.build(config, n_envs=n, vehicle=HUMMINGBIRD, platform=geometry,
+                              timestep_s=vconfig.timestep_s, gravity_m_s2=vconfig.gravity_m_s2, seed=seed)
+    fc = None
+    if flight_controller is not None:
+        fc = flight_controller.build(fc_config, n_envs=n, vehicle=HUMMINGBIRD, timestep_s=vconfig.timestep_s,
+                                     gravity_m_s2=vconfig.gravity_m_s2, seed=seed, workdir=workdir)
     return SimulatedVehicle(sim, motion, vehicle=HUMMINGBIRD, platform=geometry,
-                            agent_rate_hz=rate_hz or case.f_ag_hz, config=vconfig, seed=seed)
+                            agent_rate_hz=rate_hz or case.f_ag_hz, config=vconfig, seed=seed, flight_controller=fc)
 
 
 class _Fixed:
@@ -57,10 +68,16 @@ class _Fixed:
 
 
 def step_response(component: Any, pitch_deg: float = 10.0, duration_s: float = 1.0, config: Any = None,
-                  vconfig: VehicleConfig = VehicleConfig()) -> tuple[np.ndarray, np.ndarray]:
-    """Measured pitch (rad) after a pitch set-point step from hover, sampled every physics step."""
+                  vconfig: VehicleConfig = VehicleConfig(), flight_controller: Any = None, fc_config: Any = None,
+                  workdir: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """Measured pitch (rad) after a pitch set-point step from hover, sampled every physics step.
+
+    ``component``: the simulator Component (None: the core's reference rigid body);
+    ``flight_controller``: a flight-controller Component (None: the RotorS emulation).
+    """
     case = get_case("simulation-rpm1.6")
-    veh = _vehicle(component, _Fixed(1, offset_m=(50.0, 0.0, 0.0)), 1, case, config=config, vconfig=vconfig)
+    veh = _vehicle(component, _Fixed(1, offset_m=(50.0, 0.0, 0.0)), 1, case, config=config, vconfig=vconfig,
+                   flight_controller=flight_controller, fc_config=fc_config, workdir=workdir)
     try:
         veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, 4.0]]), 0.0, Setpoints.hold(1, 0.0, 0.0))
         sp = Setpoints.hold(1, 0.0, 0.0)
@@ -75,6 +92,7 @@ def step_response(component: Any, pitch_deg: float = 10.0, duration_s: float = 1
         return t, pitch
     finally:
         veh.sim.close()
+        veh.fc.close()
 
 
 def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -> dict[str, float]:
@@ -305,3 +323,86 @@ def check_vehicle_io(make: Callable[[], Any], steps: int = 20) -> dict[str, floa
         return {"last_time_s": float(last)}
     finally:
         io.close()
+
+
+def check_flight_controller(component: Any, config: Any = None, *, simulator: Any = None, sim_config: Any = None,
+                            workdir: Any = None, hover_s: float = 5.0, hover_tolerance_m: float = 0.05,
+                            rise_s: tuple[float, float] = (0.03, 0.40), max_overshoot: float = 0.30,
+                            settle_tolerance_deg: float = 1.5) -> dict[str, float]:
+    """A flight controller holds hover, follows a pitch step and repeats itself.
+
+    Flown on ``simulator`` (a simulator Component; None: the core's reference rigid body
+    :class:`landing.rigid_body.RigidBody`) below the core's v_z and yaw PIDs, one vehicle.
+    Checks: the wrench and rotor speeds have the documented shapes; a 5 m/s head wind (air
+    velocity) gives rotor drag against it; hovering from a reset at 4 m for ``hover_s`` stays
+    within ``hover_tolerance_m`` of the start and 2 deg of level; a 10 deg pitch set-point
+    step rises (10-90 %) within ``rise_s``, overshoots less than ``max_overshoot`` and is
+    within ``settle_tolerance_deg`` of 10 deg after 1.5 s; two builds given the same inputs
+    fly the same step response (within 1e-9 rad). Returns the measured figures.
+    """
+    from .types import FlightController
+
+    case = get_case("simulation-rpm1.6")
+    out: dict[str, float] = {}
+    vconfig = VehicleConfig()
+    # shapes and air velocity, on the bare component
+    fcs = [component.build(config, n_envs=1, vehicle=HUMMINGBIRD, timestep_s=vconfig.timestep_s,
+                           gravity_m_s2=vconfig.gravity_m_s2, seed=0, workdir=workdir) for _ in range(2)]
+    try:
+        _require(isinstance(fcs[0], FlightController), "the component does not satisfy landing.FlightController "
+                                                        "(n_envs, timestep_s, rotor_speed, reset, step, close)")
+        cmd = np.array([[0.0, 0.0, 0.0, HUMMINGBIRD.mass_kg * vconfig.gravity_m_s2]])
+        drag = []
+        for fc, wind in zip(fcs, (0.0, 5.0)):
+            fc.reset(np.ones(1, bool))
+            for _ in range(50):
+                state = VehicleState.at_rest(np.array([[0.0, 0.0, 4.0]]))
+                w = fc.step(state, cmd, np.array([[wind, 0.0, 0.0]]))
+            _require(w.rotor_forces_body_n.shape == (1, len(HUMMINGBIRD.rotor_angles_rad), 3)
+                     and w.force_body_n.shape == (1, 3) and w.torque_body_nm.shape == (1, 3),
+                     "the wrench arrays do not have the shapes (N, n_rotors, 3), (N, 3), (N, 3)")
+            _require(np.asarray(fc.rotor_speed).shape == (1, len(HUMMINGBIRD.rotor_angles_rad)),
+                     "rotor_speed must be an (N, n_rotors) array")
+            drag.append(float(w.force_body_n[0, 0]))
+        out["rotor_drag_5_m_s_n"] = drag[1] - drag[0]
+        _require(drag[1] < drag[0] - 1e-4, f"a 5 m/s air velocity along +x changed the x force by "
+                                           f"{drag[1] - drag[0]:.2e} N; rotor drag must oppose it")
+    finally:
+        for fc in fcs:
+            fc.close()
+    # hover
+    veh = _vehicle(simulator, _Fixed(1, offset_m=(50.0, 0.0, 0.0)), 1, case, config=sim_config,
+                   flight_controller=component, fc_config=config, workdir=workdir)
+    try:
+        start = np.array([[0.0, 0.0, 4.0]])
+        veh.reset(np.ones(1, bool), start, 0.0, Setpoints.hold(1, 0.0, 0.0))
+        dev = tilt = 0.0
+        for _ in range(int(hover_s * case.f_ag_hz)):
+            veh.advance()
+            vs = veh.vehicle_state()
+            dev = max(dev, float(np.abs(vs.position_m - start).max()))
+            tilt = max(tilt, math.degrees(math.acos(np.clip(quat_to_matrix(vs.quaternion_wxyz[0])[2, 2], -1, 1))))
+        out.update(hover_max_deviation_m=dev, hover_max_tilt_deg=tilt)
+        _require(dev < hover_tolerance_m, f"hover drifted {dev:.4f} m within {hover_s} s "
+                                          f"(limit {hover_tolerance_m} m)")
+        _require(tilt < 2.0, f"hover tilted {tilt:.2f} deg (limit 2 deg)")
+    finally:
+        veh.sim.close()
+        veh.fc.close()
+    # pitch step, twice
+    runs = [step_response(simulator, 10.0, 1.5, sim_config, flight_controller=component, fc_config=config,
+                          workdir=workdir) for _ in range(2)]
+    t, pitch = runs[0]
+    target = math.radians(10.0)
+    rise = float(t[np.argmax(pitch >= 0.9 * target)] - t[np.argmax(pitch >= 0.1 * target)])
+    overshoot = float(pitch.max() / target - 1.0)
+    out.update(pitch_rise_10_90_s=rise, pitch_overshoot=overshoot, pitch_final_deg=math.degrees(pitch[-1]))
+    _require(pitch.max() >= 0.9 * target and rise_s[0] <= rise <= rise_s[1],
+             f"pitch 10-90 % rise time {rise:.3f} s outside {rise_s[0]}-{rise_s[1]} s")
+    _require(overshoot < max_overshoot, f"pitch overshoot {overshoot:.1%} above {max_overshoot:.0%}")
+    _require(abs(math.degrees(pitch[-1]) - 10.0) < settle_tolerance_deg,
+             f"pitch is {math.degrees(pitch[-1]):.2f} deg after 1.5 s, not 10 +- {settle_tolerance_deg}")
+    diff = float(np.abs(runs[0][1] - runs[1][1]).max())
+    out["repeat_difference_rad"] = diff
+    _require(diff < 1e-9, f"the same inputs gave pitch responses {diff:.3g} rad apart")
+    return out

@@ -31,6 +31,7 @@ __all__ = [
     "Agent",
     "Controller",
     "VehicleIO",
+    "FlightController",
     "HUMMINGBIRD",
     "check_simulator_context",
 ]
@@ -301,6 +302,49 @@ class VehicleIO(Protocol):
         """Send set-points to the vehicle."""
 
     def close(self) -> None: ...
+
+
+@runtime_checkable
+class FlightController(Protocol):
+    """Attitude, thrust and yaw-rate set-points + vehicle state -> rotor forces, at the physics rate.
+
+    Built by the factory registered with ``landing_register_flight_controllers``. It sits below
+    the core's v_z and yaw PIDs (:class:`landing.stack.FlightStack`) and above the simulator;
+    its rotor commands go through the core's rotor model (:class:`landing.flight.RotorModel`:
+    motor lag, thrust, drag torque, rotor drag, rolling moment), so two flight controllers differ
+    only in their control law.
+
+    Attributes:
+        n_envs: N, fixed at construction.
+        timestep_s: the physics step it is called at.
+        rotor_speed: (N, n_rotors) current rotor speeds, rad/s (the rotor model's state).
+    """
+
+    n_envs: int
+    timestep_s: float
+    rotor_speed: np.ndarray
+
+    def reset(self, mask: np.ndarray) -> None:
+        """Start the masked vehicles (N,) bool at hover: rotors at hover speed, internal
+        state (integrators, filters) cleared, ready to hold the vehicle level."""
+
+    def step(self, state: VehicleState, command: np.ndarray,
+             air_velocity_m_s: np.ndarray | None = None) -> BodyWrench:
+        """One physics step for all N vehicles.
+
+        Args:
+            state: the vehicles now (world ENU, body FLU, quaternions w, x, y, z).
+            command: (N, 4) columns roll_ref, pitch_ref (rad; RotorS convention R = Rz(yaw)
+                Rx(roll) Ry(pitch)), yaw_rate_cmd (rad/s, body z), thrust_cmd (total, N).
+            air_velocity_m_s: (N, 3) velocity relative to the air, world frame (None: the
+                ground velocity, no wind); rotor drag and rolling moments use it.
+
+        Returns:
+            The wrench to apply during this step (arrays may be reused by the next call).
+        """
+
+    def close(self) -> None:
+        """Release resources (subprocesses, sockets)."""
 
 
 def check_simulator_context(name: str, n_envs: Any, timestep_s: Any, gravity_m_s2: Any) -> int:

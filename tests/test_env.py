@@ -137,12 +137,12 @@ def test_scripted_controller_lands_on_static_and_moving_platforms(registry, case
 
 def test_attitude_decimation_keeps_the_step_response_within_5_percent(registry):
     """The optional lower attitude-control rate (zero-order hold) must not change the loop."""
-    from landing.flight import FlightControllerConfig
+    from landing.flight import RotorsConfig
     from landing.testing import step_response
 
-    comp = registry.get("simulator", "mujoco")
+    comp, rotors = registry.get("simulator", "mujoco"), registry.get("flight_controller", "rotors")
     _, full = step_response(comp)
-    _, held = step_response(comp, vconfig=VehicleConfig(flight=FlightControllerConfig(attitude_decimation=2)))
+    _, held = step_response(comp, flight_controller=rotors, fc_config=RotorsConfig(attitude_decimation=2))
     assert np.abs(full - held).max() <= 0.05 * np.radians(10.0)
-    _, coarse = step_response(comp, vconfig=VehicleConfig(flight=FlightControllerConfig(attitude_decimation=25)))
+    _, coarse = step_response(comp, flight_controller=rotors, fc_config=RotorsConfig(attitude_decimation=25))
     assert np.abs(full - coarse).max() > 0.05 * np.radians(10.0)  # the check can fail: 20 Hz control is too slow

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 import landing
-from landing.flight import FlightController, FlightControllerConfig, allocation_matrix
+from landing.flight import FlightControllerConfig, allocation_matrix
+from landing.stack import FlightStack
 
 HB = landing.HUMMINGBIRD
 KF, KM, ARM = 8.54858e-6, 0.016, 0.17
@@ -22,7 +23,7 @@ HOVER_N = 0.716 * 9.8  # 7.0168 N
 
 
 def controller(n=1, dt=0.0025):
-    fc = FlightController(HB, n, dt)
+    fc = FlightStack(HB, n, dt)
     fc.reset(np.ones(n, bool))
     return fc
 
