@@ -19,7 +19,7 @@ from .case import TrainingCase, get_case
 from .env import SimulatedVehicle, VehicleConfig
 from .errors import PluginError
 from .rotation import quat_to_matrix
-from .types import HUMMINGBIRD, PlatformGeometry, PlatformState, RelativeState, Setpoints, VehicleState
+from .types import HUMMINGBIRD, PlatformGeometry, PlatformState, RelativeState, Setpoints, VehicleParams, VehicleState
 
 __all__ = ["ConformanceError", "check_simulator", "check_platform_motion", "check_discretizer", "check_agent",
            "check_controller", "check_vehicle_io", "step_response"]
@@ -35,11 +35,12 @@ def _require(ok: bool, message: str) -> None:
 
 
 def _vehicle(component: Any, motion: Any, n: int, case: TrainingCase, rate_hz: float | None = None,
-             config: Any = None, vconfig: VehicleConfig = VehicleConfig(), seed: int = 0) -> SimulatedVehicle:
+             config: Any = None, vconfig: VehicleConfig = VehicleConfig(), seed: int = 0,
+             vehicle: VehicleParams = HUMMINGBIRD) -> SimulatedVehicle:
     geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
-    sim = component.build(config, n_envs=n, vehicle=HUMMINGBIRD, platform=geometry, timestep_s=vconfig.timestep_s,
+    sim = component.build(config, n_envs=n, vehicle=vehicle, platform=geometry, timestep_s=vconfig.timestep_s,
                           gravity_m_s2=vconfig.gravity_m_s2, seed=seed)
-    return SimulatedVehicle(sim, motion, vehicle=HUMMINGBIRD, platform=geometry,
+    return SimulatedVehicle(sim, motion, vehicle=vehicle, platform=geometry,
                             agent_rate_hz=rate_hz or case.f_ag_hz, config=vconfig, seed=seed)
 
 
@@ -57,10 +58,12 @@ class _Fixed:
 
 
 def step_response(component: Any, pitch_deg: float = 10.0, duration_s: float = 1.0, config: Any = None,
-                  vconfig: VehicleConfig = VehicleConfig()) -> tuple[np.ndarray, np.ndarray]:
+                  vconfig: VehicleConfig = VehicleConfig(), vehicle: VehicleParams = HUMMINGBIRD
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """Measured pitch (rad) after a pitch set-point step from hover, sampled every physics step."""
     case = get_case("simulation-rpm1.6")
-    veh = _vehicle(component, _Fixed(1, offset_m=(50.0, 0.0, 0.0)), 1, case, config=config, vconfig=vconfig)
+    veh = _vehicle(component, _Fixed(1, offset_m=(50.0, 0.0, 0.0)), 1, case, config=config, vconfig=vconfig,
+                   vehicle=vehicle)
     try:
         veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, 4.0]]), 0.0, Setpoints.hold(1, 0.0, 0.0))
         sp = Setpoints.hold(1, 0.0, 0.0)
@@ -77,7 +80,8 @@ def step_response(component: Any, pitch_deg: float = 10.0, duration_s: float = 1
         veh.sim.close()
 
 
-def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -> dict[str, float]:
+def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0,
+                    vehicle: VehicleParams = HUMMINGBIRD) -> dict[str, float]:
     """The simulator behaves like a rigid body under the core's flight-controller emulation.
 
     Checks: hover holds altitude within 2 cm for ``hover_s``; a 10 deg pitch step rises like
@@ -86,12 +90,13 @@ def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -
     (measured near zero speed, before rotor drag matters); the platform follows its motion law
     within 1 mm; the same inputs give the same trajectory; a vertical descent onto the platform
     is detected as touchdown at the platform top; with the "contact" feature, a vehicle resting
-    on a moving platform is carried and the engine reports the contact.
+    on a moving platform is carried and the engine reports the contact. ``vehicle``: the body
+    flown (and believed by the flight controller); default the RotorS Hummingbird.
     """
     case = get_case("simulation-rpm1.6")
     out: dict[str, float] = {}
     # hover
-    veh = _vehicle(component, _Fixed(2, offset_m=(50.0, 0.0, 0.0)), 2, case, config=config)
+    veh = _vehicle(component, _Fixed(2, offset_m=(50.0, 0.0, 0.0)), 2, case, config=config, vehicle=vehicle)
     try:
         _require(veh.sim.n_envs == 2, f"n_envs is {veh.sim.n_envs}, 2 were asked for")
         start = np.array([[0.0, 0.0, 4.0], [1.0, -1.0, 3.0]])
@@ -105,7 +110,7 @@ def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -
     finally:
         veh.sim.close()
     # pitch step response
-    t, pitch = step_response(component, 10.0, 1.0, config)
+    t, pitch = step_response(component, 10.0, 1.0, config, vehicle=vehicle)
     target = math.radians(10.0)
     rise = t[np.argmax(pitch >= 0.9 * target)] - t[np.argmax(pitch >= 0.1 * target)]
     overshoot = pitch.max() / target - 1.0
@@ -114,7 +119,7 @@ def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -
     _require(overshoot < 0.25, f"pitch overshoot {overshoot:.1%} above 25 %")
     _require(abs(pitch[-1] - target) < math.radians(1.0), f"pitch settles at {math.degrees(pitch[-1]):.2f} deg, not 10")
     # horizontal acceleration at constant pitch, from rest, before drag builds up
-    veh = _vehicle(component, _Fixed(1, offset_m=(50.0, 0.0, 0.0)), 1, case, config=config)
+    veh = _vehicle(component, _Fixed(1, offset_m=(50.0, 0.0, 0.0)), 1, case, config=config, vehicle=vehicle)
     try:
         veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, 4.0]]), 0.0, Setpoints.hold(1, 0.0, 0.0))
         sp = Setpoints.hold(1, 0.0, 0.0)
@@ -126,7 +131,10 @@ def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -
         veh.advance(sp, duration_s=0.2)
         acc = (veh.vehicle_state().velocity_m_s[0, 0] - v0) / 0.2
         expected = veh.config.gravity_m_s2 * math.tan(theta)
-        drag = 0.146 / HUMMINGBIRD.mass_kg * (v0 + 0.1 * acc)  # rotor drag at hover, 1/s (METHOD.md 9)
+        # rotor drag at hover, n c_d w_hover / m in 1/s (Hummingbird: 0.146 N per m/s, METHOD.md 9)
+        n_rotors = len(vehicle.rotor_angles_rad)
+        w_hover = math.sqrt(vehicle.mass_kg * veh.config.gravity_m_s2 / (n_rotors * vehicle.rotor_force_constant_n_s2))
+        drag = n_rotors * vehicle.rotor_drag_coefficient * w_hover / vehicle.mass_kg * (v0 + 0.1 * acc)
         out.update(accel_at_pitch_m_s2=float(acc), g_tan_pitch_m_s2=float(expected))
         _require(abs(acc + drag - expected) <= 0.05 * expected,
                  f"horizontal acceleration {acc:.3f} m/s^2 (+{drag:.3f} rotor drag) vs g tan(pitch) {expected:.3f}")
@@ -136,7 +144,7 @@ def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -
     trajectories = []
     for _ in range(2):
         motion = _Periodic(2)
-        veh = _vehicle(component, motion, 2, case, config=config)
+        veh = _vehicle(component, motion, 2, case, config=config, vehicle=vehicle)
         try:
             veh.reset(np.ones(2, bool), np.array([[0.5, 0.0, 2.0], [-1.0, 1.0, 2.5]]), 0.0,
                       Setpoints.hold(2, -0.1, math.pi / 4))
@@ -158,7 +166,7 @@ def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -
     diff = float(np.abs(trajectories[0] - trajectories[1]).max())
     _require(diff == 0.0 or diff < 1e-9, f"same inputs gave trajectories {diff:.3g} m apart")
     # vertical descent onto a static platform: touchdown at the platform top
-    veh = _vehicle(component, _Fixed(1), 1, case, config=config)
+    veh = _vehicle(component, _Fixed(1), 1, case, config=config, vehicle=vehicle)
     try:
         veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, 1.0]]), 0.0, Setpoints.hold(1, -0.3, 0.0))
         for _ in range(int(6 * case.f_ag_hz)):
@@ -167,14 +175,14 @@ def check_simulator(component: Any, config: Any = None, hover_s: float = 10.0) -
                 break
         _require(bool(veh.touchdown.happened[0]), "no touchdown detected descending onto a static platform")
         z_td = veh.touchdown.vehicle_position_m[0, 2]
-        expected_z = 0.305 + HUMMINGBIRD.collision_bottom_m
+        expected_z = 0.305 + vehicle.collision_bottom_m
         out["touchdown_height_m"] = float(z_td)
         _require(abs(z_td - expected_z) < 0.01, f"touchdown at z = {z_td:.3f} m, platform top + box half "
                                                  f"height is {expected_z:.3f} m")
     finally:
         veh.sim.close()
     if "contact" in veh.sim.features:
-        out.update(_check_carried(component, case, config))
+        out.update(_check_carried(component, case, config, vehicle))
     return out
 
 
@@ -189,11 +197,12 @@ class _Periodic:
         return PlatformState(pos, vel, acc)
 
 
-def _check_carried(component: Any, case: TrainingCase, config: Any) -> dict[str, float]:
+def _check_carried(component: Any, case: TrainingCase, config: Any, vehicle: VehicleParams = HUMMINGBIRD
+                   ) -> dict[str, float]:
     motion = _Fixed(1, velocity_m_s=(1.0, 0.0, 0.0))
-    veh = _vehicle(component, motion, 1, case, config=config)
+    veh = _vehicle(component, motion, 1, case, config=config, vehicle=vehicle)
     try:
-        z_rest = 0.305 + HUMMINGBIRD.collision_bottom_m + 0.002
+        z_rest = 0.305 + vehicle.collision_bottom_m + 0.002
         veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, z_rest]]), 0.0, Setpoints.hold(1, -0.5, 0.0))
         sp = Setpoints.hold(1, -0.5, 0.0)
         sp.thrust_n = np.zeros(1)  # motors off: the vehicle rests on the platform

@@ -1,5 +1,7 @@
-"""The in-tree airframes: registered with summaries, valid bodies, hover-feasible, and converted
-correctly from their sources (rpm vs rad/s, asymmetric arms, rotor directions)."""
+"""The in-tree airframes: registered with summaries, valid bodies, hover-feasible, converted
+correctly from their sources (rpm vs rad/s, asymmetric arms, rotor directions), and flown on
+every simulator: the conformance check and the cross-simulator agreement of tests/test_matrix.py
+for every registered vehicle (the matrix is generated from the registry)."""
 
 from __future__ import annotations
 
@@ -9,8 +11,13 @@ import numpy as np
 import pytest
 
 import landing
+from landing.case import get_case
+from landing.env import SimulatedVehicle
+from landing.errors import MissingDependencyError
 from landing.flight import allocation_matrix
 from landing.registry import build_registry
+from landing.testing import _Fixed, check_simulator, step_response
+from landing.types import Setpoints
 from landing.plugins.vehicle_basic import CRAZYFLIE2, IRIS, PRESETS
 
 G = 9.81
@@ -18,11 +25,6 @@ G = 9.81
 #: (thrust-to-weight >= 1 / 0.8^2 = 1.56), so attitude and climb commands do not saturate at hover.
 MAX_HOVER_SPEED_FRACTION = 0.8
 
-
-
-@pytest.fixture(scope="module")
-def registry():
-    return build_registry()
 
 
 def test_registers_every_preset_with_a_summary(registry):
@@ -106,3 +108,79 @@ def test_presets_span_three_sizes():
     masses = sorted(PRESETS[n][0].mass_kg for n in PRESETS)
     assert masses[0] < 0.05 and 0.5 < masses[1] < 1.0 and 1.4 < masses[2] < 2.0
 
+
+
+# --- every registered vehicle on every simulator -------------------------------------------------
+REGISTRY = build_registry()
+SIMS = REGISTRY.names("simulator")
+VEHICLES = REGISTRY.names("vehicle")
+
+
+def _body(name):
+    return REGISTRY.build("vehicle", name, None)
+
+
+def _component(sim, body):
+    comp = REGISTRY.get("simulator", sim)
+    try:
+        comp.build(None, n_envs=1, vehicle=body, platform=landing.PlatformGeometry(),
+                   timestep_s=0.002, gravity_m_s2=9.8, seed=0).close()
+    except MissingDependencyError as exc:
+        pytest.skip(f"simulator {sim} cannot run here: {exc}")
+    return comp
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+@pytest.mark.parametrize("sim", SIMS)
+def test_check_simulator_with_every_vehicle(sim, vehicle):
+    """Hover within 2 cm, RotorS-like pitch step after the inertia-normalised gains, g tan(pitch)
+    acceleration with the body's own rotor drag, touchdown at the body's collision bottom."""
+    body = _body(vehicle)
+    report = check_simulator(_component(sim, body), vehicle=body)
+    assert report["hover_max_deviation_m"] < 0.02
+    assert report["touchdown_height_m"] == pytest.approx(0.305 + body.collision_bottom_m, abs=0.01)
+
+
+def _open_loop(comp, body, seconds=3.0):
+    """tests/test_matrix.py's command sequence through the core's flight controller, flown by ``body``."""
+    case = get_case("simulation-rpm1.6")
+    sim = comp.build(None, n_envs=1, vehicle=body, platform=landing.PlatformGeometry(),
+                     timestep_s=0.002, gravity_m_s2=9.8, seed=0)
+    veh = SimulatedVehicle(sim, _Fixed(1, offset_m=(40.0, 0.0, 0.0)), vehicle=body,
+                           platform=landing.PlatformGeometry(), agent_rate_hz=case.f_ag_hz)
+    try:
+        veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, 3.0]]), 0.0, Setpoints.hold(1, 0.0, np.pi / 4))
+        rows = []
+        for k in range(int(seconds * case.f_ag_hz)):
+            sp = Setpoints.hold(1, -0.2 if k > 30 else 0.0, np.pi / 4)
+            sp.pitch_rad[:] = 0.15 * np.sin(0.25 * k)
+            sp.roll_rad[:] = -0.1 if 20 < k < 40 else 0.05
+            veh.advance(sp)
+            rows.append(veh.vehicle_state().position_m[0].copy())
+    finally:
+        sim.close()
+    return np.array(rows)
+
+
+OTHERS = [s for s in SIMS if s != "mujoco"]
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+@pytest.mark.parametrize("sim", OTHERS)
+def test_open_loop_trajectory_agrees_with_mujoco(sim, vehicle):
+    """The matrix's tolerance for the Hummingbird, for every body: 2 cm over 3 s."""
+    body = _body(vehicle)
+    ref = _open_loop(_component("mujoco", body), body)
+    other = _open_loop(_component(sim, body), body)
+    err = np.abs(ref - other).max()
+    assert err < 0.02, f"{vehicle} on {sim} deviates {err:.4f} m from mujoco"
+    assert np.abs(ref[-1] - ref[0]).max() > 0.3  # the manoeuvre really moved the vehicle
+
+
+@pytest.mark.parametrize("vehicle", VEHICLES)
+@pytest.mark.parametrize("sim", OTHERS)
+def test_step_response_agrees_with_mujoco(sim, vehicle):
+    body = _body(vehicle)
+    _, ref = step_response(_component("mujoco", body), vehicle=body)
+    _, other = step_response(_component(sim, body), vehicle=body)
+    assert np.abs(ref - other).max() < np.radians(0.2)
