@@ -1,7 +1,8 @@
-"""The simulated vehicle: simulator + platform motion + flight-controller emulation + observer.
+"""The simulated vehicle: simulator + platform motion + v_z/yaw PIDs + flight controller + observer.
 
 One class drives every simulator with the same timing (METHOD.md 7.6): physics at
-``1 / timestep_s`` (500 Hz), the attitude controller and motor model at the physics rate,
+``1 / timestep_s`` (500 Hz), the flight controller (default: the RotorS emulation) and the
+rotor model at the physics rate,
 sensing, the v_z and yaw PIDs and the touchdown test at ``sensing_rate_hz`` (100 Hz), and the
 agent or controller at its own rate. All N environments advance together, one agent interval
 per :meth:`SimulatedVehicle.advance` call; each keeps its own episode clock.
@@ -23,11 +24,15 @@ import numpy as np
 
 from .errors import ConfigError
 from .rotation import rotation_into
-from .flight import FlightController, FlightControllerConfig
+from .flight import FlightControllerConfig
+from .stack import FlightStack
 from .observer import Observer, ObserverConfig, relative_state
+from .body import BodySpec
+from .disturbance import DisturbanceConfig, Wind, add_disturbance
 from .case import TrainingCase
 from .types import (
     HUMMINGBIRD,
+    FlightController,
     PlatformGeometry,
     PlatformState,
     RelativeState,
@@ -52,8 +57,14 @@ class VehicleConfig:
             rounded to whole agent intervals, at least one.
         touchdown_tolerance_m: a point of the collision geometry within this height above the
             platform top counts as touching (a contact sensor fires before penetration).
-        flight: the flight-controller emulation.
+        flight: the core's v_z and yaw PIDs above the flight controller.
         observer: the observation pipeline (noise, latency, filter reset).
+        body: the airframe the flight controller believes (``[vehicle.body]``: a preset plus
+            overrides and scale factors; default the RotorS Hummingbird).
+        true_body: the airframe the physics flies, relative to ``body`` (model mismatch);
+            None: the same.
+        disturbance: wind with gusts, external force and torque (``[vehicle.disturbance]``),
+            the same on every simulator: the core folds them into the wrench it hands over.
     """
 
     timestep_s: float = 0.002
@@ -63,6 +74,9 @@ class VehicleConfig:
     touchdown_tolerance_m: float = 0.005
     flight: FlightControllerConfig = field(default_factory=FlightControllerConfig)
     observer: ObserverConfig = field(default_factory=ObserverConfig)
+    body: BodySpec = field(default_factory=BodySpec)
+    true_body: BodySpec | None = None
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.timestep_s, (int, float)) and math.isfinite(self.timestep_s)
@@ -138,20 +152,30 @@ def _touchdown_kernel(veh_pos, veh_quat, plat_pos, half_edge, top_z, tol, box_ha
 
 
 class SimulatedVehicle:
-    """N simulated vehicles over N platforms, advanced one agent interval at a time."""
+    """N simulated vehicles over N platforms, advanced one agent interval at a time.
+
+    ``flight_controller``: a built :class:`landing.FlightController` for ``simulator.n_envs``
+    vehicles (``registry.build("flight_controller", name, ...)``); None: the RotorS emulation.
+    ``veh.fc`` is the core's stack above it (v_z and yaw PIDs, the command ``veh.fc.cmd``).
+    """
 
     def __init__(self, simulator: Simulator, motion: object, *, vehicle: VehicleParams,
                  platform: PlatformGeometry, agent_rate_hz: float, config: VehicleConfig = VehicleConfig(),
-                 seed: int = 0) -> None:
+                 seed: int = 0, true_vehicle: VehicleParams | None = None,
+                 flight_controller: FlightController | None = None) -> None:
+        """``vehicle``: the body the flight controller believes; ``true_vehicle`` (default the
+        same): the body the simulator was built with, whose rotors and geometry fly."""
         if not agent_rate_hz > 0:
             raise ConfigError(f"agent_rate_hz = {agent_rate_hz} must be > 0")
         self.sim, self.motion, self.vehicle, self.platform, self.config = simulator, motion, vehicle, platform, config
+        self.true_vehicle = true_vehicle = true_vehicle or vehicle
         self.n = n = simulator.n_envs
         self.dt = config.timestep_s
         self.agent_dt = 1.0 / agent_rate_hz
         self.rng = np.random.default_rng(seed)
         self.env_rngs = [np.random.default_rng([seed, 7, i]) for i in range(n)]
-        self.fc = FlightController(vehicle, n, self.dt, config.flight, config.gravity_m_s2)
+        self.fc = FlightStack(vehicle, n, self.dt, config.flight, config.gravity_m_s2, flight_controller,
+                              true_vehicle=true_vehicle)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
         self.setpoints = Setpoints.hold(n)
         self.t_local = np.zeros(n)  # episode clock of each env (s)
@@ -162,16 +186,40 @@ class SimulatedVehicle:
                                    np.zeros((n, 3)), np.zeros(n, bool))
         self.diverged = np.zeros(n, dtype=bool)
         self.clean_rel = (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
-        self._rotor_pos = vehicle.rotor_positions_body_m
-        self._box_half = np.asarray(vehicle.collision_box_m, dtype=float) / 2
+        self._rotor_pos = true_vehicle.rotor_positions_body_m
+        self._box_half = np.asarray(true_vehicle.collision_box_m, dtype=float) / 2
         self._reach_m = float(max(np.linalg.norm(self._box_half),
-                                  np.linalg.norm(self._rotor_pos, axis=1).max() + vehicle.rotor_radius_m))
+                                  np.linalg.norm(self._rotor_pos, axis=1).max() + true_vehicle.rotor_radius_m))
+        dist = config.disturbance
+        self.wind = Wind(dist.wind, n, 1.0 / config.sensing_rate_hz, [seed, 11])
+        self._wind_v = self.wind.velocity_m_s
+        self._air_v = np.zeros((n, 3))
+        self.external_force_world_n = np.tile(np.asarray(dist.external_force_world_n, dtype=float), (n, 1))
+        self.external_torque_body_nm = np.tile(np.asarray(dist.external_torque_body_nm, dtype=float), (n, 1))
+        self._drag_c = np.asarray(true_vehicle.body_drag_coefficients_n_s2_m2, dtype=float)
+        self._mean_rotor_m = self._rotor_pos.mean(axis=0)
+        self._update_disturbed()
         self._state = simulator.vehicle_state()
         self._fused = None
         if "compiled_step" in getattr(simulator, "features", ()) and callable(getattr(simulator, "compiled_step", None)):
             from .fastpath import FusedLoop
 
             self._fused = FusedLoop(self, simulator.compiled_step())
+
+    def _update_disturbed(self) -> None:
+        # the undisturbed loop stays exactly today's (no air-velocity or wrench work per step)
+        self.disturbed = bool(self.wind.active or self._drag_c.any() or self.external_force_world_n.any()
+                              or self.external_torque_body_nm.any())
+
+    def set_disturbance(self, mask: np.ndarray, *, force_world_n: np.ndarray | None = None,
+                        torque_body_nm: np.ndarray | None = None) -> None:
+        """Per-environment external force (world) and torque (body) from now on (randomization)."""
+        mask = np.asarray(mask, dtype=bool)
+        if force_world_n is not None:
+            self.external_force_world_n[mask] = force_world_n
+        if torque_body_nm is not None:
+            self.external_torque_body_nm[mask] = torque_body_nm
+        self._update_disturbed()
 
     # ------------------------------------------------------------------ episode control
     def reset(self, mask: np.ndarray, position_m: np.ndarray, yaw_rad: np.ndarray | float = 0.0,
@@ -198,6 +246,9 @@ class SimulatedVehicle:
         self.sim.reset(mask, vs, self.motion.state(self.t_local))
         self.fc.reset(mask)
         self.observer.reset(mask)
+        if self.wind.active:
+            self.wind.reset(mask)
+            self._wind_v = self.wind.velocity_m_s
         if setpoints is not None:
             self.set_setpoints(setpoints, mask)
         td = self.touchdown
@@ -288,6 +339,27 @@ class SimulatedVehicle:
             self._state = sim.vehicle_state()
             return
         sim_step, read, control, sense = sim.step, sim.vehicle_state, fc.physics_step, self._sense
+        if self.disturbed:
+            air, drag_c, mean_r = self._air_v, self._drag_c, self._mean_rotor_m
+            f_ext, tau_ext = self.external_force_world_n, self.external_torque_body_nm
+            for k in range(n_phys):
+                ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]
+                if phase == 0:
+                    if self.wind.active:
+                        self._wind_v = self.wind.step()
+                    sense(state, ps, times[k])
+                phase += 1
+                if phase == k_sense:
+                    phase = 0
+                np.subtract(state.velocity_m_s, self._wind_v, out=air)
+                wrench = control(state, air)
+                add_disturbance(wrench, state.quaternion_wxyz, air, drag_c, f_ext, tau_ext, mean_r)
+                sim_step(wrench, ps)
+                state = read()
+            self._global_steps += n_phys
+            self.t_local += n_phys * self.dt
+            self._state = state
+            return
         for k in range(n_phys):
             ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]
             if phase == 0:
@@ -330,7 +402,7 @@ class SimulatedVehicle:
         new = low & ~td.happened
         if not new.any():
             return
-        hit = touchdown_test(state, plat, self.vehicle, self.platform, self.config.touchdown_tolerance_m)
+        hit = touchdown_test(state, plat, self.true_vehicle, self.platform, self.config.touchdown_tolerance_m)
         new &= hit
         if new.any():
             td.happened |= new

@@ -103,12 +103,45 @@ def landing_register_vehicle_ios(register: Register) -> None:
 
 
 @hookspec
+def landing_register_vehicles(register: Register) -> None:
+    """Register airframes (vehicle bodies) as :class:`landing.VehicleParams` presets.
+
+    Call ``register(name, landing.VehicleParams, factory, summary=...)`` where
+    ``factory(config, **context)`` returns the preset's :class:`landing.VehicleParams` (the
+    ``config`` argument is ignored; overrides are applied by the core). ``[vehicle.body]
+    preset = NAME`` selects it; every field can then be overridden or scaled there. Units
+    are SI (kg, kg m^2, m, rad/s, N s^2); cite the parameter source in the summary or docstring.
+    """
+
+
+@hookspec
 def landing_register_commands(register: Register) -> None:
     """Add commands to the ``landing`` CLI.
 
     Call ``register(command)`` with a ``click.Command`` (its name is the sub-command's name,
     e.g. ``sitl``). Called once per registry build; a name that a core command or another
     plugin already uses is an error. Import heavy dependencies inside the command's callback.
+    """
+
+
+# --------------------------------------------------------------------- flight controllers
+
+
+@hookspec
+def landing_register_flight_controllers(register: Register) -> None:
+    """Register flight controllers: set-points + vehicle state -> rotor forces, physics rate.
+
+    Factory context: ``n_envs`` (int >= 1), ``vehicle`` (:class:`landing.VehicleParams`, what
+    the flight controller believes it flies), ``timestep_s`` (physics step, s),
+    ``gravity_m_s2`` (magnitude), ``seed`` (int), ``true_vehicle`` (the body the physics flies
+    when it differs from ``vehicle``: the rotor model uses it), ``workdir`` (a :class:`pathlib.Path` the
+    component may keep files in, e.g. firmware settings, or None: choose a temporary folder).
+    Returns a :class:`landing.FlightController`. The core's v_z and yaw PIDs stay above it;
+    each physics step it gets the command (roll_ref, pitch_ref in rad, yaw_rate_cmd in rad/s,
+    thrust_cmd in N), the vehicle state and the air-relative velocity, and returns the
+    :class:`landing.BodyWrench`, computed through the core's rotor model
+    (:class:`landing.flight.RotorModel`) so that the rotor physics is the same for every one.
+    Check a new one with :func:`landing.testing.check_flight_controller`.
     """
 
 
@@ -119,4 +152,6 @@ KINDS: dict[str, str] = {
     "agent": "landing_register_agents",
     "controller": "landing_register_controllers",
     "vehicle_io": "landing_register_vehicle_ios",
+    "vehicle": "landing_register_vehicles",
+    "flight_controller": "landing_register_flight_controllers",
 }
