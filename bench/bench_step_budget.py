@@ -35,10 +35,12 @@ def _bare_engine(step1, step2, m, d, n):
         step2(m, d)
 
 
-def per_call_us(fn, reps: int) -> float:
+def per_call_us(fn, reps: int, setup=None) -> float:
     fn()
     out = []
     for _ in range(5):
+        if setup is not None:
+            setup()
         c0 = time.process_time()
         for _ in range(reps):
             fn()
@@ -79,13 +81,24 @@ def budget(reg, case, n: int, reps: int) -> list[tuple[str, float, float]]:
     rows = []
     gen, fus = vehicle(reg, case, n, True), vehicle(reg, case, n, False)
     sp = Setpoints.hold(n, 0.0)
+    # the whole, as it runs (first, on fresh vehicles)
+    whole_gen = per_call_us(lambda: gen.advance(sp), max(reps // 20, 20)) / steps_per_interval
+    whole_fus = per_call_us(lambda: fus.advance(sp), max(reps // 20, 20)) / steps_per_interval
+    # the engine on the same model, hovering: each repeat restarts from the hover start
     sim = fus.sim
     m, d, mj = sim.mj_model, sim.mj_data, sim._mj
-    # the engine
-    rows.append(("engine: mj_step from Python", per_call_us(lambda: mj.mj_step(m, d), reps),
-                 per_call_us(lambda: mj.mj_step(m, d), reps)))
+    hover = gen.fc.physics_step(gen.sim.vehicle_state())  # a hover wrench, held by MuJoCo's xfrc_applied
+    start = fus.vehicle_state().copy()
+
+    def restart() -> None:
+        sim.reset(np.ones(n, bool), start, fus.platform_state())
+        sim.step(hover, fus.platform_state())
+
+    engine_py = per_call_us(lambda: mj.mj_step(m, d), min(reps, 1000), restart)
     c = sim.compiled_step()
-    in_kernel = per_call_us(lambda: _bare_engine(c.step1, c.step2, c.model, c.data, 100), max(reps // 100, 20)) / 100
+    in_kernel = per_call_us(lambda: _bare_engine(c.step1, c.step2, c.model, c.data, 100),
+                            max(min(reps, 1000) // 100, 5), restart) / 100
+    rows.append(("engine: mj_step from Python", engine_py, engine_py))
     rows.append(("engine: mj_step1 + mj_step2 from compiled code", 0.0, in_kernel))
     # generic loop parts, per physics step
     state = gen.sim.vehicle_state()
@@ -94,8 +107,8 @@ def budget(reg, case, n: int, reps: int) -> list[tuple[str, float, float]]:
     step_us = per_call_us(lambda: gen.sim.step(wrench, ps), reps)
     read_us = per_call_us(lambda: gen.sim.vehicle_state(), reps)
     fc_us = per_call_us(lambda: gen.fc.physics_step(state), reps)
-    fc = gen.fc
-    args = (state.quaternion_wxyz, state.angular_velocity_rad_s, state.velocity_m_s, fc.cmd, fc.rotor_speed,
+    fc = gen.fc.controller
+    args = (state.quaternion_wxyz, state.angular_velocity_rad_s, state.velocity_m_s, gen.fc.cmd, fc.rotor_speed,
             fc._speed_cmd, True, fc._params, fc._gains, fc._acc_to_speed2, fc._directions, fc._rotor_pos, fc._out)
     kernel_us = per_call_us(lambda: _attitude_motor_kernel(*args), reps)
     t = gen.t_local.copy()
@@ -115,14 +128,11 @@ def budget(reg, case, n: int, reps: int) -> list[tuple[str, float, float]]:
     rows += [("per interval: platform motion (/steps)", motion_us, motion_us),
              ("per interval: set-points (/steps)", setp_us, setp_us),
              ("per interval: fused kernel dispatch (/steps)", 0.0, run0_us)]
-    # the whole, as it runs
-    whole_gen = per_call_us(lambda: gen.advance(sp), max(reps // 20, 20)) / steps_per_interval
-    whole_fus = per_call_us(lambda: fus.advance(sp), max(reps // 20, 20)) / steps_per_interval
     rows.append(("WHOLE: advance() per physics step", whole_gen, whole_fus))
     # inside the fused kernel: whole minus engine and the measured Python parts
     inside = whole_fus - in_kernel - motion_us - setp_us - run0_us
     rows.insert(-1, ("rest: compiled control + sensing, _run's Python (whole - parts)", 0.0, inside))
-    rest_gen = whole_gen - sum(r[1] for r in rows[1:-1])
+    rest_gen = whole_gen - sum(r[1] for r in rows[2:-1])
     rows.insert(-1, ("rest: generic _run loop's own Python (whole - parts)", rest_gen, 0.0))
     gen.sim.close()
     fus.sim.close()

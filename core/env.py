@@ -332,7 +332,7 @@ class SimulatedVehicle:
         ps = PlatformState(pos_k[0], vel_k[0], acc_k[0])
         state = self._state
         phase = self._global_steps % k_sense
-        if self._fused is not None and self._fused.sim is sim:  # one compiled call (landing.fastpath)
+        if self._fused is not None and self._fused.applies():  # one compiled call (landing.fastpath)
             self._fused.run(n_phys, phase, pos_k, vel_k, times)
             self._global_steps += n_phys
             self.t_local += n_phys * self.dt

@@ -117,10 +117,12 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                      contacts_ready, qpos, qvel, plat_q, plat_qd, wrench, offsets, contact_now,
                      plat_pos_k, plat_vel_k, times,
                      fc_i, fc_f, cmd, rotor_speed, speed_cmd, params, gains, acc_to_speed2, directions, rotor_pos,
-                     fc_out, sp, vz_state, vz_gains, yaw_state, yaw_gains, pid_out,
+                     fc_out, sp, vz_state, vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper,
+                     yaw_state, yaw_kp, yaw_ki, yaw_kd, yaw_windup, yaw_lower, yaw_upper, pid_out,
                      veh_pos, rel_p, rel_v, rel_yaw, lt_p, lt_v, lt_a, lt_yaw, lt_t, obs_t, all_valid, prev_v,
                      prev_t, accel, zero_next, samples_taken,
-                     td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f, box_half, rotor_r):
+                     td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f, box_half,
+                     td_rotor_pos, rotor_r):
     """Physics steps ``k_start .. n_phys - 1`` of one interval with their sensing ticks.
 
     Returns the step index k at which Python must take over the sensing tick (a tick with
@@ -170,13 +172,12 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
             # v_z and yaw PIDs, then the direct overrides
             for i in range(n):
                 obs_t[i] = sp[i, 0] - (-rel_v[i, 2])
-            _pid_kernel(vz_state, obs_t, fc_f[0], vz_gains[0], vz_gains[1], vz_gains[2], vz_gains[3], vz_gains[4],
-                        vz_gains[5], pid_out)
+            _pid_kernel(vz_state, obs_t, fc_f[0], vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper, pid_out)
             for i in range(n):
                 cmd[i, 3] = pid_out[i]
                 obs_t[i] = sp[i, 1] - rel_yaw[i]
-            _pid_kernel(yaw_state, obs_t, fc_f[0], yaw_gains[0], yaw_gains[1], yaw_gains[2], yaw_gains[3],
-                        yaw_gains[4], yaw_gains[5], pid_out)
+            _pid_kernel(yaw_state, obs_t, fc_f[0], yaw_kp, yaw_ki, yaw_kd, yaw_windup, yaw_lower, yaw_upper,
+                        pid_out)
             for i in range(n):
                 cmd[i, 2] = pid_out[i]
                 if np.isfinite(sp[i, 2]):
@@ -191,7 +192,7 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                 if low and not td_happened[i]:
                     if touchdown_row(veh_pos[i, 0], veh_pos[i, 1], veh_pos[i, 2], qpos[i, 3], qpos[i, 4],
                                      qpos[i, 5], qpos[i, 6], pp[i], td_f[0], td_f[1], td_f[2], box_half,
-                                     rotor_pos, rotor_r, R):
+                                     td_rotor_pos, rotor_r, R):
                         td_happened[i] = True
                         td_time[i] = times[k, i]
                         for j in range(3):
@@ -220,7 +221,8 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
 
 class FusedLoop:
     """The fused loop bound to one :class:`landing.env.SimulatedVehicle` (built by it when its
-    simulator offers ``compiled_step`` and it flies the core's flight controller)."""
+    simulator offers ``compiled_step``; used while it flies the in-tree ``rotors`` flight
+    controller without disturbances, see :meth:`applies`)."""
 
     def __init__(self, veh: Any, compiled: CompiledStep) -> None:
         self.veh, self.c, self.sim = veh, compiled, veh.sim
@@ -232,11 +234,18 @@ class FusedLoop:
         self._sp = np.zeros((n, 4))
         self._pid_out = np.zeros(n)
         self._fc_i = np.zeros(3, dtype=np.int64)
-        g = veh.config.flight
-        self._vz_gains = np.array([g.v_z.kp, g.v_z.ki, g.v_z.kd, g.v_z.windup, g.v_z.lower, g.v_z.upper])
-        self._yaw_gains = np.array([g.yaw.kp, g.yaw.ki, g.yaw.kd, g.yaw.windup, g.yaw.lower, g.yaw.upper])
+        self._fc_f = np.array([1.0 / veh.config.sensing_rate_hz, veh.observer._cutoff])
         self._td_f = np.array([veh.platform.size_xy_m / 2, veh.platform.top_height_m,
                                veh.config.touchdown_tolerance_m, veh._reach_m])
+        self._rotor_r = float(veh.true_vehicle.rotor_radius_m)
+
+    def applies(self) -> bool:
+        """The kernel covers this configuration: the same simulator, the RotorS emulation as
+        the flight controller, no disturbance in the wrench (those take the generic loop)."""
+        from .flight import RotorsEmulation
+
+        veh = self.veh
+        return veh.sim is self.sim and type(veh.fc.controller) is RotorsEmulation and not veh.disturbed
 
     def compiled_sensing(self) -> bool:
         """Sensing runs in the kernel when the observer takes its no-noise/drop/delay path."""
@@ -247,14 +256,15 @@ class FusedLoop:
         """``n_phys`` physics steps from sensing phase ``phase``; the platform rows and episode
         times of every step are given ((n_phys + 1, N, ...) arrays)."""
         veh, c = self.veh, self.c
-        fc, obs, td, sp = veh.fc, veh.observer, veh.touchdown, veh.setpoints
+        stack, obs, td, sp = veh.fc, veh.observer, veh.touchdown, veh.setpoints
+        fc = stack.controller
         spa = self._sp
         spa[:, 0] = sp.v_z_m_s
         spa[:, 1] = sp.yaw_rel_rad
         spa[:, 2] = np.nan if sp.thrust_n is None else sp.thrust_n
         spa[:, 3] = np.nan if sp.yaw_rate_rad_s is None else sp.yaw_rate_rad_s
         self._fc_i[:] = fc._step_count, fc.config.attitude_decimation, 0
-        fc_f = np.array([1.0 / veh.config.sensing_rate_hz, obs._cutoff])
+        vz, yw = stack.v_z_pid.gains, stack.yaw_pid.gains
         sense_here = self.compiled_sensing()
         lt = obs.latest
         pos, rel_p, rel_v = self._buf
@@ -265,14 +275,15 @@ class FusedLoop:
                 c.step1, c.step2, c.model, c.data, k, n_phys, (phase + k) % k_sense, k_sense, skip, sense_here,
                 ready, c.qpos_vehicle, c.qvel_vehicle, c.platform_position_m, c.platform_velocity_m_s,
                 c.wrench_world, c.offsets_m, self._contact_now, pos_k, vel_k, times,
-                self._fc_i, fc_f, fc.cmd, fc.rotor_speed, fc._speed_cmd, fc._params, fc._gains,
-                fc._acc_to_speed2, fc._directions, fc._rotor_pos, fc._out, spa, fc.v_z_pid.state,
-                self._vz_gains, fc.yaw_pid.state, self._yaw_gains, self._pid_out,
+                self._fc_i, self._fc_f, stack.cmd, fc.rotor_speed, fc._speed_cmd, fc._params, fc._gains,
+                fc._acc_to_speed2, fc._directions, fc._rotor_pos, fc._out, spa, stack.v_z_pid.state,
+                vz.kp, vz.ki, vz.kd, vz.windup, vz.lower, vz.upper, stack.yaw_pid.state,
+                yw.kp, yw.ki, yw.kd, yw.windup, yw.lower, yw.upper, self._pid_out,
                 pos, rel_p, rel_v, self._yaw, lt.position_m, lt.velocity_m_s, lt.acceleration_m_s2, lt.yaw_rad,
                 lt.time_s, self._obs_t, obs._all_valid, obs._prev_v, obs._prev_t, obs._accel, obs._zero_next,
                 obs.samples_taken, td.happened, td.time_s, td.vehicle_position_m, td.platform_position_m,
-                td.relative_velocity_m_s, td.engine_contact, self._td_f, veh._box_half,
-                float(veh.vehicle.rotor_radius_m))
+                td.relative_velocity_m_s, td.engine_contact, self._td_f, veh._box_half, veh._rotor_pos,
+                self._rotor_r)
             if k_stop >= n_phys:
                 break
             if k_stop < 0:  # the engine's contacts for this tick, then the tick in the kernel

@@ -44,7 +44,7 @@ class _Generic:
         return getattr(self.inner, name)
 
 
-def _fly(registry, config, generic: bool, poison_at: int | None = None) -> dict[str, np.ndarray]:
+def _fly(registry, config, generic: bool, poison_at: int | None = None, rotors=None) -> dict[str, np.ndarray]:
     import landing
     from landing.case import get_case
     from landing.env import SimulatedVehicle
@@ -57,8 +57,13 @@ def _fly(registry, config, generic: bool, poison_at: int | None = None) -> dict[
     if generic:
         sim = _Generic(sim)
     motion = registry.build("platform_motion", "rpm", None, n_envs=2, case=case, rng=np.random.default_rng(1))
+    fc = None
+    if rotors is not None:
+        from landing.flight import RotorsEmulation
+
+        fc = RotorsEmulation(landing.HUMMINGBIRD, 2, config.timestep_s, rotors, config.gravity_m_s2)
     veh = SimulatedVehicle(sim, motion, vehicle=landing.HUMMINGBIRD, platform=geometry, agent_rate_hz=case.f_ag_hz,
-                           config=config, seed=2)
+                           config=config, seed=2, flight_controller=fc)
     assert (veh._fused is None) == generic
     sp = Setpoints.hold(2, -0.3)
     veh.reset(np.ones(2, bool), np.array([[0.2, 0.0, 1.0], [-0.3, 0.2, 1.4]]), 0.0, sp)
@@ -85,19 +90,41 @@ def test_fused_loop_equals_generic_loop(variant: str, tmp_path, monkeypatch) -> 
     decimated attitude controller give the generic loop's numbers exactly."""
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its instability warnings to MUJOCO_LOG.TXT here
     from landing.env import VehicleConfig
-    from landing.flight import FlightControllerConfig
+    from landing.flight import RotorsConfig
     from landing.observer import ObserverConfig
 
-    config, poison = VehicleConfig(), None
+    config, poison, rotors = VehicleConfig(), None, None
     if variant == "noisy-delayed-observer":
         config = VehicleConfig(observer=ObserverConfig(noise_position_m=0.1, noise_velocity_m_s=0.25,
                                                        delay_samples=2, drop_probability=0.3))
     elif variant == "attitude-decimation":
-        config = VehicleConfig(flight=FlightControllerConfig(attitude_decimation=3))
+        rotors = RotorsConfig(attitude_decimation=3)
     else:
         poison = 12
     reg = build_registry()
-    fused, generic = _fly(reg, config, False, poison), _fly(reg, config, True, poison)
+    fused, generic = _fly(reg, config, False, poison, rotors), _fly(reg, config, True, poison, rotors)
     np.testing.assert_array_equal(fused, generic)
     if variant == "divergence":
         assert fused[-1, -6] == 1.0  # env 0 diverged and was parked, in both loops
+
+
+def test_disturbances_take_the_generic_loop() -> None:
+    """A wrench disturbance is not in the kernel: the vehicle flies the generic loop while it is on."""
+    import landing
+    from landing.case import get_case
+    from landing.env import SimulatedVehicle
+    from landing.types import PlatformGeometry
+
+    case = get_case("simulation-rpm1.6")
+    geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
+    reg = build_registry()
+    sim = reg.build("simulator", "mujoco", None, n_envs=2, vehicle=landing.HUMMINGBIRD, platform=geometry,
+                    timestep_s=0.002, gravity_m_s2=9.8, seed=0)
+    motion = reg.build("platform_motion", "rpm", None, n_envs=2, case=case)
+    veh = SimulatedVehicle(sim, motion, vehicle=landing.HUMMINGBIRD, platform=geometry, agent_rate_hz=case.f_ag_hz)
+    assert veh._fused.applies()
+    veh.set_disturbance(np.array([True, False]), force_world_n=np.array([0.5, 0.0, 0.0]))
+    assert not veh._fused.applies()
+    veh.set_disturbance(np.array([True, False]), force_world_n=np.zeros(3))
+    assert veh._fused.applies()
+    sim.close()
