@@ -123,8 +123,8 @@ def budget(reg, case, n: int, reps: int) -> list[tuple[str, float, float]]:
     motion_us = per_call_us(lambda: gen.motion.state(times), reps // 5) / steps_per_interval
     setp_us = per_call_us(lambda: gen.set_setpoints(sp), reps // 5) / steps_per_interval
     plat = fus.motion.state(times)
-    run0_us = per_call_us(lambda: fus._fused.run(0, 0, plat.position_m, plat.velocity_m_s, times),
-                          reps // 5) / steps_per_interval
+    args0 = (0, 0, plat.position_m, plat.velocity_m_s, plat.acceleration_m_s2, times)
+    run0_us = per_call_us(lambda: fus._fused.run(*args0), reps // 5) / steps_per_interval
     rows += [("per interval: platform motion (/steps)", motion_us, motion_us),
              ("per interval: set-points (/steps)", setp_us, setp_us),
              ("per interval: fused kernel dispatch (/steps)", 0.0, run0_us)]

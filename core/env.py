@@ -200,11 +200,18 @@ class SimulatedVehicle:
         self._mean_rotor_m = self._rotor_pos.mean(axis=0)
         self._update_disturbed()
         self._state = simulator.vehicle_state()
-        self._fused = None
-        if "compiled_step" in getattr(simulator, "features", ()) and callable(getattr(simulator, "compiled_step", None)):
+        self._fused = None  # the one-call-per-interval loop (landing.fastpath) where the simulator has it
+        compiled = getattr(simulator, "compiled_step", None)
+        if "compiled_step" in getattr(simulator, "features", ()) and callable(compiled):
             from .fastpath import FusedLoop
 
-            self._fused = FusedLoop(self, simulator.compiled_step())
+            self._fused = FusedLoop(self, compiled())
+        obs_cfg = config.observer
+        self._fast_sense = None
+        if not (obs_cfg.noisy or obs_cfg.drop_probability > 0 or obs_cfg.delay_samples > 0):
+            from .fastpath import CompiledSensing
+
+            self._fast_sense = CompiledSensing(self)  # the generic loop's tick in one compiled call
 
     def _update_disturbed(self) -> None:
         # the undisturbed loop stays exactly today's (no air-velocity or wrench work per step)
@@ -333,7 +340,7 @@ class SimulatedVehicle:
         state = self._state
         phase = self._global_steps % k_sense
         if self._fused is not None and self._fused.applies():  # one compiled call (landing.fastpath)
-            self._fused.run(n_phys, phase, pos_k, vel_k, times)
+            self._fused.run(n_phys, phase, pos_k, vel_k, acc_k, times)
             self._global_steps += n_phys
             self.t_local += n_phys * self.dt
             self._state = sim.vehicle_state()
@@ -375,6 +382,8 @@ class SimulatedVehicle:
 
     def _sense(self, state: VehicleState, plat: PlatformState, t_local: np.ndarray) -> None:
         """A sensing tick: observer sample, v_z and yaw PIDs, touchdown test, divergence."""
+        if self._fast_sense is not None and self._fast_sense(state, plat, t_local):
+            return
         p, v, yaw = relative_state(state, plat)
         if not (np.isfinite(p.sum()) and np.isfinite(v.sum())):
             finite = np.isfinite(state.position_m).all(axis=1) & np.isfinite(state.velocity_m_s).all(axis=1)

@@ -78,7 +78,8 @@ class CompiledStep:
 
 
 @numba.njit(cache=True)
-def touchdown_row(px0, py0, pz0, w, x, y, z, plat_pos, half_edge, top_z, tol, box_half, rotor_pos, rotor_r, R):
+def touchdown_row(px0, py0, pz0, w, x, y, z, plat_pos, half_edge, top_z, tol, box_half, rotor_pos, rotor_r,
+                  R):
     """True if a point of one vehicle's collision geometry (the 8 box corners, the lowest rim
     point of each rotor disc) lies over the platform square at or below its top (+ tol).
     ``plat_pos`` is the platform row (3,), ``R`` a (3, 3) scratch matrix."""
@@ -113,10 +114,92 @@ def touchdown_row(px0, py0, pz0, w, x, y, z, plat_pos, half_edge, top_z, tol, bo
 
 
 @numba.njit(cache=True)
+def _tick(t_row, veh_pos, quat, pp, rel_p, rel_v, rel_yaw, contact_now, contacts_all, lt_p, lt_v, lt_a, lt_yaw,
+          lt_t, obs_t, all_valid, prev_v, prev_t, accel, zero_next, samples_taken, fc_i, fc_f, sp, cmd, vz_state,
+          vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper, yaw_state, yaw_kp, yaw_ki, yaw_kd, yaw_windup,
+          yaw_lower, yaw_upper, pid_out, td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f,
+          box_half, td_rotor_pos, rotor_r, R):
+    """A sensing tick after the relative state (finite) is in rel_p, rel_v, rel_yaw: observer
+    sample (no noise, drops or delay), v_z and yaw PIDs, direct overrides, engine contacts
+    (``contact_now``: every row valid if ``contacts_all``, else the low rows), touchdown test."""
+    n = veh_pos.shape[0]
+    # observer (no noise, drops or delay): the filter writes straight into `latest`
+    for i in range(n):
+        obs_t[i] = t_row[i]
+        for j in range(3):
+            lt_p[i, j] = rel_p[i, j]
+            lt_v[i, j] = rel_v[i, j]
+    _filter_kernel(lt_v, all_valid, obs_t, prev_v, prev_t, accel, zero_next, fc_f[1])
+    for i in range(n):
+        for j in range(3):
+            lt_a[i, j] = accel[i, j]
+        lt_yaw[i] = rel_yaw[i]
+        lt_t[i] = obs_t[i]
+        samples_taken[i] += 1
+    fc_i[2] = 1  # the newest tick's relative state is in rel_p, rel_v, rel_yaw
+    # v_z and yaw PIDs, then the direct overrides
+    for i in range(n):
+        obs_t[i] = sp[i, 0] - (-rel_v[i, 2])
+    _pid_kernel(vz_state, obs_t, fc_f[0], vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper, pid_out)
+    for i in range(n):
+        cmd[i, 3] = pid_out[i]
+        obs_t[i] = sp[i, 1] - rel_yaw[i]
+    _pid_kernel(yaw_state, obs_t, fc_f[0], yaw_kp, yaw_ki, yaw_kd, yaw_windup, yaw_lower, yaw_upper,
+                pid_out)
+    for i in range(n):
+        cmd[i, 2] = pid_out[i]
+        if np.isfinite(sp[i, 2]):
+            cmd[i, 3] = sp[i, 2]
+        if np.isfinite(sp[i, 3]):
+            cmd[i, 2] = sp[i, 3]
+    # touchdown test (engine contact, then the geometric test behind the cheap pre-filter)
+    for i in range(n):
+        low = veh_pos[i, 2] - td_f[3] <= pp[i, 2] + td_f[1] + td_f[2]
+        if contact_now[i] and (contacts_all or low):
+            td_contact[i] = True
+        if low and not td_happened[i]:
+            if touchdown_row(veh_pos[i, 0], veh_pos[i, 1], veh_pos[i, 2], quat[i, 0], quat[i, 1],
+                             quat[i, 2], quat[i, 3], pp[i], td_f[0], td_f[1], td_f[2], box_half,
+                             td_rotor_pos, rotor_r, R):
+                td_happened[i] = True
+                td_time[i] = t_row[i]
+                for j in range(3):
+                    td_veh_pos[i, j] = veh_pos[i, j]
+                    td_plat_pos[i, j] = pp[i, j]
+                    td_rel_v[i, j] = rel_v[i, j]
+
+
+
+
+@numba.njit(cache=True)
+def _sense_kernel(t_row, veh_pos, quat, vel, pp, pv, rel_p, rel_v, rel_yaw, contact_now, lt_p, lt_v, lt_a, lt_yaw,
+                  lt_t, obs_t, all_valid, prev_v, prev_t, accel, zero_next, samples_taken, fc_i, fc_f, sp, cmd,
+                  vz_state, vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper, yaw_state, yaw_kp, yaw_ki, yaw_kd,
+                  yaw_windup, yaw_lower, yaw_upper, pid_out, td_happened, td_time, td_veh_pos, td_plat_pos,
+                  td_rel_v, td_contact, td_f, box_half, td_rotor_pos, rotor_r):
+    """The generic loop's sensing tick in one call; False (nothing changed) if the relative
+    state is not finite (the caller's divergence handling takes the tick)."""
+    _relative_kernel(veh_pos, quat, vel, pp, pv, rel_p, rel_v, rel_yaw)
+    s = 0.0
+    for i in range(veh_pos.shape[0]):
+        s += rel_p[i, 0] + rel_p[i, 1] + rel_p[i, 2] + rel_v[i, 0] + rel_v[i, 1] + rel_v[i, 2]
+    if not np.isfinite(s):
+        return False
+    R = np.empty((3, 3))
+    _tick(t_row, veh_pos, quat, pp, rel_p, rel_v, rel_yaw, contact_now, True, lt_p, lt_v, lt_a, lt_yaw, lt_t, obs_t,
+          all_valid, prev_v, prev_t, accel, zero_next, samples_taken, fc_i, fc_f, sp, cmd, vz_state, vz_kp, vz_ki,
+          vz_kd, vz_windup, vz_lower, vz_upper, yaw_state, yaw_kp, yaw_ki, yaw_kd, yaw_windup, yaw_lower, yaw_upper,
+          pid_out, td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f, box_half,
+          td_rotor_pos, rotor_r, R)
+    return True
+
+
+@numba.njit(cache=True)
 def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, skip_first_sense, sense_here,
                      contacts_ready, qpos, qvel, plat_q, plat_qd, wrench, offsets, contact_now,
                      plat_pos_k, plat_vel_k, times,
-                     fc_i, fc_f, cmd, rotor_speed, speed_cmd, params, gains, acc_to_speed2, directions, rotor_pos,
+                     fc_i, fc_f, cmd, rotor_speed, speed_cmd, params, gains, acc_to_speed2, directions,
+                     rotor_pos,
                      fc_out, sp, vz_state, vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper,
                      yaw_state, yaw_kp, yaw_ki, yaw_kd, yaw_windup, yaw_lower, yaw_upper, pid_out,
                      veh_pos, rel_p, rel_v, rel_yaw, lt_p, lt_v, lt_a, lt_yaw, lt_t, obs_t, all_valid, prev_v,
@@ -155,50 +238,11 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                     low = veh_pos[i, 2] - td_f[3] <= pp[i, 2] + td_f[1] + td_f[2]
                     if low and not td_contact[i]:
                         return -(k + 1)
-            # observer (no noise, drops or delay): the filter writes straight into `latest`
-            for i in range(n):
-                obs_t[i] = times[k, i]
-                for j in range(3):
-                    lt_p[i, j] = rel_p[i, j]
-                    lt_v[i, j] = rel_v[i, j]
-            _filter_kernel(lt_v, all_valid, obs_t, prev_v, prev_t, accel, zero_next, fc_f[1])
-            for i in range(n):
-                for j in range(3):
-                    lt_a[i, j] = accel[i, j]
-                lt_yaw[i] = rel_yaw[i]
-                lt_t[i] = obs_t[i]
-                samples_taken[i] += 1
-            fc_i[2] = 1  # the newest tick's relative state is in rel_p, rel_v, rel_yaw
-            # v_z and yaw PIDs, then the direct overrides
-            for i in range(n):
-                obs_t[i] = sp[i, 0] - (-rel_v[i, 2])
-            _pid_kernel(vz_state, obs_t, fc_f[0], vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper, pid_out)
-            for i in range(n):
-                cmd[i, 3] = pid_out[i]
-                obs_t[i] = sp[i, 1] - rel_yaw[i]
-            _pid_kernel(yaw_state, obs_t, fc_f[0], yaw_kp, yaw_ki, yaw_kd, yaw_windup, yaw_lower, yaw_upper,
-                        pid_out)
-            for i in range(n):
-                cmd[i, 2] = pid_out[i]
-                if np.isfinite(sp[i, 2]):
-                    cmd[i, 3] = sp[i, 2]
-                if np.isfinite(sp[i, 3]):
-                    cmd[i, 2] = sp[i, 3]
-            # touchdown test (engine contact, then the geometric test behind the cheap pre-filter)
-            for i in range(n):
-                low = veh_pos[i, 2] - td_f[3] <= pp[i, 2] + td_f[1] + td_f[2]
-                if low and contact_now[i]:  # a vehicle above its low reach cannot touch the platform
-                    td_contact[i] = True
-                if low and not td_happened[i]:
-                    if touchdown_row(veh_pos[i, 0], veh_pos[i, 1], veh_pos[i, 2], qpos[i, 3], qpos[i, 4],
-                                     qpos[i, 5], qpos[i, 6], pp[i], td_f[0], td_f[1], td_f[2], box_half,
-                                     td_rotor_pos, rotor_r, R):
-                        td_happened[i] = True
-                        td_time[i] = times[k, i]
-                        for j in range(3):
-                            td_veh_pos[i, j] = veh_pos[i, j]
-                            td_plat_pos[i, j] = pp[i, j]
-                            td_rel_v[i, j] = rel_v[i, j]
+            _tick(times[k], veh_pos, qpos[:, 3:7], pp, rel_p, rel_v, rel_yaw, contact_now, False, lt_p, lt_v, lt_a,
+                  lt_yaw, lt_t, obs_t, all_valid, prev_v, prev_t, accel, zero_next, samples_taken, fc_i, fc_f, sp,
+                  cmd, vz_state, vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper, yaw_state, yaw_kp, yaw_ki,
+                  yaw_kd, yaw_windup, yaw_lower, yaw_upper, pid_out, td_happened, td_time, td_veh_pos,
+                  td_plat_pos, td_rel_v, td_contact, td_f, box_half, td_rotor_pos, rotor_r, R)
         phase += 1
         if phase == k_sense:
             phase = 0
@@ -252,7 +296,8 @@ class FusedLoop:
         cfg = self.veh.observer.config
         return not (cfg.noisy or cfg.drop_probability > 0 or cfg.delay_samples > 0)
 
-    def run(self, n_phys: int, phase: int, pos_k: np.ndarray, vel_k: np.ndarray, times: np.ndarray) -> None:
+    def run(self, n_phys: int, phase: int, pos_k: np.ndarray, vel_k: np.ndarray, acc_k: np.ndarray,
+            times: np.ndarray) -> None:
         """``n_phys`` physics steps from sensing phase ``phase``; the platform rows and episode
         times of every step are given ((n_phys + 1, N, ...) arrays)."""
         veh, c = self.veh, self.c
@@ -272,18 +317,18 @@ class FusedLoop:
         ps = None
         while True:
             k_stop = _interval_kernel(
-                c.step1, c.step2, c.model, c.data, k, n_phys, (phase + k) % k_sense, k_sense, skip, sense_here,
-                ready, c.qpos_vehicle, c.qvel_vehicle, c.platform_position_m, c.platform_velocity_m_s,
-                c.wrench_world, c.offsets_m, self._contact_now, pos_k, vel_k, times,
+                c.step1, c.step2, c.model, c.data, k, n_phys, (phase + k) % k_sense, k_sense, skip,
+                sense_here, ready, c.qpos_vehicle, c.qvel_vehicle, c.platform_position_m,
+                c.platform_velocity_m_s, c.wrench_world, c.offsets_m, self._contact_now, pos_k, vel_k, times,
                 self._fc_i, self._fc_f, stack.cmd, fc.rotor_speed, fc._speed_cmd, fc._params, fc._gains,
                 fc._acc_to_speed2, fc._directions, fc._rotor_pos, fc._out, spa, stack.v_z_pid.state,
                 vz.kp, vz.ki, vz.kd, vz.windup, vz.lower, vz.upper, stack.yaw_pid.state,
                 yw.kp, yw.ki, yw.kd, yw.windup, yw.lower, yw.upper, self._pid_out,
-                pos, rel_p, rel_v, self._yaw, lt.position_m, lt.velocity_m_s, lt.acceleration_m_s2, lt.yaw_rad,
-                lt.time_s, self._obs_t, obs._all_valid, obs._prev_v, obs._prev_t, obs._accel, obs._zero_next,
-                obs.samples_taken, td.happened, td.time_s, td.vehicle_position_m, td.platform_position_m,
-                td.relative_velocity_m_s, td.engine_contact, self._td_f, veh._box_half, veh._rotor_pos,
-                self._rotor_r)
+                pos, rel_p, rel_v, self._yaw, lt.position_m, lt.velocity_m_s, lt.acceleration_m_s2,
+                lt.yaw_rad, lt.time_s, self._obs_t, obs._all_valid, obs._prev_v, obs._prev_t, obs._accel,
+                obs._zero_next, obs.samples_taken, td.happened, td.time_s, td.vehicle_position_m,
+                td.platform_position_m, td.relative_velocity_m_s, td.engine_contact, self._td_f,
+                veh._box_half, veh._rotor_pos, self._rotor_r)
             if k_stop >= n_phys:
                 break
             if k_stop < 0:  # the engine's contacts for this tick, then the tick in the kernel
@@ -294,11 +339,55 @@ class FusedLoop:
             # generic code, on the engine's current state, then on with the physics
             if ps is None:
                 from .types import PlatformState
-                ps = PlatformState(pos_k[0], vel_k[0], pos_k[0])
-            ps.position_m, ps.velocity_m_s = pos_k[k_stop], vel_k[k_stop]
+
+                ps = PlatformState(pos_k[0], vel_k[0], acc_k[0])
+            ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k_stop], vel_k[k_stop], acc_k[k_stop]
             veh._sense(veh.sim.vehicle_state(), ps, times[k_stop])
             self._fc_i[2] = 0
             k, skip, ready = k_stop, True, False
         fc._step_count = int(self._fc_i[0])
         if self._fc_i[2]:
             veh.clean_rel = (rel_p.copy(), rel_v.copy(), self._yaw.copy())
+
+
+class CompiledSensing:
+    """The generic loop's sensing tick as one compiled call (any simulator, any flight
+    controller): used by :meth:`landing.env.SimulatedVehicle._sense` while the observer takes
+    its no-noise/drop/delay path; a non-finite state falls back to the Python tick."""
+
+    def __init__(self, veh: Any) -> None:
+        self.veh = veh
+        n = veh.n
+        self._rel = (np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
+        self._obs_t, self._pid_out, self._sp = np.zeros(n), np.zeros(n), np.zeros((n, 4))
+        self._fc_i = np.zeros(3, dtype=np.int64)
+        self._fc_f = np.array([1.0 / veh.config.sensing_rate_hz, veh.observer._cutoff])
+        self._td_f = np.array([veh.platform.size_xy_m / 2, veh.platform.top_height_m,
+                               veh.config.touchdown_tolerance_m, veh._reach_m])
+        self._rotor_r = float(veh.true_vehicle.rotor_radius_m)
+
+    def __call__(self, state: Any, plat: Any, t_local: np.ndarray) -> bool:
+        veh = self.veh
+        stack, obs, td, sp = veh.fc, veh.observer, veh.touchdown, veh.setpoints
+        spa = self._sp
+        spa[:, 0] = sp.v_z_m_s
+        spa[:, 1] = sp.yaw_rel_rad
+        spa[:, 2] = np.nan if sp.thrust_n is None else sp.thrust_n
+        spa[:, 3] = np.nan if sp.yaw_rate_rad_s is None else sp.yaw_rate_rad_s
+        vz, yw = stack.v_z_pid.gains, stack.yaw_pid.gains
+        lt = obs.latest
+        rel_p, rel_v, rel_yaw = self._rel
+        f = np.ascontiguousarray
+        ok = _sense_kernel(
+            f(t_local, dtype=float), f(state.position_m, dtype=float), f(state.quaternion_wxyz, dtype=float),
+            f(state.velocity_m_s, dtype=float), f(plat.position_m, dtype=float), f(plat.velocity_m_s, dtype=float),
+            rel_p, rel_v, rel_yaw, np.asarray(veh.sim.contacts(), dtype=np.bool_), lt.position_m, lt.velocity_m_s,
+            lt.acceleration_m_s2, lt.yaw_rad, lt.time_s, self._obs_t, obs._all_valid, obs._prev_v, obs._prev_t,
+            obs._accel, obs._zero_next, obs.samples_taken, self._fc_i, self._fc_f, spa, stack.cmd,
+            stack.v_z_pid.state, vz.kp, vz.ki, vz.kd, vz.windup, vz.lower, vz.upper, stack.yaw_pid.state,
+            yw.kp, yw.ki, yw.kd, yw.windup, yw.lower, yw.upper, self._pid_out, td.happened, td.time_s,
+            td.vehicle_position_m, td.platform_position_m, td.relative_velocity_m_s, td.engine_contact,
+            self._td_f, veh._box_half, veh._rotor_pos, self._rotor_r)
+        if ok:
+            veh.clean_rel = (rel_p.copy(), rel_v.copy(), rel_yaw.copy())
+        return bool(ok)
