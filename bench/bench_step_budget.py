@@ -69,6 +69,8 @@ def vehicle(reg, case, n: int, generic: bool) -> SimulatedVehicle:
         sim = _Generic(sim)
     motion = reg.build("platform_motion", "rpm", n_envs=n, case=case)
     veh = SimulatedVehicle(sim, motion, vehicle=landing.HUMMINGBIRD, platform=geometry, agent_rate_hz=case.f_ag_hz)
+    if generic:
+        veh._fast_sense = None  # the Python sensing tick too: the loop exactly as at 4f08110
     sp = Setpoints.hold(n, 0.0)
     veh.reset(np.ones(n, bool), np.tile([0.0, 0.0, 3.0], (n, 1)), 0.0, sp)
     veh.advance(sp)
