@@ -8,10 +8,10 @@ own copy once, from the same source with the patches below, into a cache folder 
 (``$LANDING_CACHE_DIR`` or ``~/.cache/landing``, keyed by the patch set), never into the
 package folder:
 
-* clock: after the first state packet, ``micros()``/``millis()`` return simulated time, which
+* clock: from the first state packet on, ``micros()``/``millis()`` return simulated time, which
   only moves when the firmware is idle (nothing due): by a quantum (``LANDING_BF_QUANTUM_US``,
-  10 us) up to the newest state packet's timestamp, the deadline; ``delay()`` waits in real time
-  (boot only);
+  10 us) up to the newest state packet's timestamp (plus the boot clock at the first packet,
+  so the clock never jumps), the deadline; ``delay()`` waits in real time (boot only);
 * lockstep: at the deadline the firmware sends the motor outputs of its last PID run, once per
   state packet, and sleeps until the next state packet moves the deadline on; so the firmware
   runs its own scheduler (gyro, PID, RX, ...) at its own rates in simulated time, and the RC
@@ -96,6 +96,8 @@ PATCHES: tuple[tuple[str, str, str], ...] = (
      _SITL_HEADER + '#define PORT_PWM_RAW    (9001 + landingPortOffset())\n#define PORT_PWM        '
      '(9002 + landingPortOffset())\n#define PORT_STATE      (9003 + landingPortOffset())\n#define PORT_RC  '
      '       (9004 + landingPortOffset())\n' + _SITL_WAIT),
+    ("src/platform/SIMULATOR/sitl.c", "    //The first argument should be target IP.\n",
+     "    setvbuf(stdout, NULL, _IOLBF, 0);  // landing: a line-buffered log\n    //The first argument should be target IP.\n"),
     ("src/platform/SIMULATOR/sitl.c", "    if (realtime_now > last_realtime + 500*1e3) { // 500ms timeout",
      "    if (realtime_now > last_realtime + 500*1e3 && 0) { // landing: no 500 ms timeout, every packet counts"),
     ("src/platform/SIMULATOR/sitl.c", "    pthread_mutex_unlock(&updateLock); // can send PWM output now\n\n#if defined(SIMULATOR_GYROPID_SYNC)",
@@ -105,9 +107,14 @@ PATCHES: tuple[tuple[str, str, str], ...] = (
      "            memcpy(&rcPkt, &rc, sizeof(rc));\n"
      "        }\n"
      "    }\n"
+     "    static uint64_t landingOffsetUs = 0;\n"
+     "    if (!landingSimClock) {  // continue from the boot clock: no jump for the scheduler to recover from\n"
+     "        const uint64_t nowUs = micros64();\n"
+     "        landingOffsetUs = nowUs - (uint64_t)llround(pkt->timestamp * 1e6);\n"
+     "        landingSimTimeUs = nowUs;\n"
+     "    }\n"
      "    pthread_mutex_lock(&landingLock);\n"
-     "    landingDeadlineUs = (uint64_t)llround(pkt->timestamp * 1e6);\n"
-     "    if (!landingSimClock) landingSimTimeUs = landingDeadlineUs;\n"
+     "    landingDeadlineUs = (uint64_t)llround(pkt->timestamp * 1e6) + landingOffsetUs;\n"
      "    landingSimClock = 1;\n"
      "    landingStateCount++;\n"
      "    pthread_cond_broadcast(&landingCond);\n"

@@ -28,15 +28,19 @@ _TCP_PORTS = tuple(range(5761, 5769))
 _SPACING = 20
 
 
-def _listening(port: int) -> bool:
-    """Whether a TCP socket listens on ``port`` (read from /proc, never probed by connecting:
-    a connect-and-close breaks the SITL's next client)."""
+def _tcp_states(port: int) -> set[str]:
+    """States of the TCP sockets bound to local ``port`` (read from /proc, never probed by
+    connecting: a connect-and-close breaks the SITL's next client)."""
     want = f":{port:04X}"
     try:
         lines = Path("/proc/net/tcp").read_text().splitlines()[1:]
     except OSError:
-        return False
-    return any(parts[1].endswith(want) and parts[3] == "0A" for parts in (ln.split() for ln in lines))
+        return set()
+    return {parts[3] for parts in (ln.split() for ln in lines) if parts[1].endswith(want)}
+
+
+def _listening(port: int) -> bool:
+    return "0A" in _tcp_states(port)
 
 
 def _free(offset: int) -> bool:
@@ -48,14 +52,18 @@ def _free(offset: int) -> bool:
             return False
         finally:
             s.close()
-    return not any(_listening(p + offset) for p in _TCP_PORTS)
+    # any state counts: the firmware binds without SO_REUSEADDR, so a TIME_WAIT left by the
+    # previous instance's CLI connection makes its bind fail
+    return not any(_tcp_states(p + offset) for p in _TCP_PORTS)
 
 
 class Sitl:
     """A running SITL in ``workdir`` (its ``eeprom.bin`` lives there)."""
 
-    def __init__(self, binary: Path, workdir: Path, gyro_hz: int, lock_dir: Path, timeout_s: float = 10.0) -> None:
+    def __init__(self, binary: Path, workdir: Path, gyro_hz: int, lock_dir: Path, timeout_s: float = 10.0,
+                 quantum_us: int = 10) -> None:
         self.binary, self.workdir, self.gyro_hz, self.timeout_s = binary, workdir, gyro_hz, timeout_s
+        self.quantum_us = quantum_us
         self.workdir.mkdir(parents=True, exist_ok=True)
         self.proc: subprocess.Popen[bytes] | None = None
         self.offset = -1
@@ -89,7 +97,8 @@ class Sitl:
         self._out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
 
     def _spawn(self) -> None:
-        env = {**os.environ, "LANDING_BF_PORT_OFFSET": str(self.offset), "LANDING_BF_GYRO_HZ": str(self.gyro_hz)}
+        env = {**os.environ, "LANDING_BF_PORT_OFFSET": str(self.offset), "LANDING_BF_GYRO_HZ": str(self.gyro_hz),
+               "LANDING_BF_QUANTUM_US": str(self.quantum_us)}
         self._log = open(self.workdir / "sitl.log", "ab")
         self.proc = subprocess.Popen([str(self.binary), "127.0.0.1"], cwd=self.workdir, env=env,
                                      stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
@@ -163,12 +172,26 @@ class Sitl:
             self._log = None
 
     # ------------------------------------------------------------------ lockstep
-    def exchange(self, t_s: float, rc: Sequence[int], state: Sequence[float]) -> tuple[float, float, float, float]:
-        """Send the RC packet and the state packet for time ``t_s``; return the motor outputs the
-        firmware computed at that time (it answers once it has run every task due)."""
-        assert self._out is not None and self._motor_sock is not None
+    def drain(self) -> None:
+        """Drop motor packets the firmware sent on its own before the lockstep began."""
+        assert self._motor_sock is not None
+        self._motor_sock.setblocking(False)
+        try:
+            while True:
+                self._motor_sock.recv(64)
+        except BlockingIOError:
+            pass
+        self._motor_sock.settimeout(self.timeout_s)
+
+    def send(self, t_s: float, rc: Sequence[int], state: Sequence[float]) -> None:
+        """The RC packet, then the state packet; ``t_s`` is the firmware's deadline (end of the step)."""
+        assert self._out is not None
         self._out.sendto(RC.pack(t_s, *rc), ("127.0.0.1", 9004 + self.offset))
         self._out.sendto(STATE.pack(t_s, *state), ("127.0.0.1", 9003 + self.offset))
+
+    def receive(self, t_s: float) -> tuple[float, float, float, float]:
+        """The motor outputs the firmware computed by its deadline ``t_s``."""
+        assert self._motor_sock is not None
         try:
             data = self._motor_sock.recv(64)
         except socket.timeout:
@@ -177,3 +200,7 @@ class Sitl:
                             f"t = {t_s:.4f} s ({'running' if alive else 'exited'}; see "
                             f"{self.workdir / 'sitl.log'})") from None
         return MOTORS.unpack(data[:16])
+
+    def exchange(self, t_s: float, rc: Sequence[int], state: Sequence[float]) -> tuple[float, float, float, float]:
+        self.send(t_s, rc, state)
+        return self.receive(t_s)
