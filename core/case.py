@@ -28,6 +28,15 @@ __all__ = [
 ]
 
 G_FORMULA_M_S2 = 9.81  # the value the authors' parameter script uses (METHOD.md A17)
+# Where a case stops being physical or its derived quantities undefined (the paper's cases sit far
+# inside): inputs up to 1e6, at most 50 pitch steps a side and 30 curriculum steps, the agent
+# between 0.1 and 1000 Hz, the platform below 10 g and theta_max below 80 degrees.
+MAX_INPUT = 1e6
+MAX_N_THETA = 50
+MAX_CURRICULUM_STEPS = 30
+MIN_F_AG_HZ, MAX_F_AG_HZ = 0.1, 1000.0
+MAX_PLATFORM_ACCEL_M_S2 = 98.1
+MAX_THETA_DEG = 80.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -114,18 +123,47 @@ class TrainingCase:
             raise bad("sigma_a", self.sigma_a, "in (0, 1)")
         if not (0.0 < self.beta < 1.0):
             raise bad("beta", self.beta, "in (0, 1)")
-        if not isinstance(self.n_theta, int) or self.n_theta < 1:
-            raise bad("n_theta", self.n_theta, "an integer >= 1")
+        if not isinstance(self.n_theta, int) or not 1 <= self.n_theta <= MAX_N_THETA:
+            raise bad("n_theta", self.n_theta, f"an integer in 1..{MAX_N_THETA}")
         for key in ("x_max_m", "platform_size_m", "r_mp_m", "v_mp_m_s", "k_a", "k_man",
                     "t_max_train_s", "t_max_eval_s", "success_hold_s", "z_init_train_m", "z_init_eval_m"):
             value = getattr(self, key)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise bad(key, value, "a finite number > 0")
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and 0 < value <= MAX_INPUT):
+                raise bad(key, value, f"a number in (0, {MAX_INPUT:g}]")
         if self.platform_size_m >= 2 * self.x_max_m:
             raise bad("platform_size_m", self.platform_size_m,
                       f"smaller than the fly zone (2 x_max_m = {2 * self.x_max_m:g} m)")
-        if self.n_cs < 0:
-            raise bad("platform_size_m", self.platform_size_m, "small enough for at least one curriculum step")
+        for key, z_key in (("h_min_train_m", "z_init_train_m"), ("h_min_eval_m", "z_init_eval_m")):
+            if not 0 <= getattr(self, key) < getattr(self, z_key):
+                raise bad(key, getattr(self, key), f"in [0, {z_key} = {getattr(self, z_key):g})")
+        if not -10.0 <= self.v_z_ref_m_s < 0:
+            raise bad("v_z_ref_m_s", self.v_z_ref_m_s, "a descent speed in [-10, 0) m/s")
+        if not abs(self.eval_yaw_rel_rad) <= 2 * math.pi:
+            raise bad("eval_yaw_rel_rad", self.eval_yaw_rel_rad, "in [-2 pi, 2 pi]")
+        if not all(isinstance(v, (int, float)) and 0 <= v <= MAX_INPUT for v in self.eval_speeds_m_s):
+            raise bad("eval_speeds_m_s", list(self.eval_speeds_m_s), f"a list of speeds in [0, {MAX_INPUT:g}] m/s")
+        self._check_derived(bad)
+
+    def _check_derived(self, bad: Any) -> None:
+        """Derived quantities must be defined (no division by zero, no log of 0) and physical."""
+        if not 1e-9 < self.platform_size_m / (2.0 * self.x_max_m):
+            raise bad("platform_size_m", self.platform_size_m, f"at least 1e-9 of the fly zone 2 x_max_m")
+        if not 0 <= self.n_cs <= MAX_CURRICULUM_STEPS:
+            raise bad("sigma", self.sigma, f"such that the curriculum has 0..{MAX_CURRICULUM_STEPS} steps after the "
+                      f"first (n_cs = {self.n_cs} from sigma, platform_size_m and x_max_m)")
+        if not 0 < self.a_mp_max_m_s2 <= MAX_PLATFORM_ACCEL_M_S2:
+            raise bad("v_mp_m_s", self.v_mp_m_s, f"such that v_mp_m_s^2 / r_mp_m (the platform's acceleration, "
+                      f"{self.v_mp_m_s ** 2 / self.r_mp_m:.3g} m/s^2) is in [1e-5, {MAX_PLATFORM_ACCEL_M_S2:g}]")
+        if not self.theta_max_rad < math.radians(MAX_THETA_DEG):
+            raise bad("k_a", self.k_a, f"such that theta_max = atan(k_a a_mp,max / g) is below {MAX_THETA_DEG} deg "
+                      f"(it is {math.degrees(self.theta_max_rad):.1f} deg)")
+        if not MIN_F_AG_HZ <= self.f_ag_hz <= MAX_F_AG_HZ:
+            raise bad("k_man", self.k_man, f"such that the agent frequency f_ag (from v_mp_m_s, r_mp_m, n_theta and "
+                      f"k_man: {float(agent_frequency_hz(self.omega_mp_rad_s, self.n_theta, self.k_man)):.3g} Hz) "
+                      f"is in [{MIN_F_AG_HZ}, {MAX_F_AG_HZ}] Hz")
+        for key in ("t_max_train_s", "t_max_eval_s", "success_hold_s"):
+            if getattr(self, key) * self.f_ag_hz < 1:
+                raise bad(key, getattr(self, key), f"at least one agent interval (1 / f_ag = {self.agent_dt_s:.3g} s)")
 
     # ---- kinematics of the training motion (section 3.2)
     @property

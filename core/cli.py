@@ -14,6 +14,8 @@ from typing import Any, Callable
 import click
 
 from .errors import ConfigError, LandingError
+from .progress import from_cli as progress_from_cli
+from .progress import progress_options
 
 __all__ = ["main", "cli"]
 
@@ -191,15 +193,17 @@ def _default_out(prefix: str) -> Path:
 @cli.command("run")
 @_common_run_options
 @click.option("--resume", "resume_dir", type=click.Path(file_okay=False), default=None,
-              help="Continue a killed run in this folder.")
+              help="Continue a killed run in this folder (a finished run is left as it is).")
 @click.option("--trials", type=click.IntRange(min=1), default=None, help="Evaluation trials per scenario (150).")
+@click.option("--dry-run", is_flag=True, help="Resolve and check the config, print it as TOML, run nothing.")
+@progress_options
 @click.pass_context
 def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
             case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
-            curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None, trials: int | None) -> None:
+            curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None, trials: int | None,
+            dry_run: bool, quiet: bool, progress_every: float) -> None:
     """Train K seeds, keep the best on validation trials, evaluate it: the paper's pipeline."""
     from . import run as runlib
-    from .progress import Progress
 
     reg = _registry(ctx)
     eval_over = {"trials": trials, "batch": trials} if trials else {}
@@ -210,9 +214,17 @@ def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: 
         cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum,
                           eval_over)
         out_dir = Path(out) if out else _default_out("run")
-    with Progress(enabled=not as_json) as prog:
+    if dry_run:
+        _dry_run(reg, cfg, as_json)
+        return
+    if not resume_dir:
+        _refuse_existing_run(out_dir)
+    with progress_from_cli(quiet, progress_every, as_json) as prog:
         summary = runlib.run(reg, cfg, out_dir, resume=bool(resume_dir), on_progress=prog.training,
-                             on_batch=prog.evaluation)
+                             on_batch=prog.evaluation, on_phase=prog.phase)
+    if summary.get("already_finished"):
+        click.echo(f"{out_dir} is a finished run: nothing was changed (evaluate it again with "
+                   f"'landing eval {out_dir} --out FILE')", err=True)
     if as_json:
         _print_json(summary)
     else:
@@ -221,6 +233,32 @@ def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: 
             rows[summary["controller"]["name"]] = {**summary["controller"], "trials": summary["eval"]["trials"]}
         _print_eval_table(rows, cfg.case)
         click.echo(f"train {summary['train']['wall_s']:.1f} s, total {summary['wall_s']:.1f} s; run folder {out_dir}")
+
+
+def _dry_run(reg: Any, cfg: Any, as_json: bool) -> None:
+    """Everything a run derives from its config, without simulating: the config is valid."""
+    from .config import dump_toml
+
+    hparams = cfg.case.hparams()
+    disc_name, disc_cfg = cfg.component("discretizer")
+    disc = reg.build("discretizer", disc_name, disc_cfg, case=cfg.case)
+    agent_name, agent_cfg = cfg.component("agent")
+    reg.build("agent", agent_name, agent_cfg, case=cfg.case, discretizer=disc, seed=cfg.seed)
+    plat_name, plat_cfg = cfg.component("platform")
+    reg.build("platform_motion", plat_name, plat_cfg, n_envs=1, case=cfg.case).state(0.0)
+    if "controller" in cfg.components:
+        name, ctrl_cfg = cfg.component("controller")
+        reg.build("controller", name, ctrl_cfg, case=cfg.case, n_envs=1)
+    if as_json:
+        _print_json({"config": cfg.to_toml_dict(), "hparams": hparams})
+    else:
+        click.echo(dump_toml(cfg.to_toml_dict()), nl=False)
+
+
+def _refuse_existing_run(out_dir: Path) -> None:
+    if (out_dir / "config.toml").exists() or (out_dir / "summary.json").exists():
+        raise ConfigError(f"{out_dir} already holds a run; continue it with --resume {out_dir} "
+                          f"or choose another --out")
 
 
 def _resume_config(ctx: click.Context, run_dir: str) -> Any:
@@ -234,14 +272,16 @@ def _resume_config(ctx: click.Context, run_dir: str) -> Any:
 @cli.command("train")
 @_common_run_options
 @click.option("--resume", "resume_dir", type=click.Path(file_okay=False), default=None,
-              help="Continue a killed training in this folder.")
+              help="Continue a killed training in this folder (a finished one is left as it is).")
+@click.option("--dry-run", is_flag=True, help="Resolve and check the config, print it as TOML, train nothing.")
+@progress_options
 @click.pass_context
 def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
               case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
-              curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None) -> None:
+              curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None, dry_run: bool,
+              quiet: bool, progress_every: float) -> None:
     """Train only (no validation or evaluation)."""
     from . import run as runlib
-    from .progress import Progress
 
     if resume_dir:
         cfg = _resume_config(ctx, resume_dir)
@@ -249,8 +289,14 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
     else:
         cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum)
         out_dir = Path(out) if out else _default_out("train")
-    with Progress(enabled=not as_json) as prog:
-        summary = runlib.train(_registry(ctx), cfg, out_dir, resume=bool(resume_dir), on_progress=prog.training)
+    if dry_run:
+        _dry_run(_registry(ctx), cfg, as_json)
+        return
+    if not resume_dir:
+        _refuse_existing_run(out_dir)
+    with progress_from_cli(quiet, progress_every, as_json) as prog:
+        summary = runlib.train(_registry(ctx), cfg, out_dir, resume=bool(resume_dir), on_progress=prog.training,
+                               on_phase=prog.phase)
     summary["run_dir"] = str(out_dir)
     if as_json:
         _print_json(summary)
@@ -274,25 +320,29 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
 @click.option("--wind", "wind_m_s", type=click.FloatRange(min=0), default=None,
               help="Mean wind speed (m/s) for simulators with a wind model.")
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Also write the results JSON here.")
+@click.option("--force", is_flag=True, help="Replace an existing --out file.")
 @click.option("--json", "as_json", is_flag=True)
+@progress_options
 @click.pass_context
 def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | None, controllers: tuple[str, ...],
              sim: str | None, case_name: str | None, scenarios: str | None, trials: int, noise: str,
-             eval_seed: int | None, wind_m_s: float | None, out: str | None, as_json: bool) -> None:
+             eval_seed: int | None, wind_m_s: float | None, out: str | None, force: bool, as_json: bool,
+             quiet: bool, progress_every: float) -> None:
     """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
     from . import run as runlib
     from .artifacts import write_json
-    from .progress import Progress
 
     if not run_dirs and not controllers:
         raise ConfigError("nothing to evaluate: give a run folder and/or --controller NAME")
+    if out and Path(out).exists() and not force:
+        raise ConfigError(f"--out {out} exists; pass --force to replace it or choose another file")
     reg = _registry(ctx)
     if wind_m_s is not None:
         _sim_pair(reg, sim or "mujoco", wind_m_s)  # fail before any work if the simulator has no wind
     results: dict[str, Any] = {}
     case = None
     scen_list = [s for s in scenarios.split(",") if s] if scenarios else None
-    with Progress(enabled=not as_json) as prog:
+    with progress_from_cli(quiet, progress_every, as_json) as prog:
         for rd in run_dirs:
             cfg, disc, agent, s = runlib.load_agent(reg, Path(rd), agent_seed)
             if case_name and case_name != cfg.case.name:
@@ -301,6 +351,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
             names = runlib.check_scenarios(case, scen_list)
             ev = _eval_config(cfg, trials, noise)
             sim_pair = _sim_pair(reg, sim or cfg.component("sim")[0], wind_m_s) if (sim or wind_m_s) else None
+            prog.phase(f"evaluation of {Path(rd).name} (seed {s})", total=len(names) * len(ev.levels) * ev.trials)
             res = runlib.evaluate_agent(reg, cfg, disc, agent, names, ev,
                                         (eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET),
                                         sim=sim_pair, on_batch=prog.evaluation)
@@ -313,6 +364,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
             case = cfg.case
             names = runlib.check_scenarios(case, scen_list)
             ev = _eval_config(cfg, trials, noise)
+            prog.phase(f"evaluation of {name}", total=len(names) * len(ev.levels) * ev.trials)
             res = runlib.evaluate_controller(reg, cfg, name, cfg.component("controller")[1], names, ev,
                                              eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET,
                                              sim=_sim_pair(reg, cfg.component("sim")[0], wind_m_s),
@@ -378,9 +430,12 @@ def main(argv: list[str] | None = None) -> None:
     except click.exceptions.Abort:
         click.echo("aborted", err=True)
         sys.exit(130)
-    except click.ClickException as exc:
-        exc.show()
-        sys.exit(exc.exit_code)
+    except click.ClickException as exc:  # usage errors too: one line, like every user error
+        ctx = getattr(exc, "ctx", None)
+        hint = f" (see '{ctx.command_path} --help')" if isinstance(exc, click.UsageError) and ctx else ""
+        message = " ".join(exc.format_message().split())
+        click.echo(f"error: {message}{hint}", err=True)
+        sys.exit(1)
     except KeyboardInterrupt:
         click.echo("interrupted; everything finished so far is saved (a run or training continues with "
                    "--resume DIR, a sweep by running the same command again)", err=True)

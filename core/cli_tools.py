@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from .errors import ConfigError
+from .progress import progress_options
 
 __all__ = ["matrix_cmd", "bench_cmd"]
 
@@ -33,23 +34,27 @@ def _print_json(data):  # noqa: ANN001, ANN202
 @click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
 @click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="none", show_default=True)
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Also write the JSON here.")
+@click.option("--force", is_flag=True, help="Replace an existing --out file.")
 @click.option("--json", "as_json", is_flag=True)
+@progress_options
 @click.pass_context
 def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...], sims: str | None,
                case_name: str | None, scenarios: str | None, trials: int, noise: str, out: str | None,
-               as_json: bool) -> None:
+               force: bool, as_json: bool, quiet: bool, progress_every: float) -> None:
     """Success rates of controllers and agents on every simulator, with the spread across them."""
     from .artifacts import write_json
     from .matrix import matrix
-    from .progress import Progress
+    from .progress import from_cli
 
+    if out and Path(out).exists() and not force:
+        raise ConfigError(f"--out {out} exists; pass --force to replace it or choose another file")
     reg = _registry(ctx)
     ctrl = [c for c in controllers.split(",") if c]
     if not ctrl and not agent_dirs:
         raise ConfigError("nothing to evaluate: give --controllers NAME and/or --agents RUN_DIR")
     sim_list = [s for s in sims.split(",") if s] if sims else reg.names("simulator")
     scen = [s for s in scenarios.split(",") if s] if scenarios else None
-    with Progress(enabled=not as_json) as prog:
+    with from_cli(quiet, progress_every, as_json) as prog:
         res = matrix(reg, ctrl, [Path(a) for a in agent_dirs], sim_list, trials, noise, case_name, scen,
                      on_batch=prog.evaluation)
     if out:

@@ -61,11 +61,15 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
             valid = ", ".join(repr(m.value) for m in tp)
             raise ConfigError(f"{where} = {value!r} is invalid (valid: {valid})") from None
     if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where} must be a list, got {value!r}")
         args = typing.get_args(tp)
-        elem = args[0] if args else Any
-        return tuple(_coerce(v, elem, f"{where}[{i}]") for i, v in enumerate(value))
+        fixed = bool(args) and not (len(args) == 2 and args[1] is Ellipsis)
+        what = f"a list of {len(args)} {_type_name(args[0])}s" if fixed else "a list"
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be {what}, got {value!r}")
+        if fixed and len(value) != len(args):
+            raise ConfigError(f"{where} must be {what}, got {len(value)} values")
+        elems = args if fixed else [args[0] if args else Any] * len(value)
+        return tuple(_coerce(v, e, f"{where}[{i}]") for i, (v, e) in enumerate(zip(value, elems)))
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where} must be true or false, got {value!r}")
@@ -89,6 +93,9 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
 
 def from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
     """Build the dataclass ``cls`` from a TOML table; unknown keys and wrong types are errors."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{'[' + where + ']' if where else cls.__name__} must be a table of {cls.__name__} "
+                          f"settings, got {data!r}")
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls) if f.init]
     prefix = f"{where}." if where else ""
@@ -148,13 +155,32 @@ def dump_toml(data: dict[str, Any]) -> str:
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
+MAX_TOML_BYTES = 4 * 1024 * 1024  # a run file is a few KB; beyond this it is not one
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; a missing, unreadable, oversized, non-UTF-8 or malformed file is a ConfigError."""
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if path.is_dir():
+            raise ConfigError(f"config file {path} is a folder; pass a TOML file")
+        if size > MAX_TOML_BYTES:
+            raise ConfigError(f"config file {path} is {size / 2**20:.1f} MB; a run file is at most "
+                              f"{MAX_TOML_BYTES // 2**20} MB of TOML")
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read(MAX_TOML_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"config file {path} not found") from None
+    except OSError as exc:
+        raise ConfigError(f"config file {path} cannot be read ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {path} is not UTF-8 text (byte {exc.start}: {raw[exc.start:exc.start + 1]!r}); "
+                          f"save it as UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
 
@@ -218,6 +244,9 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         raise ConfigError(f"case must be a string, got {case_name!r}")
     case = get_case(case_name)
     if "case_overrides" in data:
+        if not isinstance(data["case_overrides"], dict):
+            raise ConfigError(f"[case_overrides] must be a table of TrainingCase settings, "
+                              f"got {data['case_overrides']!r}")
         merged = {**to_dict(case), **data["case_overrides"]}
         merged.pop("weights", None)
         weights = data["case_overrides"].get("weights")
@@ -234,6 +263,9 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
             raise ConfigError(f"[{slot}] must be a table like [{slot}.NAME]")
         if len(table) > 1:
             raise ConfigError(f"[{slot}] has several components ({', '.join(table)}); choose one")
+        if table and not isinstance(next(iter(table.values())), dict):
+            raise ConfigError(f"[{slot}.{next(iter(table))}] must be a table of the component's settings, "
+                              f"got {next(iter(table.values()))!r}")
         name = choices.get(slot) or (next(iter(table)) if table else defaults.get(slot))
         if name is None:
             continue
@@ -249,6 +281,9 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         raise ConfigError(f"seeds = {top['seeds']} must be >= 1")
     if top.get("validation_trials", 30) < 1:
         raise ConfigError(f"validation_trials = {top['validation_trials']} must be >= 1")
+    for key in ("train", "eval", "vehicle"):
+        if not isinstance(data.get(key, {}), dict):
+            raise ConfigError(f"[{key}] must be a table, got {data[key]!r}")
     train = from_dict(TrainConfig, {**data.get("train", {}), **overrides.get("train", {})}, "train")
     vehicle = from_dict(VehicleConfig, data.get("vehicle", {}), "vehicle")
     eval_table = {**data.get("eval", {}), **overrides.get("eval", {})}
@@ -256,4 +291,7 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         raise ConfigError("unknown key 'eval.vehicle': the simulated vehicle is configured once, in [vehicle]")
     ev = from_dict(EvalConfig, eval_table, "eval")
     ev = dataclasses.replace(ev, vehicle=vehicle)
+    if case.f_ag_hz > vehicle.sensing_rate_hz:
+        raise ConfigError(f"vehicle.sensing_rate_hz = {vehicle.sensing_rate_hz:g} must be >= the agent frequency "
+                          f"f_ag = {case.f_ag_hz:g} Hz of case '{case.name}' (the agent acts on sensed states)")
     return RunConfig(case=case, components=components, train=train, eval=ev, vehicle=vehicle, **top)

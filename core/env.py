@@ -65,17 +65,20 @@ class VehicleConfig:
     observer: ObserverConfig = field(default_factory=ObserverConfig)
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.timestep_s, (int, float)) and math.isfinite(self.timestep_s)
-                and self.timestep_s > 0):
-            raise ConfigError(f"timestep_s = {self.timestep_s!r} must be a finite number > 0 (paper: 0.002)")
+        if not (isinstance(self.timestep_s, (int, float)) and 1e-6 <= self.timestep_s <= 0.1):
+            raise ConfigError(f"timestep_s = {self.timestep_s!r} must be in [1e-6, 0.1] s (paper: 0.002)")
+        if not (isinstance(self.sensing_rate_hz, (int, float)) and 0.1 <= self.sensing_rate_hz <= 1e6):
+            raise ConfigError(f"sensing_rate_hz = {self.sensing_rate_hz!r} must be in [0.1, 1e6] Hz (paper: 100)")
         ratio = 1.0 / (self.sensing_rate_hz * self.timestep_s)
-        if not (self.sensing_rate_hz > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
+        if not (abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
             raise ConfigError(f"sensing_rate_hz = {self.sensing_rate_hz} must divide the physics rate "
                               f"1/timestep_s = {1 / self.timestep_s:g} Hz")
-        if not self.gravity_m_s2 > 0:
-            raise ConfigError(f"gravity_m_s2 = {self.gravity_m_s2} must be > 0")
-        if self.settle_s < 0:
-            raise ConfigError(f"settle_s = {self.settle_s} must be >= 0")
+        if not 0 < self.gravity_m_s2 <= 100:
+            raise ConfigError(f"gravity_m_s2 = {self.gravity_m_s2} must be in (0, 100]")
+        if not 0 <= self.settle_s <= 60:
+            raise ConfigError(f"settle_s = {self.settle_s} must be in [0, 60] s")
+        if not 0 <= self.touchdown_tolerance_m <= 1:
+            raise ConfigError(f"touchdown_tolerance_m = {self.touchdown_tolerance_m} must be in [0, 1] m")
 
     @property
     def physics_per_sensing(self) -> int:

@@ -99,9 +99,13 @@ class _Interrupt:
 
 def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
           on_progress: Callable[[list[SeedProgress], float], None] | None = None,
-          checkpoint_every_s: float = 0.5) -> dict[str, Any]:
-    """Train ``cfg.seeds`` agents side by side; write tables, episode log and checkpoints to ``out``."""
+          checkpoint_every_s: float = 0.5, on_phase: Callable[..., None] | None = None) -> dict[str, Any]:
+    """Train ``cfg.seeds`` agents side by side; write tables, episode log and checkpoints to ``out``.
+
+    Resuming a training whose seeds have all finished writes nothing and returns its summary."""
     rd = RunDir(out, create=True)
+    if on_phase is not None:
+        on_phase("training", steps=1 if cfg.train.curriculum.value == "simultaneous" else cfg.case.n_steps)
     case = cfg.case
     seeds = [cfg.seed + k for k in range(cfg.seeds)]
     disc_name, disc_cfg = cfg.component("discretizer")
@@ -111,14 +115,18 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     progress: list[SeedProgress] | None = None
     if resume:
         state = read_json(rd.progress, "checkpoint")
+        if not isinstance(state, dict):
+            raise ArtifactError(f"{rd.progress}: the checkpoint is damaged (not a JSON object); start a new run")
         if state.get("format_version") != RUN_FORMAT_VERSION:
             raise ArtifactError(f"{rd.progress}: format version {state.get('format_version')!r}, expected "
                                 f"{RUN_FORMAT_VERSION}; start a new run")
         if state.get("seeds") != seeds:
             raise ArtifactError(f"{rd.progress}: checkpoint has seeds {state.get('seeds')}, config asks {seeds}")
-        progress = [SeedProgress.from_json(p) for p in state["progress"]]
+        progress = _checkpoint_progress(rd, state)
         agents = [agent_comp.factory.load(rd.tables(s), expect={"case": case.name}) for s in seeds]
-        log = EpisodeLog(rd.episodes, EPISODE_FIELDS, keep_rows=state["episodes_logged"])
+        if all(p.finished for p in progress):  # finished work is never rewritten
+            return _train_summary(float(state.get("wall_s", 0.0)), progress, agents)
+        log = EpisodeLog(rd.episodes, EPISODE_FIELDS, keep_rows=_logged_rows(rd, state))
         wall_before = float(state.get("wall_s", 0.0))
     else:
         atomic_write_text(rd.config, dump_toml(cfg.to_toml_dict()))
@@ -167,12 +175,30 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     checkpoint()
     log.close()
     sim.close()
-    wall = wall_before + time.perf_counter() - t0
-    summary = {"wall_s": wall, "sim_time_s": sum(p.sim_time_s for p in trainer.progress), "seeds": [
+    return _train_summary(wall_before + time.perf_counter() - t0, trainer.progress, agents)
+
+
+def _train_summary(wall: float, progress: list[SeedProgress], agents: list[Any]) -> dict[str, Any]:
+    return {"wall_s": wall, "sim_time_s": sum(p.sim_time_s for p in progress), "seeds": [
         {"seed": p.seed, "episodes": p.total_episodes, "episodes_per_step": p.episodes_per_step,
          "sim_time_per_step_s": p.sim_time_per_step_s, "wall_per_step_s": p.wall_per_step_s, "capped": p.capped,
-         "unvisited_pairs": a.unvisited_pairs()} for p, a in zip(trainer.progress, agents)]}
-    return summary
+         "unvisited_pairs": a.unvisited_pairs()} for p, a in zip(progress, agents)]}
+
+
+def _logged_rows(rd: RunDir, state: dict[str, Any]) -> int:
+    rows = state.get("episodes_logged")
+    if isinstance(rows, bool) or not isinstance(rows, int) or rows < 0:
+        raise ArtifactError(f"{rd.progress}: episodes_logged = {rows!r} must be an integer >= 0; "
+                            f"the checkpoint is damaged, start a new run")
+    return rows
+
+
+def _checkpoint_progress(rd: RunDir, state: Any) -> list[SeedProgress]:
+    try:
+        return [SeedProgress.from_json(p) for p in state["progress"]]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ArtifactError(f"{rd.progress}: the checkpoint is damaged ({type(exc).__name__}: {exc}); "
+                            f"start a new run") from None
 
 
 def load_agent(registry: Any, run_dir: Path, seed: int | None = None) -> tuple[RunConfig, Any, Any, int]:
@@ -238,14 +264,26 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
 
 def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         on_progress: Callable[[list[SeedProgress], float], None] | None = None,
-        on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
-    """Train, validate, select and evaluate: the main job. Returns the JSON summary."""
+        on_batch: Callable[[str, str, int], None] | None = None,
+        on_phase: Callable[..., None] | None = None) -> dict[str, Any]:
+    """Train, validate, select and evaluate: the main job. Returns the JSON summary.
+
+    Resuming a finished run (its ``summary.json`` exists) touches nothing and returns that
+    summary with ``"already_finished": True``.
+    ``on_phase(name, total=trials, steps=curriculum steps)`` is called when a phase starts."""
     t0 = time.perf_counter()
-    tr = train(registry, cfg, out, resume=resume, on_progress=on_progress)
+    if resume and RunDir(out).summary.exists():
+        return {**read_json(RunDir(out).summary, "run summary"), "already_finished": True}
+    phase = on_phase or (lambda *a, **k: None)
+    tr = train(registry, cfg, out, resume=resume, on_progress=on_progress, on_phase=on_phase)
+    levels = len(cfg.eval.levels)
+    n_scen = len(cfg.case.scenarios)
+    phase("validation", total=cfg.seeds * n_scen * levels * cfg.validation_trials)
     val = validate(registry, cfg, out, on_batch=on_batch)
     selected = val["selected_seed"]
     _, disc, agent, _ = load_agent(registry, out, selected)
     scenarios = [s.name for s in cfg.case.scenarios]
+    phase("evaluation", total=n_scen * levels * cfg.eval.trials)
     ev = evaluate_agent(registry, cfg, disc, agent, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
                         on_batch=on_batch)
     rd = RunDir(out)
@@ -257,6 +295,7 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         s["validation_success"] = val["seeds"][str(s["seed"])]["mean"]
     if "controller" in cfg.components:  # a baseline to compare against, same trials and protocol
         name, ctrl_cfg = cfg.component("controller")
+        phase(f"evaluation of {name}", total=n_scen * levels * cfg.eval.trials)
         ctrl = evaluate_controller(registry, cfg, name, ctrl_cfg, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
                                    on_batch=on_batch)
         ev_out["controller"] = {"name": name, **ctrl}

@@ -38,10 +38,10 @@ def test_file_overrides_defaults_and_cli_overrides_file(registry):
     ({"train": {"envs_per_sed": 3}}, r"unknown key 'train.envs_per_sed' \(valid keys in \[train\]: curriculum"),
     ({"agent": {"dq": {"gamma": "high"}}}, "agent.dq.gamma must be a number"),
     ({"case_overrides": {"sigma": 1.5}}, "sigma = 1.5 is invalid; it must be in \\(0, 1\\)"),
-    ({"case_overrides": {"n_theta": 0}}, "n_theta = 0 is invalid; it must be an integer >= 1"),
+    ({"case_overrides": {"n_theta": 0}}, "n_theta = 0 is invalid; it must be an integer in 1..50"),
     ({"case_overrides": {"platform_size_m": 10.0}}, "smaller than the fly zone"),
     ({"train": {"curriculum": "parallel"}}, "valid: 'sequential', 'no-transfer', 'simultaneous'"),
-    ({"vehicle": {"timestep_s": -0.002}}, "timestep_s = -0.002 must be a finite number > 0"),
+    ({"vehicle": {"timestep_s": -0.002}}, r"timestep_s = -0.002 must be in \[1e-6, 0.1\] s"),
     ({"seeds": 0}, "seeds = 0 must be >= 1"),
     ({"eval": {"vehicle": {"timestep_s": 0.001}}}, "configured once, in \\[vehicle\\]"),
 ])

@@ -126,8 +126,11 @@ class PIConfig:
         for key in [f.name for f in fields(self) if "_windup_" in f.name]:
             if getattr(self, key) < 0:
                 raise bad(key, ">= 0")
+        for key in ("outer_rate_hz", "inner_rate_hz"):
+            if not getattr(self, key) <= 10_000:
+                raise bad(key, "<= 10000 Hz")
         ratio = self.inner_rate_hz / self.outer_rate_hz
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+        if not math.isfinite(ratio) or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1 or ratio > 10_000:
             raise bad("outer_rate_hz", f"the inner rate {self.inner_rate_hz:g} Hz divided by a whole number")
         if self.thrust_min_n < 0:
             raise bad("thrust_min_n", ">= 0")
