@@ -37,13 +37,20 @@ def write_json(path: Path, data: Any) -> None:
     atomic_write_text(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
 
 
-def read_json(path: Path, what: str) -> Any:
+def read_json(path: Path, what: str) -> dict[str, Any]:
+    """A JSON object written by :func:`write_json`; anything else (missing, truncated, not UTF-8,
+    not an object) is an ArtifactError naming the file."""
     try:
-        return json.loads(Path(path).read_text(encoding="utf-8"))
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ArtifactError(f"{what} {path} not found") from None
-    except ValueError as exc:
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
         raise ArtifactError(f"{what} {path} is truncated or not JSON ({exc})") from None
+    except OSError as exc:
+        raise ArtifactError(f"{what} {path} cannot be read ({exc.strerror or exc})") from None
+    if not isinstance(data, dict):
+        raise ArtifactError(f"{what} {path} is damaged: a JSON object was expected, got {type(data).__name__}")
+    return data
 
 
 class EpisodeLog:

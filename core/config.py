@@ -203,10 +203,13 @@ class RunConfig:
         return self.components[slot]
 
     def to_toml_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"case": self.case.name, "seed": self.seed, "seeds": self.seeds,
+        # a case renamed in [case_overrides] is written as the default preset plus overrides (with
+        # its name), so the run folder's config.toml loads again
+        preset = self.case.name if self.case.name in _preset_names() else DEFAULT_CASE
+        out: dict[str, Any] = {"case": preset, "seed": self.seed, "seeds": self.seeds,
                                "validation_trials": self.validation_trials}
-        base = get_case(self.case.name) if self.case.name in _preset_names() else TrainingCase()
-        over = {k: v for k, v in to_dict(self.case).items() if v != to_dict(getattr(base, k)) and k != "name"}
+        base = get_case(preset)
+        over = {k: v for k, v in to_dict(self.case).items() if v != to_dict(getattr(base, k))}
         if over:
             out["case_overrides"] = over
         for slot, (name, cfg) in self.components.items():

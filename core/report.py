@@ -102,15 +102,25 @@ def load_run(registry: Any, path: str | os.PathLike[str], label: str | None = No
     """Read a run folder: config, episode log, checkpoint and whichever results exist."""
     rd = RunDir(path)
     cfg = load_run_config(registry, load_toml(rd.config), {}, {})
-    episodes = _read_episodes(rd.episodes)
+    try:
+        episodes = _read_episodes(rd.episodes)
+    except (KeyError, ValueError, TypeError, UnicodeDecodeError, csv.Error) as exc:
+        raise ArtifactError(f"{rd.episodes} is damaged ({type(exc).__name__}: {exc}); the episode log cannot "
+                            f"be read") from None
     files = (("summary", rd.summary), ("validation", rd.validation), ("evaluation", rd.evaluation))
     opt = {k: read_json(p, k) if p.exists() else None for k, p in files}
-    if rd.progress.exists():  # the checkpoint knows which steps ended (the log cannot tell for the last one)
-        progress = read_json(rd.progress, "checkpoint")["progress"]
-        steps = {int(p["seed"]): list(p["episodes_per_step"]) for p in progress}
-    else:  # no checkpoint: a step ended when a later one began
-        steps = {s: [int((e["curriculum_step"] == k).sum()) for k in range(int(e["curriculum_step"].max()))]
-                 for s, e in episodes.items() if len(e["curriculum_step"])}
+    for k, v in opt.items():
+        if v is not None and not isinstance(v, dict):
+            raise ArtifactError(f"{rd.path / (k + '.json')} is damaged (not a JSON object)")
+    try:
+        if rd.progress.exists():  # the checkpoint knows which steps ended (the log cannot tell for the last one)
+            progress = read_json(rd.progress, "checkpoint")["progress"]
+            steps = {int(p["seed"]): [int(n) for n in p["episodes_per_step"]] for p in progress}
+        else:  # no checkpoint: a step ended when a later one began
+            steps = {s: [int((e["curriculum_step"] == k).sum()) for k in range(int(e["curriculum_step"].max()))]
+                     for s, e in episodes.items() if len(e["curriculum_step"])}
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ArtifactError(f"{rd.progress} is damaged ({type(exc).__name__}: {exc}); start a new run") from None
     return RunData(path=rd.path, label=label or rd.path.name, config=cfg, episodes=episodes,
                    completed_steps=steps, **opt)
 

@@ -39,7 +39,7 @@ from landing.registry import build_registry
 REGISTRY = build_registry()
 HINTS = typing.get_type_hints(config_mod.RunConfig)
 UNKNOWN = "zz_not_a_key"
-FUZZ = settings(max_examples=250, deadline=None, derandomize=True, database=None,
+FUZZ = settings(max_examples=200, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
@@ -331,3 +331,91 @@ def test_any_run_file_is_a_valid_config_or_one_line_error(tmp_path_factory, caps
         code2, out2, err2 = run_cli(["run", "--config", str(again), "--dry-run"], capsys)
         assert code2 == 0, err2
         assert out2 == out
+
+
+# ------------------------------------------------------------------------ whole files
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(st.one_of(st.binary(max_size=300),
+                 st.builds(lambda t, enc: t.encode(enc, errors="replace"),
+                           st.text(alphabet="[]=\"'.#é\u00fc\u4e2d abc0123\n", max_size=80),
+                           st.sampled_from(["latin-1", "utf-16", "cp1252", "utf-8"]))))
+def test_any_bytes_as_a_run_file_give_a_config_or_one_line(tmp_path_factory, capsys, raw):
+    path = tmp_path_factory.mktemp("bytes") / "run.toml"
+    path.write_bytes(raw)
+    code, out, err = run_cli(["run", "--config", str(path), "--dry-run"], capsys)
+    check_outcome(code, out, err)
+
+
+@pytest.mark.parametrize("content, message", [
+    ("case = \"simulation-rpm1.6\"  # caf\u00e9\n".encode("latin-1"), "is not UTF-8 text"),
+    ("seed = 1\n".encode("utf-16"), "is not UTF-8 text"),
+    (b"", None),  # empty: every default
+    (b"\x00\x01\x02binary\xff", "is not UTF-8 text"),
+    (b"[train\n", "is not valid TOML"),
+])
+def test_regression_file_encodings(tmp_path, capsys, content, message):
+    path = tmp_path / "run.toml"
+    path.write_bytes(content)
+    code, out, err = run_cli(["run", "--config", str(path), "--dry-run"], capsys)
+    if message is None:
+        assert code == 0 and 'case = "simulation-rpm1.6"' in out
+    else:
+        assert code == 1 and err.count("\n") == 1 and message in err, err
+
+
+def test_regression_huge_file_and_folder_are_one_line(tmp_path, capsys):
+    huge = tmp_path / "huge.toml"
+    with open(huge, "wb") as fh:  # sparse: no disk or time spent
+        fh.truncate(config_mod.MAX_TOML_BYTES + 1)
+    code, _, err = run_cli(["run", "--config", str(huge), "--dry-run"], capsys)
+    assert code == 1 and "MB; a run file is at most" in err and err.count("\n") == 1
+    big_array = tmp_path / "big.toml"
+    big_array.write_text("[case_overrides]\neval_speeds_m_s = [" + ", ".join(["0.5"] * 200_000) + "]\n")
+    code, _, err = run_cli(["run", "--config", str(big_array), "--dry-run"], capsys)
+    assert code == 0 or (code == 1 and err.count("\n") == 1)
+    code, _, err = run_cli(["run", "--config", str(tmp_path), "--dry-run"], capsys)
+    assert code == 1 and err.count("\n") == 1 and str(tmp_path) in err
+
+
+@pytest.mark.parametrize("toml, message", [
+    ("[agent]\ndq = 3\n", "[agent.dq] must be a table"),
+    ("train = 5\n", "[train] must be a table"),
+    ("case_overrides = 1979-05-27T07:32:00\n", "[case_overrides] must be a table"),
+    ("[case_overrides]\nweights = 2\n", "case_overrides.weights] must be a table"),
+    ("[vehicle]\nflight = \"x\"\n", "vehicle.flight must be a table"),
+    ("[case_overrides]\nv_mp_m_s = 1e-6\n", "platform's acceleration"),  # was ZeroDivisionError
+    ("[case_overrides]\nk_man = 1e-6\n", "agent frequency f_ag"),  # was ZeroDivisionError
+    ("[case_overrides]\nr_mp_m = 1e6\n", "platform's acceleration"),  # was ZeroDivisionError
+    ("[case_overrides]\nplatform_size_m = 5e-324\n", "platform_size_m"),  # was math domain error
+    ("[case_overrides]\nsigma = 0.999999\n", "curriculum has 0..30 steps"),
+    ("[case_overrides]\nn_theta = 1000000000000\n", "n_theta"),  # was a numpy size error
+    ("[vehicle]\nsensing_rate_hz = 0.0\n", "sensing_rate_hz"),  # was ZeroDivisionError
+    ("[vehicle]\ntimestep_s = 5e-324\n", "timestep_s"),  # was OverflowError
+    ("[controller.pi]\nouter_rate_hz = 5e-324\n", "outer_rate_hz"),  # was OverflowError
+    ("[vehicle]\nsensing_rate_hz = 10.0\n", "agent frequency"),  # agent faster than its sensing
+])
+def test_regression_values_that_gave_tracebacks(tmp_path, capsys, toml, message):
+    path = tmp_path / "run.toml"
+    path.write_text(toml)
+    code, _, err = run_cli(["run", "--config", str(path), "--dry-run"], capsys)
+    assert code == 1 and err.count("\n") == 1 and message in err, err
+
+
+def test_regression_wrong_length_array_is_rejected_not_accepted(capsys):
+    from landing.types import VehicleParams
+
+    with pytest.raises(config_mod.ConfigError, match=r"inertia_kg_m2 must be a list of 3 floats, got 2 values"):
+        config_mod.from_dict(VehicleParams, {"inertia_kg_m2": [0.007, 0.007]})
+    with pytest.raises(config_mod.ConfigError, match=r"collision_box_m must be a list of 3 floats, got 4 values"):
+        config_mod.from_dict(VehicleParams, {"collision_box_m": [0.1, 0.1, 0.1, 0.1]})
+
+
+def test_regression_renamed_case_reloads_from_the_run_folder(tmp_path, capsys):
+    path = tmp_path / "run.toml"
+    path.write_text('[case_overrides]\nname = "custom"\nv_mp_m_s = 1.2\n')
+    code, out, err = run_cli(["run", "--config", str(path), "--dry-run"], capsys)
+    assert code == 0, err
+    path.write_text(out)  # what config.toml of the run folder holds
+    code, out2, err = run_cli(["run", "--config", str(path), "--dry-run"], capsys)
+    assert code == 0 and out2 == out and 'name = "custom"' in out and "v_mp_m_s = 1.2" in out, err

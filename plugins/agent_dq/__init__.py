@@ -180,6 +180,8 @@ class DoubleQAgent:
             meta = json.loads(jpath.read_text())
         except (OSError, ValueError) as exc:
             raise ArtifactError(f"{jpath} is not valid JSON ({exc}); the run folder is damaged, retrain") from exc
+        if not isinstance(meta, dict):
+            raise ArtifactError(f"{jpath} is damaged (not a JSON object); retrain")
         if meta.get("format_version") != FORMAT_VERSION:
             raise ArtifactError(f"{jpath}: format version {meta.get('format_version')!r}, this landing reads "
                                 f"version {FORMAT_VERSION}; retrain or use the landing release that wrote it")
