@@ -32,8 +32,11 @@ def _summary(root: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-def _mtimes(folder: Path) -> dict[str, int]:
-    return {p.name: p.stat().st_mtime_ns for p in folder.iterdir()}
+def _mtimes(folder: Path) -> dict[str, tuple[int, str]]:
+    """Modification time and content hash of every file: a finished cell is never rewritten."""
+    import hashlib
+
+    return {p.name: (p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest()) for p in folder.iterdir()}
 
 
 def _check_finished_sweep(root: Path, info: dict) -> None:
@@ -134,12 +137,37 @@ def test_killed_sweep_process_is_resumed(tmp_path: Path) -> None:
     assert all((c / "summary.json").exists() for c in cells)
 
 
-def test_ray_executor_runs_the_same_sweep(tmp_path: Path) -> None:
-    pytest.importorskip("ray", reason="Ray is not installed (optional extra: pip install 'landing[ray]')")
-    root = tmp_path / "sweep"
-    info = sweep(build_registry(), SweepConfig(**GRID, executor=Executor.RAY, report_trials=0), root)
+def _import_ray():
+    # CI installs the ray extra and sets LANDING_REQUIRE_RAY=1: there the test must run, not skip
+    if os.environ.get("LANDING_REQUIRE_RAY") == "1":
+        import ray
+
+        return ray
+    return pytest.importorskip("ray", reason="Ray is not installed (optional extra: pip install 'landing[ray]')")
+
+
+RESULT_COLUMNS = ("episodes_per_step", "episodes")
+
+
+def test_ray_executor_on_a_two_worker_cluster_gives_the_local_results(tmp_path: Path) -> None:
+    ray = _import_ray()
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert ray.cluster_resources().get("CPU") == 2
+        info = sweep(build_registry(), SweepConfig(**GRID, executor=Executor.RAY, report_trials=0),
+                     tmp_path / "ray")
+    finally:
+        ray.shutdown()
     assert {c["status"] for c in info["cells"]} == {"finished"} and info["executor"] == "ray"
-    _check_finished_sweep(root, info)
+    _check_finished_sweep(tmp_path / "ray", info)
+    sweep(build_registry(), SweepConfig(**GRID, report_trials=0), tmp_path / "local")
+    on_ray = {r["cell"]: r for r in _summary(tmp_path / "ray")}
+    local = {r["cell"]: r for r in _summary(tmp_path / "local")}
+    assert sorted(on_ray) == sorted(local) == sorted(CELLS)
+    results = [k for k in local[CELLS[0]] if k.startswith(("success_", "validation_")) or k in RESULT_COLUMNS]
+    assert any(k.startswith("success_") for k in results)
+    for cell in CELLS:  # same seeds, same cells: the same training and the same landings
+        assert {k: on_ray[cell][k] for k in results} == {k: local[cell][k] for k in results}, cell
 
 
 @pytest.mark.parametrize(("kw", "message"), [
