@@ -248,9 +248,12 @@ def _dry_run(reg: Any, cfg: Any, as_json: bool) -> None:
     reg.build("platform_motion", plat_name, plat_cfg, n_envs=1, case=cfg.case).state(0.0)
     from .run import motion_factory
 
+    from .scenarios import apply_vehicle_tables
+
     make_motion = motion_factory(reg, cfg.case)
-    for scen in cfg.eval_scenarios:
+    for i, scen in enumerate(cfg.eval_scenarios):
         make_motion(scen, 1).state(0.0)
+        apply_vehicle_tables(cfg.vehicle, scen.vehicle, f"eval.scenarios[{i}]")
     if "controller" in cfg.components:
         name, ctrl_cfg = cfg.component("controller")
         reg.build("controller", name, ctrl_cfg, case=cfg.case, n_envs=1)

@@ -39,7 +39,7 @@ from landing.registry import build_registry
 REGISTRY = build_registry()
 HINTS = typing.get_type_hints(config_mod.RunConfig)
 UNKNOWN = "zz_not_a_key"
-FUZZ = settings(max_examples=200, deadline=None, derandomize=True, database=None,
+FUZZ = settings(max_examples=150, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
@@ -72,8 +72,15 @@ def fields_of(tp: type) -> dict[str, Any]:
     return {f.name: hints[f.name] for f in dataclasses.fields(tp) if f.init}
 
 
+def _no_none(d: Any) -> Any:
+    if isinstance(d, dict):
+        return {k: _no_none(v) for k, v in d.items() if v is not None}
+    return d
+
+
 def default_of(tp: type) -> Any:
-    return config_mod.to_dict(tp())
+    """The dataclass's defaults as TOML values (TOML has no null: unset optional keys are left out)."""
+    return _no_none(config_mod.to_dict(tp()))
 
 
 def tables(schema: Any, path: tuple[str, ...] = ()) -> list[tuple[tuple[str, ...], Any]]:
@@ -205,6 +212,8 @@ def documents(draw: st.DrawFn) -> tuple[dict[str, Any], list[str]]:
             doc[key] = _subset(draw, tp)
         elif key == "case":
             doc[key] = draw(st.sampled_from(sorted(PRESETS)))
+    if draw(st.integers(0, 3)) == 0:
+        doc.setdefault("eval", {})["scenarios"] = draw(st.lists(scenario_tables(), min_size=1, max_size=3))
     mutated = []
     for _ in range(draw(st.integers(0, 3))):
         kind = draw(st.sampled_from(["leaf", "leaf", "leaf", "unknown", "table-scalar", "length"]))
@@ -225,6 +234,28 @@ def documents(draw: st.DrawFn) -> tuple[dict[str, Any], list[str]]:
 
 
 TOP_TYPES = {tp for tp in SCHEMA.values() if isinstance(tp, type) and dataclasses.is_dataclass(tp)}
+
+
+MOTIONS = {n: c.config_type for n, c in REGISTRY.components.get("platform_motion", {}).items()}
+VEHICLE_TABLES = {k: tp for k, tp in fields_of(HINTS["vehicle"]).items()
+                  if isinstance(tp, type) and dataclasses.is_dataclass(tp)}
+
+
+@st.composite
+def scenario_tables(draw: st.DrawFn) -> dict[str, Any]:
+    """One ``[[eval.scenarios]]`` entry from the registry's motions and [vehicle]'s sub-tables,
+    a key of which may be set to any value."""
+    motion = draw(st.sampled_from(sorted(MOTIONS)))
+    table: dict[str, Any] = {"name": draw(st.sampled_from(["a", "b", "static", "rpm0.4", ""])), "motion": motion,
+                             **_subset(draw, MOTIONS[motion])}
+    if VEHICLE_TABLES and draw(st.booleans()):
+        key = draw(st.sampled_from(sorted(VEHICLE_TABLES)))
+        table["vehicle"] = {key: _subset(draw, VEHICLE_TABLES[key])}
+    if draw(st.booleans()):
+        fields = {**fields_of(MOTIONS[motion]), "name": str, "motion": str}
+        key = draw(st.sampled_from(sorted(fields)))
+        table[key] = draw(st.one_of(near(fields[key], table.get(key)), junk))
+    return table
 
 
 def _subset(draw: st.DrawFn, tp: type) -> dict[str, Any]:
