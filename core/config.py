@@ -63,11 +63,15 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
             valid = ", ".join(repr(m.value) for m in tp)
             raise ConfigError(f"{where} = {value!r} is invalid (valid: {valid})") from None
     if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where} must be a list, got {value!r}")
         args = typing.get_args(tp)
-        elem = args[0] if args else Any
-        return tuple(_coerce(v, elem, f"{where}[{i}]") for i, v in enumerate(value))
+        fixed = bool(args) and not (len(args) == 2 and args[1] is Ellipsis)
+        what = f"a list of {len(args)} {_type_name(args[0])}s" if fixed else "a list"
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be {what}, got {value!r}")
+        if fixed and len(value) != len(args):
+            raise ConfigError(f"{where} must be {what}, got {len(value)} values")
+        elems = args if fixed else [args[0] if args else Any] * len(value)
+        return tuple(_coerce(v, e, f"{where}[{i}]") for i, (v, e) in enumerate(zip(value, elems)))
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where} must be true or false, got {value!r}")
@@ -91,6 +95,9 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
 
 def from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
     """Build the dataclass ``cls`` from a TOML table; unknown keys and wrong types are errors."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{'[' + where + ']' if where else cls.__name__} must be a table of {cls.__name__} "
+                          f"settings, got {data!r}")
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls) if f.init]
     prefix = f"{where}." if where else ""
@@ -159,13 +166,32 @@ def dump_toml(data: dict[str, Any]) -> str:
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
+MAX_TOML_BYTES = 4 * 1024 * 1024  # a run file is a few KB; beyond this it is not one
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; a missing, unreadable, oversized, non-UTF-8 or malformed file is a ConfigError."""
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if path.is_dir():
+            raise ConfigError(f"config file {path} is a folder; pass a TOML file")
+        if size > MAX_TOML_BYTES:
+            raise ConfigError(f"config file {path} is {size / 2**20:.1f} MB; a run file is at most "
+                              f"{MAX_TOML_BYTES // 2**20} MB of TOML")
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read(MAX_TOML_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"config file {path} not found") from None
+    except OSError as exc:
+        raise ConfigError(f"config file {path} cannot be read ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {path} is not UTF-8 text (byte {exc.start}: {raw[exc.start:exc.start + 1]!r}); "
+                          f"save it as UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
 
@@ -196,10 +222,13 @@ class RunConfig:
         return self.components[slot]
 
     def to_toml_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"case": self.case.name, "seed": self.seed, "seeds": self.seeds,
+        # a case renamed in [case_overrides] is written as the default preset plus overrides (with
+        # its name), so the run folder's config.toml loads again
+        preset = self.case.name if self.case.name in _preset_names() else DEFAULT_CASE
+        out: dict[str, Any] = {"case": preset, "seed": self.seed, "seeds": self.seeds,
                                "validation_trials": self.validation_trials}
-        base = get_case(self.case.name) if self.case.name in _preset_names() else TrainingCase()
-        over = {k: v for k, v in to_dict(self.case).items() if v != to_dict(getattr(base, k)) and k != "name"}
+        base = get_case(preset)
+        over = {k: v for k, v in to_dict(self.case).items() if v != to_dict(getattr(base, k))}
         if over:
             out["case_overrides"] = over
         for slot, (name, cfg) in self.components.items():
@@ -246,6 +275,9 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         raise ConfigError(f"case must be a string, got {case_name!r}")
     case = get_case(case_name)
     if "case_overrides" in data:
+        if not isinstance(data["case_overrides"], dict):
+            raise ConfigError(f"[case_overrides] must be a table of TrainingCase settings, "
+                              f"got {data['case_overrides']!r}")
         merged = {**to_dict(case), **data["case_overrides"]}
         merged.pop("weights", None)
         weights = data["case_overrides"].get("weights")
@@ -262,6 +294,9 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
             raise ConfigError(f"[{slot}] must be a table like [{slot}.NAME]")
         if len(table) > 1:
             raise ConfigError(f"[{slot}] has several components ({', '.join(table)}); choose one")
+        if table and not isinstance(next(iter(table.values())), dict):
+            raise ConfigError(f"[{slot}.{next(iter(table))}] must be a table of the component's settings, "
+                              f"got {next(iter(table.values()))!r}")
         name = choices.get(slot) or (next(iter(table)) if table else defaults.get(slot))
         if name is None:
             continue
@@ -277,7 +312,7 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         raise ConfigError(f"seeds = {top['seeds']} must be >= 1")
     if top.get("validation_trials", 30) < 1:
         raise ConfigError(f"validation_trials = {top['validation_trials']} must be >= 1")
-    train = from_dict(TrainConfig, {**data.get("train", {}), **overrides.get("train", {})}, "train")
+    train = from_dict(TrainConfig, {**_table(data, "train"), **overrides.get("train", {})}, "train")
     vehicle = from_dict(VehicleConfig, _table(data, "vehicle"), "vehicle")
     body = resolve_body(registry, vehicle.body, HUMMINGBIRD, "vehicle.body")
     true_body = resolve_body(registry, vehicle.true_body, body, "vehicle.true_body")
@@ -290,6 +325,9 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
     scen_tables = eval_table.pop("scenarios", None)
     ev = from_dict(EvalConfig, eval_table, "eval")
     ev = dataclasses.replace(ev, vehicle=vehicle)
+    if case.f_ag_hz > vehicle.sensing_rate_hz:
+        raise ConfigError(f"vehicle.sensing_rate_hz = {vehicle.sensing_rate_hz:g} must be >= the agent frequency "
+                          f"f_ag = {case.f_ag_hz:g} Hz of case '{case.name}' (the agent acts on sensed states)")
     scenarios = None
     if scen_tables is not None:
         if not isinstance(scen_tables, list) or not scen_tables:
