@@ -79,7 +79,8 @@ class MavlinkConfig:
         vehicle_sysid, vehicle_compid: the autopilot's ids; everything else is ignored.
         source_sysid, source_compid: our ids (255/190: a ground station, as MAVProxy uses).
         platform_source: ``system`` (LOCAL_POSITION_NED of platform_sysid) or ``landing_target``.
-        platform_sysid, platform_compid: the ids the platform state comes from.
+        platform_sysid, platform_compid: the ids the platform state comes from (191,
+            MAV_COMP_ID_ONBOARD_COMPUTER, as ``landing sitl`` announces it: not an autopilot).
         platform_connect: a second link for the platform (None: the vehicle's link).
         heartbeat_timeout_s, state_timeout_s: how long start() waits for them.
         ack_timeout_s, command_retries: per-attempt wait for a COMMAND_ACK / PARAM_VALUE, attempts.
@@ -96,6 +97,11 @@ class MavlinkConfig:
         use_odometry: True: request and read ODOMETRY instead of LOCAL_POSITION_NED + ATTITUDE;
             None: ODOMETRY if the vehicle accepts to stream it at state_rate_hz, else the pair;
             False: always the pair.
+        lockstep: the vehicle is ``landing sitl --lockstep`` (it waits for each set-point): the
+            clock follows the vehicle's time stamps (at most 0.1 s past the latest), every state
+            sample is answered, and only ``lockstep_timeout_s`` of wall-time silence is a lost link.
+        lockstep_timeout_s: wall seconds without any message from the vehicle that count as a
+            lost link in lockstep.
     """
 
     connect: str | None = None
@@ -106,7 +112,7 @@ class MavlinkConfig:
     source_compid: int = 190
     platform_source: PlatformSource = PlatformSource.SYSTEM
     platform_sysid: int = 2
-    platform_compid: int = 1
+    platform_compid: int = 191
     platform_connect: str | None = None
     heartbeat_timeout_s: float = 5.0
     state_timeout_s: float = 3.0
@@ -121,12 +127,14 @@ class MavlinkConfig:
     signing_key_hex: str | None = None
     set_guid_options: bool = False
     use_odometry: bool | None = None
+    lockstep: bool = False
+    lockstep_timeout_s: float = 5.0
 
     def __post_init__(self) -> None:
         _coerce_enums("io.mavlink", self, (("autopilot", AutopilotChoice), ("platform_source", PlatformSource)))
         _check("io.mavlink", self, ("heartbeat_timeout_s", "state_timeout_s", "ack_timeout_s", "state_rate_hz",
                                     "setpoint_rate_hz", "prestream_s", "max_thrust_n", "time_scale",
-                                    "min_state_rate_hz"),
+                                    "min_state_rate_hz", "lockstep_timeout_s"),
                ("vehicle_sysid", "platform_sysid", "source_sysid", "platform_compid", "vehicle_compid"))
         if not (isinstance(self.command_retries, int) and self.command_retries >= 1):
             raise ConfigError(f"io.mavlink.command_retries = {self.command_retries!r} must be an integer >= 1")
@@ -160,6 +168,10 @@ class SitlConfig:
         failsafe: PX4 offboard-loss action (COM_OBL_RC_ACT): hold or land.
         signing_key_hex: sign every message and reject unsigned or wrongly signed ones.
         guid_options: ArduPilot's GUID_OPTIONS at start (0 like a fresh autopilot; 8: thrust as thrust).
+        lockstep: in the external-control mode advance one tick per received set-point (see
+            :mod:`._sitl`) instead of in real time; for deterministic tests, not for people.
+        lockstep_timeout_s: wall seconds a lockstep tick waits for the set-point before it flies
+            the previous one (counted as stale).
     """
 
     simulator: str = "mujoco"
@@ -178,11 +190,13 @@ class SitlConfig:
     failsafe: SafeAction = SafeAction.HOLD
     signing_key_hex: str | None = None
     guid_options: int = 0
+    lockstep: bool = False
+    lockstep_timeout_s: float = 1.0
 
     def __post_init__(self) -> None:
         _coerce_enums("sitl", self, (("autopilot", Autopilot), ("platform_stream", PlatformSource),
                                      ("failsafe", SafeAction)))
-        _check("sitl", self, ("speed", "default_rate_hz"), ("sysid", "platform_sysid"))
+        _check("sitl", self, ("speed", "default_rate_hz", "lockstep_timeout_s"), ("sysid", "platform_sysid"))
         if self.sysid == self.platform_sysid:
             raise ConfigError("sitl.platform_sysid must differ from sitl.sysid")
         if self.speed > 50:

@@ -23,10 +23,13 @@ ArduPilot MOT_THST_HOVER) so that the hover thrust lands on the autopilot's hove
 from __future__ import annotations
 
 import enum
+import math
+import struct
 from dataclasses import dataclass, field
 
-__all__ = ["Autopilot", "Mode", "Rules", "PX4", "ARDUPILOT", "rules_for", "thrust_to_unit", "unit_to_thrust",
-           "ardupilot_climb_rate_m_s", "GUID_OPTIONS_THRUST_BIT"]
+__all__ = ["Autopilot", "Mode", "Rules", "Param", "PX4", "ARDUPILOT", "rules_for", "thrust_to_unit", "unit_to_thrust",
+           "ardupilot_climb_rate_m_s", "GUID_OPTIONS_THRUST_BIT", "ACCEPTED", "TEMPORARILY_REJECTED", "DENIED",
+           "UNSUPPORTED", "FAILED", "encode_param", "decode_param"]
 
 MAV_AUTOPILOT_PX4 = 12
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
@@ -34,9 +37,18 @@ MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 GUID_OPTIONS_THRUST_BIT = 8  # bit 3
 
+# MAV_RESULT
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+# MAV_PARAM_TYPE
+INT8, INT16, INT32, REAL32 = 2, 4, 6, 9
+
 # SET_ATTITUDE_TARGET type_mask bits
 ROLL_RATE_IGNORE, PITCH_RATE_IGNORE, YAW_RATE_IGNORE = 1, 2, 4
 THROTTLE_IGNORE, ATTITUDE_IGNORE = 64, 128
+
+# MAV_PROTOCOL_CAPABILITY bits
+CAP_MISSION_FLOAT, CAP_PARAM_FLOAT, CAP_MISSION_INT, CAP_COMMAND_INT = 1, 2, 4, 8
+CAP_SET_ATTITUDE_TARGET, CAP_MAVLINK2, CAP_PARAM_ENCODE_BYTEWISE, CAP_PARAM_ENCODE_C_CAST = 128, 8192, 4096, 131072
 
 
 class Autopilot(enum.Enum):
@@ -47,18 +59,28 @@ class Autopilot(enum.Enum):
 
 
 class Mode(enum.Enum):
-    """Flight modes the deploy loop cares about; everything else is OTHER (e.g. a pilot's)."""
+    """What a flight mode means for a landing mission; everything else is OTHER (e.g. a pilot's)."""
 
-    EXTERNAL = "external"  # PX4 OFFBOARD, ArduPilot GUIDED_NOGPS
-    HOLD = "hold"  # PX4 AUTO.LOITER (Hold), ArduPilot LOITER
+    EXTERNAL = "external"  # PX4 OFFBOARD, ArduPilot GUIDED_NOGPS and GUIDED: attitude targets are flown
+    HOLD = "hold"  # PX4 AUTO.LOITER (Hold), ArduPilot LOITER and BRAKE
     LAND = "land"  # PX4 AUTO.LAND, ArduPilot LAND
-    OTHER = "other"
+    OTHER = "other"  # e.g. PX4 POSCTL (the emulation flies it as a position hold: no sticks)
 
 
 _PX4_MAIN = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED"}
-_PX4_AUTO = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND"}
-_APM_COPTER = {0: "STABILIZE", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL", 9: "LAND",
-               16: "POSHOLD", 20: "GUIDED_NOGPS"}
+_PX4_AUTO = {1: "READY", 2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND", 8: "FOLLOW_TARGET",
+             9: "PRECLAND"}
+_APM_COPTER = {0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL", 7: "CIRCLE",
+               9: "LAND", 11: "DRIFT", 13: "SPORT", 16: "POSHOLD", 17: "BRAKE", 18: "THROW", 20: "GUIDED_NOGPS",
+               21: "SMART_RTL"}
+
+
+@dataclass(frozen=True)
+class Param:
+    """One emulated parameter: default value and MAV_PARAM_TYPE (INT8/16/32 or REAL32)."""
+
+    value: float
+    type: int = REAL32
 
 
 @dataclass(frozen=True)
@@ -67,30 +89,41 @@ class Rules:
 
     Attributes:
         autopilot: the family; mav_autopilot: its HEARTBEAT.autopilot id.
-        modes: Mode -> custom_mode value of the HEARTBEAT (and of DO_SET_MODE).
+        modes: Mode -> the custom_mode deploy asks for (HEARTBEAT and DO_SET_MODE encoding).
+        flown: every custom_mode the emulation flies -> its Mode (others are refused).
         type_mask: SET_ATTITUDE_TARGET type_mask we send (attitude + thrust + body yaw rate).
         prestream_s: set-points must stream this long (> 2 Hz) before the switch is accepted.
         setpoint_timeout_s: the autopilot's own reaction time to a lost set-point stream.
-        params: the parameters the SITL emulates, with their defaults.
+        params: the parameters the SITL emulates, in PARAM_REQUEST_LIST order.
+        refused: MAV_RESULT of a refused mode change, arming or disarming (PX4 TEMPORARILY_REJECTED
+            / DENIED, ArduPilot FAILED: see docs/DEPLOY.md for the sources).
+        arm_refused_in_air: MAV_RESULT of an arm request while armed in the air (None: accepted).
+        disarm_refused: MAV_RESULT of a disarm request in the air.
+        bytewise_params: integer parameters travel as their int32 bits in the float field (PX4)
+            rather than cast to float (ArduPilot).
+        version: (major, minor, patch) reported in AUTOPILOT_VERSION.
     """
 
     autopilot: Autopilot
     mav_autopilot: int
     modes: dict[Mode, int]
+    flown: dict[int, Mode]
     type_mask: int
     prestream_s: float
     setpoint_timeout_s: float
-    params: dict[str, float] = field(default_factory=dict)
+    params: dict[str, Param] = field(default_factory=dict)
+    refused: int = TEMPORARILY_REJECTED
+    arm_refused_in_air: int | None = None
+    disarm_refused: int = DENIED
+    bytewise_params: bool = False
+    version: tuple[int, int, int] = (0, 0, 0)
 
     def custom_mode(self, mode: Mode) -> int:
         return self.modes[mode]
 
     def decode(self, custom_mode: int) -> tuple[Mode, str]:
         """HEARTBEAT.custom_mode -> (Mode, the autopilot's own name of it)."""
-        for mode, value in self.modes.items():
-            if value == custom_mode:
-                return mode, self.name(custom_mode)
-        return Mode.OTHER, self.name(custom_mode)
+        return self.flown.get(custom_mode, Mode.OTHER), self.name(custom_mode)
 
     def name(self, custom_mode: int) -> str:
         if self.autopilot is Autopilot.PX4:
@@ -112,20 +145,67 @@ class Rules:
             return (int(param2) & 0xFF) << 16 | (int(param3) & 0xFF) << 24
         return int(param2)
 
+    @property
+    def capabilities(self) -> int:
+        """AUTOPILOT_VERSION.capabilities of the emulation."""
+        enc = CAP_PARAM_ENCODE_BYTEWISE if self.bytewise_params else CAP_PARAM_ENCODE_C_CAST
+        return CAP_PARAM_FLOAT | CAP_MISSION_INT | CAP_COMMAND_INT | CAP_SET_ATTITUDE_TARGET | CAP_MAVLINK2 | enc
+
+    @property
+    def flight_sw_version(self) -> int:
+        major, minor, patch = self.version
+        return major << 24 | minor << 16 | patch << 8 | 255  # FIRMWARE_VERSION_TYPE_OFFICIAL
+
+
+def encode_param(rules: Rules, param: Param, value: float) -> float:
+    """The PARAM_VALUE.param_value field for ``value`` of ``param`` under the autopilot's encoding."""
+    if param.type == REAL32 or not rules.bytewise_params:
+        return float(value)
+    return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+
+
+def decode_param(rules: Rules, param: Param, raw: float) -> float | None:
+    """A PARAM_SET.param_value -> the parameter's value (None: not a valid value of its type)."""
+    if param.type == REAL32:
+        return float(raw) if math.isfinite(raw) else None
+    if rules.bytewise_params:
+        value = struct.unpack("<i", struct.pack("<f", raw))[0]
+    else:
+        if not math.isfinite(raw) or raw != int(raw):
+            return None
+        value = int(raw)
+    bits = {INT8: 8, INT16: 16, INT32: 32}.get(param.type, 32)
+    return float(value) if -(1 << (bits - 1)) <= value < (1 << (bits - 1)) else None
+
 
 def _px4(main: int, sub: int = 0) -> int:
     return main << 16 | sub << 24
 
 
+# PX4 v1.13 (src/modules/commander/Commander.cpp): DO_SET_MODE refused -> TEMPORARILY_REJECTED;
+# arming while armed in the air and disarming in the air -> DENIED ("Arming denied! Already armed",
+# "Disarming denied! Not landed"); parameters bytewise (MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE)
 PX4 = Rules(Autopilot.PX4, MAV_AUTOPILOT_PX4,
             {Mode.EXTERNAL: _px4(6), Mode.HOLD: _px4(4, 3), Mode.LAND: _px4(4, 6), Mode.OTHER: _px4(3)},
+            {_px4(6): Mode.EXTERNAL, _px4(4, 3): Mode.HOLD, _px4(4, 6): Mode.LAND, _px4(3): Mode.OTHER},
             type_mask=ROLL_RATE_IGNORE | PITCH_RATE_IGNORE, prestream_s=1.0, setpoint_timeout_s=1.0,
-            params={"COM_OF_LOSS_T": 1.0, "MPC_LAND_SPEED": 0.7, "MPC_THR_HOVER": 0.2924, "COM_DISARM_LAND": 2.0})
+            params={"COM_OF_LOSS_T": Param(1.0), "COM_OBL_RC_ACT": Param(5, INT32), "MPC_LAND_SPEED": Param(0.7),
+                    "MPC_THR_HOVER": Param(0.2924), "COM_DISARM_LAND": Param(2.0), "COM_DISARM_PRFLT": Param(10.0),
+                    "MIS_TAKEOFF_ALT": Param(2.5), "MAV_SYS_ID": Param(1, INT32), "MAV_TYPE": Param(2, INT32)},
+            refused=TEMPORARILY_REJECTED, arm_refused_in_air=DENIED, disarm_refused=DENIED, bytewise_params=True,
+            version=(1, 13, 3))
+# ArduPilot Copter 4.5 (libraries/GCS_MAVLink/GCS_Common.cpp, ArduCopter/AP_Arming.cpp, mode_guided.cpp):
+# a refused mode, arming or disarming -> FAILED; arming while armed -> ACCEPTED; GUIDED and
+# GUIDED_NOGPS fly attitude targets; parameters cast to float
 ARDUPILOT = Rules(Autopilot.ARDUPILOT, MAV_AUTOPILOT_ARDUPILOTMEGA,
                   {Mode.EXTERNAL: 20, Mode.HOLD: 5, Mode.LAND: 9, Mode.OTHER: 2},
+                  {20: Mode.EXTERNAL, 4: Mode.EXTERNAL, 5: Mode.HOLD, 17: Mode.HOLD, 9: Mode.LAND},
                   type_mask=0, prestream_s=0.0, setpoint_timeout_s=1.0,
-                  params={"GUID_OPTIONS": 0.0, "MOT_THST_HOVER": 0.2924, "WPNAV_SPEED_UP": 250.0,
-                          "WPNAV_SPEED_DN": 150.0, "LAND_SPEED": 50.0})
+                  params={"GUID_OPTIONS": Param(0, INT32), "GUID_TIMEOUT": Param(3.0), "MOT_THST_HOVER": Param(0.2924),
+                          "WPNAV_SPEED_UP": Param(250.0), "WPNAV_SPEED_DN": Param(150.0), "LAND_SPEED": Param(50, INT16),
+                          "DISARM_DELAY": Param(10, INT8), "SYSID_THISMAV": Param(1, INT16)},
+                  refused=FAILED, arm_refused_in_air=None, disarm_refused=FAILED, bytewise_params=False,
+                  version=(4, 5, 7))
 
 
 def rules_for(autopilot: Autopilot | int) -> Rules | None:

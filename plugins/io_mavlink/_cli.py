@@ -37,16 +37,21 @@ def _start(value: str | None) -> tuple[float, float, float] | None:
 @click.option("--guid-options", type=int, default=0, show_default=True,
               help="ArduPilot GUID_OPTIONS at start (8: thrust as thrust).")
 @click.option("--signing-key", default=None, help="64 hex digits: sign and require signed messages.")
+@click.option("--lockstep", is_flag=True,
+              help="Under external control advance one 10 ms tick per received set-point (deterministic tests).")
+@click.option("--lockstep-timeout", type=float, default=1.0, show_default=True,
+              help="Wall seconds a lockstep tick waits for its set-point (then flies the previous one, counted stale).")
 @click.option("--duration", type=float, default=None, help="Stop after this many emulated seconds.")
 @click.pass_context
 def sitl_cmd(ctx: click.Context, simulator: str, platform: str, autopilot: str, listen: str, speed: float,
              case_name: str | None, seed: int, start: str | None, platform_stream: str, odometry: bool, failsafe: str,
-             guid_options: int, signing_key: str | None, duration: float | None) -> None:
+             guid_options: int, signing_key: str | None, lockstep: bool, lockstep_timeout: float,
+             duration: float | None) -> None:
     """Emulated PX4 / ArduPilot autopilot over MAVLink 2, backed by a simulator plugin.
 
-    The vehicle hovers frozen at its start point until the first switch into OFFBOARD /
-    GUIDED_NOGPS, then flies in real time (or --speed times faster); the platform is MAVLink
-    system 2.
+    The vehicle hovers frozen at its start point until the first mode change or arming
+    command, then flies in real time (or --speed times faster; with --lockstep one tick per
+    set-point under external control); the platform is MAVLink system 2, component 191.
     """
     from landing.case import DEFAULT_CASE
 
@@ -55,7 +60,8 @@ def sitl_cmd(ctx: click.Context, simulator: str, platform: str, autopilot: str, 
 
     cfg = SitlConfig(simulator=simulator, platform=platform, autopilot=autopilot, listen=listen, speed=speed,
                      case=case_name or DEFAULT_CASE, seed=seed, start_m=_start(start), platform_stream=platform_stream,
-                     odometry=odometry, failsafe=failsafe, signing_key_hex=signing_key, guid_options=guid_options)
+                     odometry=odometry, failsafe=failsafe, signing_key_hex=signing_key, guid_options=guid_options,
+                     lockstep=lockstep, lockstep_timeout_s=lockstep_timeout)
     registry: Any = getattr(ctx.obj, "registry", None)
     if registry is None:
         from landing.registry import build_registry
@@ -64,8 +70,8 @@ def sitl_cmd(ctx: click.Context, simulator: str, platform: str, autopilot: str, 
     sitl = EmulatedAutopilot(cfg, registry)
     s = sitl.start_m[0]
     click.echo(f"landing sitl: {cfg.autopilot.value} vehicle (system {cfg.sysid}) and platform (system "
-               f"{cfg.platform_sysid}) on {listen}, {simulator} + {platform}, start ({s[0]:.2f}, {s[1]:.2f}, "
-               f"{s[2]:.2f}) m, speed {speed:g}x", err=False)
+               f"{cfg.platform_sysid} component 191) on {listen}, {simulator} + {platform}, start ({s[0]:.2f}, {s[1]:.2f}, "
+               f"{s[2]:.2f}) m, speed {speed:g}x{', lockstep' if lockstep else ''}", err=False)
     import signal
 
     def _stop(signum: int, frame: Any) -> None:  # SIGTERM ends like Ctrl-C: summary printed, link closed

@@ -7,7 +7,12 @@ SET_ATTITUDE_TARGET. Everything from other ids, non-finite values and undecodabl
 counted and ignored. All frame conversions are :mod:`landing.frames`.
 
 Clock: ``now()`` is wall time since the link opened times ``time_scale`` (1 for a real
-vehicle; K for a SITL running K times faster), so ages and timeouts are in vehicle seconds.
+vehicle; K for a SITL running K times faster), so ages are in vehicle seconds. With
+``lockstep`` (a ``landing sitl --lockstep`` that waits for every set-point) it follows the
+vehicle's own time stamps instead, at most ``LOCKSTEP_AHEAD_S`` past the latest one, so a
+machine too busy to run the SITL promptly makes no state look stale; a lost link is then
+``lockstep_timeout_s`` of wall-time silence. Waits for acknowledgements, parameters and
+samples always end on wall time (``timeout / time_scale``).
 """
 
 from __future__ import annotations
@@ -31,7 +36,8 @@ __all__ = ["MavlinkIO"]
 
 MSG_LOCAL_POSITION_NED, MSG_ATTITUDE, MSG_ATTITUDE_TARGET, MSG_LANDING_TARGET, MSG_ODOMETRY = 32, 30, 83, 149, 331
 CMD_SET_MODE, CMD_ARM, CMD_MESSAGE_INTERVAL = 176, 400, 511
-ACCEPTED = 0
+ACCEPTED, IN_PROGRESS = 0, 5
+LOCKSTEP_AHEAD_S = 0.1
 _RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed", 5: "in progress"}
 
 
@@ -65,10 +71,26 @@ class MavlinkIO:
         self._streaming = False
         self._sp: tuple[list[float], float, float] | None = None  # q (NED/FRD), thrust 0..1, yaw rate FRD
         self._last_sp_sent = self._last_hb_sent = -math.inf
+        self._clock = 0.0
+        self._vstamp: tuple[float, float] | None = None  # (latest vehicle stamp s, wall time it came)
+        self._wall_rx = time.monotonic()  # wall time of the last message from the vehicle
+        self._answered = -math.inf  # stamp of the last sample a set-point was sent for
+        self._auto_answer = True  # lockstep: answer every sample with the current set-point (start, finish)
 
     # ------------------------------------------------------------------ plumbing
     def now(self) -> float:
-        return (time.monotonic() - self._t0) * self.time_scale
+        wall = time.monotonic()
+        if self.cfg.lockstep and self._vstamp is not None:
+            stamp, at = self._vstamp
+            t = stamp + min((wall - at) * self.time_scale, LOCKSTEP_AHEAD_S)
+        else:
+            t = (wall - self._t0) * self.time_scale
+        self._clock = max(self._clock, t)  # monotonic, whichever clock drives it
+        return self._clock
+
+    def _deadline(self, timeout_s: float) -> float:
+        """The wall time (time.monotonic) at which a wait of ``timeout_s`` vehicle seconds ends."""
+        return time.monotonic() + timeout_s / self.time_scale
 
     def open(self) -> None:
         """Open the link(s) without talking to anyone yet (tests fuzz this state)."""
@@ -92,8 +114,12 @@ class MavlinkIO:
             self._last_hb_sent = now
             for lk in self._links():
                 lk.mav.heartbeat_send(6, 8, 0, 0, 4)  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, ACTIVE
-        if self._streaming and self._sp is not None and now - self._last_sp_sent >= 1.0 / self.cfg.setpoint_rate_hz:
-            self._send_setpoint()
+        if self._streaming and self._sp is not None:
+            if self.cfg.lockstep:  # one set-point per sample, never a resend that a waiting SITL would fly
+                if self._auto_answer and self.state.stamp > self._answered:
+                    self._send_setpoint()
+            elif now - self._last_sp_sent >= 1.0 / self.cfg.setpoint_rate_hz:
+                self._send_setpoint()
         for lk in self._links():
             for msg in lk.drain():
                 self._handle(msg, lk is self.platform_link)
@@ -114,6 +140,12 @@ class MavlinkIO:
                 self._ack_seq[(src[0], msg.command)] = self._seq
         if src == self.vehicle_id and not from_platform_link:
             self._rx["link"] = now
+            self._wall_rx = time.monotonic()
+            stamp = msg.time_usec / 1e6 if kind == "ODOMETRY" else getattr(msg, "time_boot_ms", None)
+            if kind != "ODOMETRY" and stamp is not None:
+                stamp = stamp / 1000.0
+            if stamp is not None and finite(stamp) and (self._vstamp is None or stamp > self._vstamp[0]):
+                self._vstamp = (float(stamp), time.monotonic())
             self._vehicle_message(kind, msg, now)
         elif src == self.platform_id:
             self.state.platform(kind, msg, now)
@@ -155,10 +187,13 @@ class MavlinkIO:
         for attempt in range(attempts or self.cfg.command_retries):
             self._acks.pop(key, None)
             self.link.mav.command_long_send(target[0], target[1], command, attempt, *p)
-            deadline = self.now() + self.cfg.ack_timeout_s
-            while self.now() < deadline:
-                self._serve(min(0.02, deadline - self.now()))
-                if key in self._acks:
+            deadline = self._deadline(self.cfg.ack_timeout_s)
+            while time.monotonic() < deadline:
+                self._serve(0.02)
+                if self._acks.get(key) == IN_PROGRESS:  # the final answer follows: wait for it afresh
+                    self._acks.pop(key)
+                    deadline = self._deadline(self.cfg.ack_timeout_s)
+                elif key in self._acks:
                     return self._acks[key]
         return None
 
@@ -166,8 +201,8 @@ class MavlinkIO:
         for _ in range(self.cfg.command_retries):
             self.params.pop(name, None)
             self.link.mav.param_request_read_send(*self.vehicle_id, name.encode(), -1)
-            deadline = self.now() + self.cfg.ack_timeout_s
-            while self.now() < deadline:
+            deadline = self._deadline(self.cfg.ack_timeout_s)
+            while time.monotonic() < deadline:
                 self._serve(0.02)
                 if name in self.params:
                     return self.params[name]
@@ -177,8 +212,8 @@ class MavlinkIO:
         for _ in range(self.cfg.command_retries):
             self.params.pop(name, None)
             self.link.mav.param_set_send(*self.vehicle_id, name.encode(), float(value), 6)  # MAV_PARAM_TYPE_INT32
-            deadline = self.now() + self.cfg.ack_timeout_s
-            while self.now() < deadline:
+            deadline = self._deadline(self.cfg.ack_timeout_s)
+            while time.monotonic() < deadline:
                 self._serve(0.02)
                 if name in self.params:
                     return self.params[name] == float(value)
@@ -186,9 +221,9 @@ class MavlinkIO:
 
     def _wait(self, what: Any, ok: Any, timeout_s: float) -> None:
         """Serve the link until ``ok()``; LinkError(``what`` or ``what()``, built at the timeout) if not."""
-        deadline = self.now() + timeout_s
+        deadline = self._deadline(timeout_s)
         while not ok():
-            if self.now() > deadline:
+            if time.monotonic() > deadline:
                 raise LinkError(what() if callable(what) else what)
             self._serve(0.02)
 
@@ -233,13 +268,13 @@ class MavlinkIO:
                             f" (need >= {cfg.min_state_rate_hz:g} Hz, asked {cfg.state_rate_hz:g} Hz); raise the "
                             f"telemetry rate (PX4: mavlink stream -r, ArduPilot: SRn_POSITION) or the link's baud rate")
         self._control_since = self.now()
-        give_up = self.now() + cfg.state_timeout_s
+        give_up = self._deadline(cfg.state_timeout_s)
         while True:  # a refusal may be temporary (a stream gap restarted PX4's one-second count)
             result = self._command(self.vehicle_id, CMD_SET_MODE, *rules.set_mode_params(Mode.EXTERNAL), attempts=2)
-            if result == ACCEPTED or self.now() > give_up:
+            if result == ACCEPTED or time.monotonic() > give_up:
                 break
-            end = self.now() + 0.3
-            while self.now() < end:
+            end = self._deadline(0.3)
+            while time.monotonic() < end:
                 self._serve(0.02)
         if result != ACCEPTED:
             self._streaming = False
@@ -248,6 +283,7 @@ class MavlinkIO:
                             f"({_RESULTS.get(result, 'no answer')}){said}; check that the mode is enabled and "
                             f"that nothing (RC, geofence, estimator) blocks it")
         self._in_control = True
+        self._auto_answer = False  # from here on the loop answers every sample itself (write)
         self.mode, self.mode_name = Mode.EXTERNAL, rules.name(rules.custom_mode(Mode.EXTERNAL))  # the ACK says so
         self.state.drop_before(self._ack_seq[(self.vehicle_id[0], CMD_SET_MODE)])  # start on the new mode's samples
         self._wait("no vehicle state after the mode switch", lambda: bool(self.state.queue), cfg.state_timeout_s)
@@ -302,12 +338,12 @@ class MavlinkIO:
         self._command(self.platform_id, CMD_MESSAGE_INTERVAL, float(platform), interval_us)
 
     def poll(self, timeout_s: float) -> bool:
-        deadline = self.now() + timeout_s
+        deadline = self._deadline(timeout_s)
         while True:
             self._serve(0.0)
             if self.state.queue:
                 return True
-            left = deadline - self.now()
+            left = (deadline - time.monotonic()) * self.time_scale
             if left <= 0:
                 return False
             self._serve(min(left, 0.01))
@@ -335,6 +371,7 @@ class MavlinkIO:
     def _send_setpoint(self) -> None:
         q, thrust, yaw_rate = self._sp
         self._last_sp_sent = self.now()
+        self._answered = self.state.stamp
         self.link.mav.set_attitude_target_send(int(self.now() * 1000) & 0xFFFFFFFF, *self.vehicle_id,
                                                self.rules.type_mask if self.rules else 3, q, 0.0, 0.0, yaw_rate,
                                                thrust)
@@ -342,8 +379,11 @@ class MavlinkIO:
     def health(self) -> LinkHealth:
         now = self.now()
         v_age = now - min(self._rx.get("position", -math.inf), self._rx.get("attitude", -math.inf))
+        link_age = now - self._rx.get("link", -math.inf)
+        if self.cfg.lockstep and time.monotonic() - self._wall_rx > self.cfg.lockstep_timeout_s:
+            link_age = math.inf  # the vehicle clock stands still without the vehicle: judge on wall time
         return LinkHealth(vehicle_age_s=v_age, platform_age_s=now - self._rx.get("platform", -math.inf),
-                          link_age_s=now - self._rx.get("link", -math.inf), in_control=self._in_control,
+                          link_age_s=link_age, in_control=self._in_control,
                           mode=self.mode_name, armed=self.armed,
                           rx_errors=sum(lk.rx_errors for lk in self._links()), rejected=self.state.rejected)
 
@@ -364,8 +404,10 @@ class MavlinkIO:
         """Touchdown: stream zero thrust briefly, then disarm; land mode if the autopilot refuses."""
         if self._sp is not None:
             self._sp = (self._sp[0], 0.0, 0.0)
+            self._auto_answer = True
             end = self.now() + 0.3
-            while self.now() < end:
+            wall_end = self._deadline(max(0.3, self.cfg.lockstep_timeout_s if self.cfg.lockstep else 0.3))
+            while self.now() < end and time.monotonic() < wall_end:
                 self._serve(0.02)
         self._in_control = False
         result = self._command(self.vehicle_id, CMD_ARM, 0.0)

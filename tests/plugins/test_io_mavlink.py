@@ -71,9 +71,14 @@ class Bench:
         self.got += out
         return out
 
-    def command(self, cmd: int, *params: float, target: int = 1) -> int | None:
+    def command(self, cmd: int, *params: float, target: int = 1, kind: str = "long") -> int | None:
         p = list(params) + [0.0] * (7 - len(params))
-        self.mav.command_long_send(target, 1, cmd, 0, *p)
+        comp = 191 if target == 2 else 1  # the platform is a companion computer, not an autopilot
+        if kind == "long":
+            self.mav.command_long_send(target, comp, cmd, 0, *p)
+        else:  # COMMAND_INT: x, y are integers
+            x, y = (0 if math.isnan(v) else int(v) for v in p[4:6])
+            self.mav.command_int_send(target, comp, 0, cmd, 0, 0, *p[:4], x, y, p[6])
         self.sitl.link.wait(0.02)
         for m in self.step(3):
             if m.get_type() == "COMMAND_ACK" and m.command == cmd:
@@ -134,7 +139,7 @@ def test_thrust_mapping_is_linear_over_max_thrust_on_both_sides():
     assert thrust_to_unit(max_n, max_n) == 1.0 and thrust_to_unit(-1.0, max_n) == 0.0
     hover = landing.HUMMINGBIRD.mass_kg * 9.8
     assert unit_to_thrust(thrust_to_unit(hover, max_n), max_n) == pytest.approx(hover)
-    assert thrust_to_unit(hover, max_n) == pytest.approx(PX4.params["MPC_THR_HOVER"], abs=1e-3)
+    assert thrust_to_unit(hover, max_n) == pytest.approx(PX4.params["MPC_THR_HOVER"].value, abs=1e-3)
     # ArduPilot's climb-rate reading: 0.5 holds, 1 climbs at WPNAV_SPEED_UP, 0 sinks at WPNAV_SPEED_DN
     assert ardupilot_climb_rate_m_s(0.5, 250, 150) == 0.0
     assert ardupilot_climb_rate_m_s(1.0, 250, 150) == pytest.approx(2.5)
@@ -177,9 +182,10 @@ def test_configs_validate_and_name_the_field():
 def test_px4_refuses_offboard_until_setpoints_streamed_for_a_second(registry):
     b = Bench(registry)
     try:
-        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 2  # no stream: denied
+        # no stream: TEMPORARILY_REJECTED, as PX4's Commander answers a refused DO_SET_MODE
+        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 1
         b.step(50, send=b.attitude)  # 0.5 s of set-points at 100 Hz: still too short
-        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 2
+        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 1
         b.step(70, send=b.attitude)
         assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 0
         assert b.mode()[1] == "OFFBOARD"
@@ -236,23 +242,30 @@ def test_ardupilot_reads_thrust_as_climb_rate_unless_guid_options_bit_3(registry
         b.step(2, send=lambda: b.attitude(thrust=0.6, mask=0))
         assert b.sitl.target["climb_m_s"] is None
         assert b.sitl.veh.fc.thrust_cmd[0] == pytest.approx(0.6 * vehicle_max_thrust_n(landing.HUMMINGBIRD))
-        b.step(105)  # > 1 s without a target: level attitude, zero climb, still GUIDED_NOGPS
+        b.mav.param_set_send(1, 1, b"GUID_TIMEOUT", 1.0, 9)
+        b.step(80)  # 0.8 s without a target: still flying it
+        assert not b.sitl.timed_out
+        b.step(25)  # > GUID_TIMEOUT (1 s here, 3 s by default) without a target: level, zero climb
         assert b.sitl.timed_out and b.mode()[1] == "GUIDED_NOGPS"
         assert b.sitl.veh.fc.roll_ref[0] == 0.0 and b.sitl.veh.fc.pitch_ref[0] == 0.0
     finally:
         b.close()
 
 
-def test_arming_commands_are_acknowledged_by_the_rules(registry):
-    b = Bench(registry)
+NAN = math.nan
+
+
+@pytest.mark.parametrize("autopilot,in_air_arm,in_air_disarm", [("px4", 2, 2), ("ardupilot", 0, 4)])
+def test_arming_commands_are_acknowledged_by_the_rules(registry, autopilot, in_air_arm, in_air_disarm):
+    b = Bench(registry, autopilot=autopilot)
     try:
-        assert b.command(400, 1.0) == 0  # already armed: accepted
-        assert b.command(400, 0.0) == 2  # disarm in the air: denied
+        # unused parameters arrive as NaN, as MAVSDK and QGroundControl send them
+        assert b.command(400, 1.0, NAN, NAN, NAN, NAN, NAN, NAN) == in_air_arm  # PX4: "Already armed" in the air
+        assert b.command(400, 0.0, NAN, NAN, NAN, NAN, NAN, NAN) == in_air_disarm  # PX4 DENIED, ArduPilot FAILED
         assert b.sitl.armed
-        assert b.command(400, 0.0, 21196.0) == 0  # forced
+        assert b.command(400, 0.0, 21196.0, NAN, NAN, NAN, NAN, NAN) == 0  # forced
         assert not b.sitl.armed
-        assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 2  # disarmed: no offboard
-        assert b.command(31337) == 3  # unsupported command
+        assert b.command(400, NAN) == 3 and b.command(31337) == 3  # no arming action; unsupported command
     finally:
         b.close()
 
@@ -343,7 +356,7 @@ def fuzz_bench(registry):
     yield b
     # still serving after the fuzzing (well-framed fuzz from a ground-station id is a legitimate
     # command, so first put the vehicle back: armed, in hold), then a set-point round trip works
-    acks = [b.command(400, 1.0) for _ in range(3)]
+    acks = [b.command(400, 1.0, 21196.0) for _ in range(3)]  # forced: a fuzzed disarm may have left it falling
     assert 0 in acks, (acks, b.sitl.summary())
     assert b.command(176, *PX4.set_mode_params(Mode.HOLD)) == 0
     b.step(120, send=b.attitude)
