@@ -1,6 +1,12 @@
-"""The deploy loop end to end: the SITL in a subprocess (MuJoCo + rpm platform, faster than real
-time), deploy in this process, loopback UDP through a fault-injecting proxy; plus the loop's
-semantics against the direct simulation, the safety box, and the CLI. Bounded in time."""
+"""The deploy loop end to end: the SITL in a subprocess (MuJoCo + rpm platform), deploy in this
+process, loopback UDP through a fault-injecting proxy; plus the loop's semantics against the
+direct simulation, the safety box, and the CLI. Bounded in time.
+
+The landings run in lockstep (``landing sitl --lockstep``: one 10 ms tick per set-point), so
+their trajectories do not depend on how busy the machine is. The fault-injection tests run in
+real time on purpose: what they check (drops, a decimated stream, cuts, the failsafe reaction
+within 1 s) is the real-time behaviour, with tolerances set by the timeouts they test.
+"""
 
 from __future__ import annotations
 
@@ -53,10 +59,12 @@ def free_port() -> int:
 class Sitl:
     """``landing sitl`` in a subprocess, serving udpin on a free loopback port."""
 
-    def __init__(self, *args: str, speed: float = SPEED) -> None:
+    def __init__(self, *args: str, speed: float = SPEED, lockstep: bool = False) -> None:
         self.port = free_port()
+        # lockstep: a tick waits up to 30 s for its set-point, far beyond any scheduling stall
+        lock = ["--lockstep", "--lockstep-timeout", "30"] if lockstep else []
         cmd = [sys.executable, "-c", "from landing.cli import main; main()", "sitl", "--listen",
-               f"udpin:127.0.0.1:{self.port}", "--speed", str(speed), *args]
+               f"udpin:127.0.0.1:{self.port}", "--speed", str(speed), *lock, *args]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: list[str] = []
         self.ready = threading.Event()
@@ -184,17 +192,29 @@ class Proxy(threading.Thread):
         self.far.close()
 
 
-def mavlink_io(**kw) -> MavlinkConfig:
+def mavlink_io(lockstep: bool = False, **kw) -> MavlinkConfig:
     # generous start-up waits: with 30 % of the messages dropped and a busy CI machine, the default
     # 5 s (scaled by the speed-up) can pass without a heartbeat getting through; what these tests
     # check is the flight, not the start-up timeout (tests/plugins/test_io_mavlink.py has that)
-    kw = {"heartbeat_timeout_s": 30.0, "state_timeout_s": 30.0, **kw}
-    return MavlinkConfig(time_scale=SPEED, **kw)
+    kw = {"heartbeat_timeout_s": 30.0, "state_timeout_s": 30.0, "time_scale": SPEED, **kw}
+    if lockstep:
+        kw.update(lockstep=True, lockstep_timeout_s=30.0)
+    return MavlinkConfig(**kw)
 
 
 def read_log(path: Path) -> list[dict[str, str]]:
     with open(path, newline="") as fh:
         return list(csv.DictReader(fh))
+
+
+def assert_no_late_tick_before(sitl: "Sitl", t_s: float) -> None:
+    """Lockstep: no tick under external control flew an older set-point before ``t_s`` (after the
+    touchdown deploy cuts the thrust, disarms and stops streaming, so ticks after it may be late)."""
+    import re
+
+    line = next(ln for ln in sitl.lines if ln.startswith("landing sitl done"))
+    late = [int(k) for k in re.search(r"\(first: \[([\d, ]*)\]\)", line).group(1).split(",") if k.strip()]
+    assert "lockstep: 0 ticks timed out" in line and all(k >= round(t_s * 100) for k in late), line
 
 
 def assert_touchdown_inside(rows: list[dict[str, str]]) -> None:
@@ -210,16 +230,16 @@ def assert_touchdown_inside(rows: list[dict[str, str]]) -> None:
 
 
 def test_pi_lands_on_the_moving_platform_over_udp(registry, tmp_path):
-    sitl = Sitl("--start", "1.5,-1.0,2.5", "--seed", "3")
+    sitl = Sitl("--start", "1.5,-1.0,2.5", "--seed", "3", lockstep=True)
     try:
-        s = run_deploy(registry, io_name="mavlink", io_config=mavlink_io(), connect=f"udpout:127.0.0.1:{sitl.port}",
-                       controller="pi", out=tmp_path)
+        s = run_deploy(registry, io_name="mavlink", io_config=mavlink_io(lockstep=True),
+                       connect=f"udpout:127.0.0.1:{sitl.port}", controller="pi", out=tmp_path)
     finally:
         sitl.close()
     assert s["success"] and s["touchdown_error_m"] < HALF, s
     assert s["failsafe_events"] == [] and s["time_to_touchdown_s"] == pytest.approx(21, abs=1.5)
-    # every 100 Hz sample is processed unless this shared machine stalls the loop past its queue
-    assert s["state_rate_hz"] > 85 and s["events"][-1]["detail"] == "thrust cut and disarmed"
+    # lockstep: every 10 ms tick flew the set-point answering its own state sample
+    assert s["state_rate_hz"] == pytest.approx(100.0, abs=0.5) and s["events"][-1]["detail"] == "thrust cut and disarmed"
     rows = read_log(tmp_path / "flight.csv")
     assert_touchdown_inside(rows)
     assert {r["mode"] for r in rows} == {"OFFBOARD"}
@@ -228,6 +248,7 @@ def test_pi_lands_on_the_moving_platform_over_udp(registry, tmp_path):
     assert max(px) - min(px) > 1.0
     assert json.loads((tmp_path / "deploy.json").read_text())["success"] is True
     assert sitl.said("mode OFFBOARD") and sitl.said("disarmed")
+    assert_no_late_tick_before(sitl, s["time_to_touchdown_s"])
 
 
 def test_tiny_agent_flies_to_an_episode_end_on_ardupilot(registry, tmp_path):
@@ -239,9 +260,9 @@ def test_tiny_agent_flies_to_an_episode_end_on_ardupilot(registry, tmp_path):
     cfg = load_run_config(registry, {}, {}, {"seeds": 1, "train": train_cfg})
     run_dir = tmp_path / "run"
     train(registry, cfg, run_dir)
-    sitl = Sitl("--autopilot", "ardupilot", "--start", "0.8,0.6,1.6", "--seed", "5")
+    sitl = Sitl("--autopilot", "ardupilot", "--start", "0.8,0.6,1.6", "--seed", "5", lockstep=True)
     try:
-        s = run_deploy(registry, io_name="mavlink", io_config=mavlink_io(set_guid_options=True),
+        s = run_deploy(registry, io_name="mavlink", io_config=mavlink_io(lockstep=True, set_guid_options=True),
                        connect=f"udpout:127.0.0.1:{sitl.port}", run_dir=run_dir, out=tmp_path / "deploy",
                        config=DeployConfig(t_max_s=12.0))
     finally:
@@ -402,20 +423,10 @@ def test_deploy_loop_reproduces_the_simulation_exactly_through_the_sim_io(regist
         assert np.abs(p_log[-1] - p_log[0]).max() > 0.3  # it did fly somewhere
 
 
-def test_mavlink_sitl_trajectory_agrees_with_the_direct_simulation(registry, tmp_path):
-    """The same manoeuvre through deploy -> UDP -> SITL and through SimulatedVehicle directly.
-
-    The SITL starts frozen in the trial's initial state and its stamps are exact 10 ms ticks, so
-    the only differences are the link's float32 values (1e-7 relative: 5 um over these 4 s when
-    every set-point makes its tick) and set-points that miss their 10 ms tick (the SITL, like an
-    autopilot, does not wait) and fly one tick late. Those cost 2 to 30 mm over the 4 s for 13 to
-    32 misses at speed 3 on a loaded 2-core machine (the open-loop turn integrates them), so this
-    runs in real time, where misses are rare (0 or 1) on a quiet machine. Tolerance 3 cm, so a
-    busy machine (CI is shared) cannot fail it; a frame or sign error (metres) still does.
-    """
-    sitl = Sitl("--start", ",".join(map(str, START)), "--seed", str(SEED), speed=1.0)
+def fly_manoeuvre(registry, tmp_path, *, lockstep: bool) -> tuple[dict, list, "Sitl"]:
+    sitl = Sitl("--start", ",".join(map(str, START)), "--seed", str(SEED), speed=1.0, lockstep=lockstep)
     try:
-        io = registry.build("vehicle_io", "mavlink", MavlinkConfig(time_scale=1.0), case=CASE,
+        io = registry.build("vehicle_io", "mavlink", mavlink_io(lockstep=lockstep, time_scale=1.0), case=CASE,
                             connect=f"udpout:127.0.0.1:{sitl.port}")
         log = EpisodeLog(tmp_path / "mav.csv", LOG_FIELDS)
         s = fly(io, Manoeuvre(), CASE, config=DeployConfig(t_max_s=4.0), log=log)
@@ -423,18 +434,48 @@ def test_mavlink_sitl_trajectory_agrees_with_the_direct_simulation(registry, tmp
         io.close()
     finally:
         sitl.close()
+    return s, read_log(tmp_path / "mav.csv"), sitl
+
+
+def test_mavlink_sitl_trajectory_in_lockstep_is_the_direct_simulation(registry, tmp_path):
+    """The same manoeuvre through deploy -> UDP -> SITL in lockstep and through SimulatedVehicle.
+
+    In lockstep every tick flies the set-point computed from its own state sample, as the
+    simulation does, whatever the machine's load: the only difference left is the link's
+    float32 values (1e-7 relative; about 5 um over these 4 s) and the log's 5 decimals.
+    """
+    s, rows, sitl = fly_manoeuvre(registry, tmp_path, lockstep=True)
     assert s["end"] == "timeout" and s["failsafe_events"] == []
     t_ref, p_ref = direct_trajectory(registry, Manoeuvre(), START, SEED, 4.2)
-    t_log, p_log = logged(read_log(tmp_path / "mav.csv"))
+    t_log, p_log = logged(rows)
     assert np.abs(p_log[0] - np.asarray(START)).max() < 1e-4  # the SITL starts frozen at the trial's state
     dev = deviation(t_log, p_log, t_ref, p_ref)
+    assert dev < 2e-4, (dev, sitl.lines[-1])
+    plat_log = np.array([[float(r[f"platform_{a}_m"]) for a in "xyz"] for r in rows])
+    # the platform's own stream, stamped by the same emulated clock: no extrapolation gap is left
+    assert deviation(t_log, plat_log, t_ref, direct_trajectory.platform) < 1e-4
+    assert np.abs(p_log[-1] - p_log[0]).max() > 0.3
+    assert_no_late_tick_before(sitl, 4.0)
+
+
+def test_mavlink_sitl_trajectory_agrees_with_the_direct_simulation_in_real_time(registry, tmp_path):
+    """The same manoeuvre in real time (the default for people): set-points that miss their 10 ms
+    tick (the SITL, like an autopilot, does not wait) fly one tick late. Those cost 2 to 30 mm
+    over the 4 s for 13 to 32 misses at speed 3 on a loaded 2-core machine (the open-loop turn
+    integrates them), so this runs at speed 1, where misses are rare (0 or 1) on a quiet machine.
+    Tolerance 3 cm, so a busy machine (CI is shared) cannot fail it; a frame or sign error
+    (metres) still does.
+    """
+    s, rows, sitl = fly_manoeuvre(registry, tmp_path, lockstep=False)
+    assert s["end"] == "timeout" and s["failsafe_events"] == []
+    t_ref, p_ref = direct_trajectory(registry, Manoeuvre(), START, SEED, 4.2)
+    t_log, p_log = logged(rows)
+    assert np.abs(p_log[0] - np.asarray(START)).max() < 1e-4
+    dev = deviation(t_log, p_log, t_ref, p_ref)
     assert dev < 0.03, (dev, sitl.lines[-1])
-    # the platform, streamed by its own MAVLink system, is where the direct simulation has it, up
-    # to the extrapolation over the receipt-time gap between its sample and the vehicle's (a few
-    # ms of scheduling jitter here, at up to 0.8 m/s: a few mm)
-    plat_log = np.array([[float(r[f"platform_{a}_m"]) for a in "xyz"] for r in read_log(tmp_path / "mav.csv")])
     # receipt-time scheduling jitter of the platform's own stream (tens of ms at up to 1.6 m/s on a
     # busy machine) bounds this; a frame or sign error of the platform would be metres
+    plat_log = np.array([[float(r[f"platform_{a}_m"]) for a in "xyz"] for r in rows])
     assert deviation(t_log, plat_log, t_ref, direct_trajectory.platform) < 0.25
     assert np.abs(p_log[-1] - p_log[0]).max() > 0.3
 

@@ -98,7 +98,7 @@ class MavlinkConfig:
             None: ODOMETRY if the vehicle accepts to stream it at state_rate_hz, else the pair;
             False: always the pair.
         lockstep: the vehicle is ``landing sitl --lockstep`` (it waits for each set-point): the
-            clock follows the vehicle's time stamps (at most 0.1 s past the latest), every state
+            clock is the vehicle's time stamps (the SITL's emulated clock), every state
             sample is answered, and only ``lockstep_timeout_s`` of wall-time silence is a lost link.
         lockstep_timeout_s: wall seconds without any message from the vehicle that count as a
             lost link in lockstep.

@@ -3,15 +3,15 @@
 One table per autopilot, shared by the vehicle I/O (which speaks to a real autopilot) and the
 SITL (which emulates one), so both sides follow the same rules:
 
-* PX4 (OFFBOARD): SET_ATTITUDE_TARGET is accepted as a "proof of life" only when streamed at
-  > 2 Hz; the switch to OFFBOARD is refused until the stream has run for more than a second;
-  losing it for COM_OF_LOSS_T (1 s) triggers the offboard-loss failsafe (COM_OBL_RC_ACT: hold
-  or land). ``thrust`` is the normalised collective thrust 0..1; the body yaw rate rides along
+* PX4 (OFFBOARD): the switch to OFFBOARD is refused (TEMPORARILY_REJECTED) unless a set-point
+  arrived within COM_OF_LOSS_T (1 s; Commander's ``_offboard_available`` hysteresis); losing
+  the stream for COM_OF_LOSS_T triggers the offboard-loss failsafe (COM_OBL_RC_ACT: hold or
+  land). PX4's docs ask for a > 2 Hz stream before the switch; deploy streams 1.5 s first. ``thrust`` is the normalised collective thrust 0..1; the body yaw rate rides along
   as feed-forward with the attitude quaternion (type mask: roll and pitch rates ignored).
 * ArduPilot Copter (GUIDED_NOGPS): reads ``thrust`` as a climb-rate command (0.5 = hold
   altitude) unless GUID_OPTIONS bit 3 (value 8, "SetAttitudeTarget interprets Thrust As
-  Thrust") is set; after 1 s without a new attitude target it holds level attitude and zero
-  climb rate (GUIDED_ATTITUDE_TIMEOUT). Recent firmware wants all three body rates given or
+  Thrust") is set; after GUID_TIMEOUT (3 s) without a new attitude target it holds level
+  attitude and zero climb rate. GUIDED flies attitude targets the same way. Recent firmware wants all three body rates given or
   none, so we send all three (roll and pitch rate 0).
 
 Thrust in newtons maps linearly onto 0..1 over the vehicle's maximum total thrust
@@ -92,7 +92,7 @@ class Rules:
         modes: Mode -> the custom_mode deploy asks for (HEARTBEAT and DO_SET_MODE encoding).
         flown: every custom_mode the emulation flies -> its Mode (others are refused).
         type_mask: SET_ATTITUDE_TARGET type_mask we send (attitude + thrust + body yaw rate).
-        prestream_s: set-points must stream this long (> 2 Hz) before the switch is accepted.
+        prestream_s: how long deploy streams set-points at least before asking for the switch.
         setpoint_timeout_s: the autopilot's own reaction time to a lost set-point stream.
         params: the parameters the SITL emulates, in PARAM_REQUEST_LIST order.
         refused: MAV_RESULT of a refused mode change, arming or disarming (PX4 TEMPORARILY_REJECTED

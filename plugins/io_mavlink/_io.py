@@ -8,10 +8,10 @@ counted and ignored. All frame conversions are :mod:`landing.frames`.
 
 Clock: ``now()`` is wall time since the link opened times ``time_scale`` (1 for a real
 vehicle; K for a SITL running K times faster), so ages are in vehicle seconds. With
-``lockstep`` (a ``landing sitl --lockstep`` that waits for every set-point) it follows the
-vehicle's own time stamps instead, at most ``LOCKSTEP_AHEAD_S`` past the latest one, so a
-machine too busy to run the SITL promptly makes no state look stale; a lost link is then
-``lockstep_timeout_s`` of wall-time silence. Waits for acknowledgements, parameters and
+``lockstep`` (a ``landing sitl --lockstep`` that waits for every set-point) it is the SITL's
+emulated clock itself (the latest time_boot_ms of the vehicle or the platform), so a machine
+too busy to run the SITL promptly makes no state look stale and every age and extrapolation
+is the same on every run; a lost link is then ``lockstep_timeout_s`` of wall-time silence. Waits for acknowledgements, parameters and
 samples always end on wall time (``timeout / time_scale``).
 """
 
@@ -37,7 +37,6 @@ __all__ = ["MavlinkIO"]
 MSG_LOCAL_POSITION_NED, MSG_ATTITUDE, MSG_ATTITUDE_TARGET, MSG_LANDING_TARGET, MSG_ODOMETRY = 32, 30, 83, 149, 331
 CMD_SET_MODE, CMD_ARM, CMD_MESSAGE_INTERVAL = 176, 400, 511
 ACCEPTED, IN_PROGRESS = 0, 5
-LOCKSTEP_AHEAD_S = 0.1
 _RESULTS = {0: "accepted", 1: "temporarily rejected", 2: "denied", 3: "unsupported", 4: "failed", 5: "in progress"}
 
 
@@ -81,8 +80,7 @@ class MavlinkIO:
     def now(self) -> float:
         wall = time.monotonic()
         if self.cfg.lockstep and self._vstamp is not None:
-            stamp, at = self._vstamp
-            t = stamp + min((wall - at) * self.time_scale, LOCKSTEP_AHEAD_S)
+            t = self._vstamp[0]  # the emulated clock itself: receipt gaps are the SITL's ticks, never wall time
         else:
             t = (wall - self._t0) * self.time_scale
         self._clock = max(self._clock, t)  # monotonic, whichever clock drives it
@@ -138,14 +136,12 @@ class MavlinkIO:
             if getattr(msg, "target_system", 0) in (0, self.cfg.source_sysid):
                 self._acks[(src[0], msg.command)] = msg.result
                 self._ack_seq[(src[0], msg.command)] = self._seq
+        if self.cfg.lockstep and src in (self.vehicle_id, self.platform_id):
+            self._lockstep_stamp(kind, msg)  # one emulated clock stamps both systems of a lockstep SITL
+            now = self.now()
         if src == self.vehicle_id and not from_platform_link:
             self._rx["link"] = now
             self._wall_rx = time.monotonic()
-            stamp = msg.time_usec / 1e6 if kind == "ODOMETRY" else getattr(msg, "time_boot_ms", None)
-            if kind != "ODOMETRY" and stamp is not None:
-                stamp = stamp / 1000.0
-            if stamp is not None and finite(stamp) and (self._vstamp is None or stamp > self._vstamp[0]):
-                self._vstamp = (float(stamp), time.monotonic())
             self._vehicle_message(kind, msg, now)
         elif src == self.platform_id:
             self.state.platform(kind, msg, now)
@@ -153,6 +149,13 @@ class MavlinkIO:
             if kind == "HEARTBEAT" and getattr(msg, "type", 6) != 6:
                 self.other_heartbeats.add(src)
             self.state.rejected += 1
+
+    def _lockstep_stamp(self, kind: str, msg: Any) -> None:
+        stamp = msg.time_usec / 1e6 if kind == "ODOMETRY" else getattr(msg, "time_boot_ms", None)
+        if kind != "ODOMETRY" and stamp is not None:
+            stamp = stamp / 1000.0
+        if stamp is not None and finite(stamp) and (self._vstamp is None or stamp > self._vstamp[0]):
+            self._vstamp = (float(stamp), time.monotonic())
 
     def _vehicle_message(self, kind: str, m: Any, now: float) -> None:
         if kind == "HEARTBEAT":

@@ -16,7 +16,7 @@ detection and the main loop. What it answers on the link is :mod:`._gcs`; what i
   ``yaw_rate_rad_s`` overrides; with the yaw rate ignored (type mask bit 2, as MAVSDK sends it)
   the quaternion's yaw is tracked instead. ArduPilot without GUID_OPTIONS bit 3 reads the
   thrust as a climb rate.
-* Entry rules (PX4 refuses OFFBOARD until set-points streamed > 2 Hz for > 1 s), set-point
+* Entry rules (PX4 refuses OFFBOARD without a set-point in the last COM_OF_LOSS_T), set-point
   timeout (PX4: offboard-loss failsafe COM_OBL_RC_ACT after COM_OF_LOSS_T; ArduPilot: level
   attitude and zero climb after GUID_TIMEOUT), hold, land and position modes flown by a
   position-hold PD on the emulation's own v_z PID, land detection and auto-disarm.
@@ -88,7 +88,7 @@ class EmulatedAutopilot:
         self.custom_mode = self.rules.custom_mode(Mode.HOLD)
         self.hold_target = self.start_m.copy()
         self.target: dict[str, Any] | None = None  # last accepted SET_ATTITUDE_TARGET
-        self.stream_since = self.last_target_t = -math.inf
+        self.last_target_t = -math.inf
         self.landed_since: float | None = None
         self.on_ground = False
         self.timed_out = False
@@ -285,10 +285,10 @@ class EmulatedAutopilot:
         if mode is None:
             self._text(f"{name} refused: not available")
             return self.rules.refused
-        if mode is Mode.EXTERNAL and self.rules.prestream_s:
-            fresh = self.t - self.last_target_t <= 0.5
-            if not (fresh and self.t - self.stream_since > self.rules.prestream_s):
-                self._text(f"{name} refused: no set-point stream (> 2 Hz for > 1 s)")
+        if mode is Mode.EXTERNAL and self.rules.autopilot is Autopilot.PX4:
+            # Commander: offboard is available while the last set-point is younger than COM_OF_LOSS_T
+            if self.t - self.last_target_t > self.params["COM_OF_LOSS_T"]:
+                self._text(f"{name} refused: no offboard set-point stream")
                 return self.rules.refused
         if custom_mode != self.custom_mode:
             self._set_mode(custom_mode)
@@ -341,8 +341,6 @@ class EmulatedAutopilot:
         climb = None
         if self.rules.autopilot is Autopilot.ARDUPILOT and not int(self.params["GUID_OPTIONS"]) & GUID_OPTIONS_THRUST_BIT:
             climb = ardupilot_climb_rate_m_s(m.thrust, self.params["WPNAV_SPEED_UP"], self.params["WPNAV_SPEED_DN"])
-        if self.t - self.last_target_t > 0.5:  # a gap: the stream starts again (PX4 wants > 2 Hz)
-            self.stream_since = self.t
         self.last_target_t = self.t
         self.timed_out = False
         self.target = {"roll": float(roll), "pitch": float(pitch), "yaw": float(yaw), "yaw_rate": yaw_rate,

@@ -179,14 +179,15 @@ def test_configs_validate_and_name_the_field():
 # ------------------------------------------------------------------ the emulated autopilot's rules
 
 
-def test_px4_refuses_offboard_until_setpoints_streamed_for_a_second(registry):
+def test_px4_refuses_offboard_without_a_recent_setpoint(registry):
     b = Bench(registry)
     try:
         # no stream: TEMPORARILY_REJECTED, as PX4's Commander answers a refused DO_SET_MODE
         assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 1
-        b.step(50, send=b.attitude)  # 0.5 s of set-points at 100 Hz: still too short
+        b.step(5, send=b.attitude)
+        b.step(105)  # the last set-point is now older than COM_OF_LOSS_T (1 s)
         assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 1
-        b.step(70, send=b.attitude)
+        b.step(3, send=b.attitude)
         assert b.command(176, *PX4.set_mode_params(Mode.EXTERNAL)) == 0
         assert b.mode()[1] == "OFFBOARD"
         beats = [m for m in b.step(110, send=b.attitude) if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == 1]
