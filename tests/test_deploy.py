@@ -14,6 +14,7 @@ import csv
 import json
 import math
 import random
+import re
 import select
 import socket
 import struct
@@ -210,8 +211,6 @@ def read_log(path: Path) -> list[dict[str, str]]:
 def assert_no_late_tick_before(sitl: "Sitl", t_s: float) -> None:
     """Lockstep: no tick under external control flew an older set-point before ``t_s`` (after the
     touchdown deploy cuts the thrust, disarms and stops streaming, so ticks after it may be late)."""
-    import re
-
     line = next(ln for ln in sitl.lines if ln.startswith("landing sitl done"))
     late = [int(k) for k in re.search(r"\(first: \[([\d, ]*)\]\)", line).group(1).split(",") if k.strip()]
     assert "lockstep: 0 ticks timed out" in line and all(k >= round(t_s * 100) for k in late), line
@@ -460,11 +459,11 @@ def test_mavlink_sitl_trajectory_in_lockstep_is_the_direct_simulation(registry, 
 
 def test_mavlink_sitl_trajectory_agrees_with_the_direct_simulation_in_real_time(registry, tmp_path):
     """The same manoeuvre in real time (the default for people): set-points that miss their 10 ms
-    tick (the SITL, like an autopilot, does not wait) fly one tick late. Those cost 2 to 30 mm
-    over the 4 s for 13 to 32 misses at speed 3 on a loaded 2-core machine (the open-loop turn
-    integrates them), so this runs at speed 1, where misses are rare (0 or 1) on a quiet machine.
-    Tolerance 3 cm, so a busy machine (CI is shared) cannot fail it; a frame or sign error
-    (metres) still does.
+    tick (the SITL, like an autopilot, does not wait) fly one tick late, and the open-loop turn
+    integrates them. Measured on the shared 2-core machine: 0 or 1 misses and < 1 mm when quiet;
+    13 to 32 misses cost 2 to 30 mm, 216 misses (load average 9) 25 cm, i.e. at most ~1.2 mm
+    per miss. So the bound is 1 cm plus 1.5 mm per miss the SITL counted, and at most half the
+    ticks may miss: a frame or sign error (metres) fails it on any machine.
     """
     s, rows, sitl = fly_manoeuvre(registry, tmp_path, lockstep=False)
     assert s["end"] == "timeout" and s["failsafe_events"] == []
@@ -472,7 +471,9 @@ def test_mavlink_sitl_trajectory_agrees_with_the_direct_simulation_in_real_time(
     t_log, p_log = logged(rows)
     assert np.abs(p_log[0] - np.asarray(START)).max() < 1e-4
     dev = deviation(t_log, p_log, t_ref, p_ref)
-    assert dev < 0.03, (dev, sitl.lines[-1])
+    done = next(ln for ln in sitl.lines if ln.startswith("landing sitl done"))
+    ticks, late = (int(w) for w in re.match(r"landing sitl done: (\d+) ticks .*?, (\d+) flew", done).groups())
+    assert late <= ticks / 2 and dev < 0.01 + 0.0015 * late, (dev, done)
     # receipt-time scheduling jitter of the platform's own stream (tens of ms at up to 1.6 m/s on a
     # busy machine) bounds this; a frame or sign error of the platform would be metres
     plat_log = np.array([[float(r[f"platform_{a}_m"]) for a in "xyz"] for r in rows])
