@@ -23,6 +23,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -101,7 +102,7 @@ class Proxy(threading.Thread):
 
     def __init__(self, sitl_port: int, *, drop: float = 0.0, keep_state: float = 1.0, garbage_hz: float = 0.0,
                  cut_state_after_s: float | None = None, cut_downlink_after_s: float | None = None,
-                 cut_uplink_after_s: float | None = None, seed: int = 0) -> None:
+                 cut_uplink_after_s: float | None = None, seed: int = 0, crowd_hz: float = 0.0) -> None:
         super().__init__(daemon=True)
         self.near = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.near.bind(("127.0.0.1", 0))
@@ -113,6 +114,8 @@ class Proxy(threading.Thread):
         self.cut_state_after_s, self.cut_uplink_after_s = cut_state_after_s, cut_uplink_after_s
         self.cut_downlink_after_s = cut_downlink_after_s
         self.rng = random.Random(seed)
+        self.crowd_hz = crowd_hz
+        self.crowd_down, self.crowd_up = crowd_frames() if crowd_hz else ([], [])
         self.client = None
         self.counts: dict[tuple[int, int], int] = {}
         self.stamp = 0.0  # latest vehicle time_boot_ms seen (s)
@@ -164,7 +167,8 @@ class Proxy(threading.Thread):
         return self.rng.random() >= self.drop
 
     def run(self) -> None:
-        next_garbage = time.monotonic()
+        next_garbage = next_crowd = time.monotonic()
+        k = 0
         while not self.stopped:
             ready, _, _ = select.select([self.near, self.far], [], [], 0.005)
             for sock in ready:
@@ -185,12 +189,43 @@ class Proxy(threading.Thread):
                     junk = b"\xfd" + junk  # looks like the start of a MAVLink 2 frame
                 self.near.sendto(junk, self.client)
                 self.far.sendto(junk, self.sitl)
+            if self.crowd_hz and self.client is not None and time.monotonic() >= next_crowd:
+                next_crowd += 1.0 / self.crowd_hz
+                self.near.sendto(self.crowd_down[k % len(self.crowd_down)], self.client)
+                self.far.sendto(self.crowd_up[k % len(self.crowd_up)], self.sitl)
+                k += 1
 
     def close(self) -> None:
         self.stopped = True
         self.join(2)
         self.near.close()
         self.far.close()
+
+
+def crowd_frames() -> tuple[list[bytes], list[bytes]]:
+    """Other systems and components on the link: a second ground station (254/190), a second
+    PX4 vehicle (system 3) with its own position and acknowledgements, and a camera on the
+    vehicle's own system (1/100). Down: what deploy hears from them; up: what the SITL does."""
+    from landing.plugins.io_mavlink._link import mavutil
+
+    ml = mavutil().mavlink
+
+    def enc(sysid: int, compid: int) -> Any:
+        return ml.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+
+    gcs, other, camera = enc(254, 190), enc(3, 1), enc(1, 100)
+    down = [(gcs, gcs.heartbeat_encode(6, 8, 0, 0, 4)), (other, other.heartbeat_encode(2, 12, 129, 6 << 16, 4)),
+            (other, other.local_position_ned_encode(0, 30.0, 30.0, -5.0, 1.0, 1.0, 0.0)),
+            (other, other.command_ack_encode(176, 0, 0, 0, 255, 190)),  # another vehicle "accepts" our request
+            (camera, camera.heartbeat_encode(30, 8, 0, 0, 4)), (camera, camera.command_ack_encode(400, 0, 0, 0, 255, 190)),
+            (other, other.attitude_encode(0, 0.5, 0.5, 0.5, 0, 0, 0)),
+            (gcs, gcs.set_attitude_target_encode(0, 3, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.9))]
+    up = [(gcs, gcs.heartbeat_encode(6, 8, 0, 0, 4)),
+          (gcs, gcs.set_attitude_target_encode(0, 3, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.9)),
+          (gcs, gcs.command_long_encode(3, 1, 400, 0, 0, 21196, 0, 0, 0, 0, 0)),  # disarm the *other* vehicle
+          (camera, camera.heartbeat_encode(30, 8, 0, 0, 4)),
+          (gcs, gcs.param_request_read_encode(3, 1, b"MPC_LAND_SPEED", -1))]
+    return [bytes(m.pack(e)) for e, m in down], [bytes(m.pack(e)) for e, m in up]
 
 
 def mavlink_io(lockstep: bool = False, **kw) -> MavlinkConfig:
@@ -455,6 +490,32 @@ def test_mavlink_sitl_trajectory_in_lockstep_is_the_direct_simulation(registry, 
     assert deviation(t_log, plat_log, t_ref, direct_trajectory.platform) < 1e-4
     assert np.abs(p_log[-1] - p_log[0]).max() > 0.3
     assert_no_late_tick_before(sitl, 4.0)
+
+
+def test_other_systems_and_components_on_the_link_change_nothing(registry, tmp_path):
+    """A second ground station, a second vehicle and a camera talk on the link (50 frames/s each
+    way, some of them acknowledgements and set-points that are not ours): in lockstep the
+    manoeuvre is still the direct simulation's, and the strangers are counted, not obeyed."""
+    sitl = Sitl("--start", ",".join(map(str, START)), "--seed", str(SEED), speed=1.0, lockstep=True)
+    proxy = Proxy(sitl.port, crowd_hz=50.0)
+    try:
+        io = registry.build("vehicle_io", "mavlink", mavlink_io(lockstep=True, time_scale=1.0), case=CASE,
+                            connect=proxy.url)
+        log = EpisodeLog(tmp_path / "mav.csv", LOG_FIELDS)
+        s = fly(io, Manoeuvre(), CASE, config=DeployConfig(t_max_s=4.0), log=log)
+        log.close()
+        other = io.other_heartbeats
+        io.close()
+    finally:
+        proxy.close()
+        sitl.close()
+    assert s["end"] == "timeout" and s["failsafe_events"] == [] and s["rejected"] > 100, s
+    assert {(3, 1), (1, 100)} <= other  # heard, named in a no-heartbeat hint, never followed
+    t_ref, p_ref = direct_trajectory(registry, Manoeuvre(), START, SEED, 4.2)
+    t_log, p_log = logged(read_log(tmp_path / "mav.csv"))
+    assert deviation(t_log, p_log, t_ref, p_ref) < 2e-4
+    assert_no_late_tick_before(sitl, 4.0)
+    assert int(re.search(r"(\d+) messages ignored", sitl.lines[-1]).group(1)) > 50  # the strangers' uplink
 
 
 def test_mavlink_sitl_trajectory_agrees_with_the_direct_simulation_in_real_time(registry, tmp_path):
