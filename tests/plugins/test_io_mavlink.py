@@ -525,3 +525,204 @@ def test_platform_from_landing_target_and_state_from_odometry(registry, kw, io_k
     finally:
         io.close()
         run.close()
+
+
+# ------------------------------------------------------------------ toward any ground station
+
+
+def of(msgs, kind: str, sysid: int = 1) -> list:
+    return [m for m in msgs if m.get_type() == kind and m.get_srcSystem() == sysid]
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_identity_vehicle_first_platform_not_an_autopilot(registry, autopilot):
+    b = Bench(registry, autopilot=autopilot)
+    try:
+        beats = [m for m in b.got + b.step(110) if m.get_type() == "HEARTBEAT"]
+        first = beats[0]
+        assert (first.get_srcSystem(), first.get_srcComponent()) == (1, 1)  # announced first
+        assert first.type == 2 and first.autopilot == (12 if autopilot == "px4" else 3)
+        plat = [m for m in beats if m.get_srcSystem() == 2]
+        assert plat and all(m.get_srcComponent() == 191 and m.type == 18 and m.autopilot == 8 for m in plat)
+        # a new client's heartbeat is answered by the vehicle's at once, before any tick
+        other = Link(b.client.url, sysid=254, compid=190)
+        try:
+            other.mav.heartbeat_send(6, 8, 0, 0, 4)
+            b.sitl.link.wait(0.05)
+            b.sitl.receive()  # (udpin answers the latest sender: the new client)
+            other.wait(0.05)
+            assert [(m.get_srcSystem(), m.get_srcComponent()) for m in other.drain()] == [(1, 1)]
+        finally:
+            other.close()
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_autopilot_version_on_request_message_and_capabilities_request(registry, autopilot):
+    rules = PX4 if autopilot == "px4" else ARDUPILOT
+    b = Bench(registry, autopilot=autopilot)
+    try:
+        nan = math.nan
+        assert b.command(512, 148.0, nan, nan, nan, nan, nan, nan) == 0
+        assert b.command(520, 1.0, nan, nan, nan, nan, nan, nan, kind="int") == 0
+        versions = of(b.got, "AUTOPILOT_VERSION")
+        assert len(versions) == 2 and versions[0].capabilities == rules.capabilities
+        assert versions[0].capabilities & 8 and versions[0].capabilities & 8192  # COMMAND_INT, MAVLINK2
+        encoding = 4096 if autopilot == "px4" else 131072  # PARAM_ENCODE_BYTEWISE / _C_CAST
+        assert versions[0].capabilities & encoding
+        assert versions[0].flight_sw_version >> 24 == rules.version[0]
+        assert b.command(512, 245.0) == 0 and of(b.got, "EXTENDED_SYS_STATE")
+        assert b.command(512, 9999.0) == 3 and b.command(512, nan) == 3
+        assert b.command(410, nan) == 0 and of(b.got, "HOME_POSITION")[-1].latitude == int(47.397742e7)
+    finally:
+        b.close()
+
+
+def test_every_stream_takes_set_message_interval_and_stops_on_minus_one(registry):
+    b = Bench(registry)
+    try:
+        for name, msg_id in [("SYS_STATUS", 1), ("ATTITUDE", 30), ("ATTITUDE_QUATERNION", 31),
+                             ("GLOBAL_POSITION_INT", 33), ("HOME_POSITION", 242), ("EXTENDED_SYS_STATE", 245)]:
+            assert b.command(511, float(msg_id), 20000.0, math.nan, math.nan, math.nan, math.nan, 0.0) == 0
+            assert 45 <= len(of(b.step(100), name)) <= 52, name  # 50 Hz
+            assert b.command(511, float(msg_id), -1.0) == 0
+            assert of(b.step(30), name) == [], name
+            assert b.command(511, float(msg_id), 0.0, kind="int") == 0  # back to the default
+            b.mav.command_long_send(1, 1, 510, 0, float(msg_id), 0, 0, 0, 0, 0, 0)
+            b.sitl.link.wait(0.02)
+            reply = of(b.step(2), "MESSAGE_INTERVAL")
+            assert reply and reply[-1].interval_us == round(b.sitl.telemetry.defaults[(1, msg_id)] * 1e6)
+    finally:
+        b.close()
+
+
+def test_param_protocol_list_by_index_by_name_and_set_with_echo(registry):
+    b = Bench(registry)
+    try:
+        b.mav.param_request_list_send(1, 1)
+        b.sitl.link.wait(0.02)
+        values = of(b.step(2), "PARAM_VALUE")
+        names = [str(v.param_id) for v in values]
+        assert names == list(PX4.params) and {v.param_count for v in values} == {len(PX4.params)}
+        assert [v.param_index for v in values] == list(range(len(PX4.params)))
+        # PX4 sends an INT32 as its bytes in the float field
+        act = values[names.index("COM_OBL_RC_ACT")]
+        assert act.param_type == 6 and struct.unpack("<i", struct.pack("<f", act.param_value))[0] == 5
+
+        def read(name: bytes, index: int):
+            b.mav.param_request_read_send(1, 1, name, index)
+            b.sitl.link.wait(0.02)
+            return of(b.step(2), "PARAM_VALUE")
+
+        by_index = read(b"ignored", 2)
+        assert len(by_index) == 1 and str(by_index[0].param_id) == names[2] and by_index[0].param_index == 2
+        by_name = read(b"MPC_LAND_SPEED", -1)
+        assert by_name[0].param_value == pytest.approx(0.7) and by_name[0].param_index == names.index("MPC_LAND_SPEED")
+        assert read(b"NO_SUCH_PARAM", -1) == [] and read(b"", 99) == []  # no answer, as the autopilots
+        b.mav.param_set_send(1, 1, b"MPC_LAND_SPEED", 1.2, 9)
+        b.sitl.link.wait(0.02)
+        echo = of(b.step(2), "PARAM_VALUE")
+        assert echo[0].param_value == pytest.approx(1.2) and b.sitl.params["MPC_LAND_SPEED"] == pytest.approx(1.2)
+        land = struct.unpack("<f", struct.pack("<i", 4))[0]  # PX4 clients send ints bytewise too
+        b.mav.param_set_send(1, 1, b"COM_OBL_RC_ACT", land, 6)
+        b.sitl.link.wait(0.02)
+        b.step(2)
+        assert b.sitl.params["COM_OBL_RC_ACT"] == 4.0
+    finally:
+        b.close()
+
+
+def test_ardupilot_params_are_cast_and_refuse_out_of_range_values(registry):
+    b = Bench(registry, autopilot="ardupilot")
+    try:
+        b.mav.param_set_send(1, 1, b"DISARM_DELAY", 300.0, 2)  # INT8: out of range, refused
+        b.sitl.link.wait(0.02)
+        echo = of(b.step(2), "PARAM_VALUE")
+        assert echo[0].param_value == 10.0 and echo[0].param_type == 2 and b.sitl.params["DISARM_DELAY"] == 10.0
+        b.mav.param_set_send(1, 1, b"LAND_SPEED", 80.0, 4)
+        b.sitl.link.wait(0.02)
+        assert of(b.step(2), "PARAM_VALUE")[0].param_value == 80.0 and b.sitl._land_speed() == pytest.approx(0.8)
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize("autopilot,count", [("px4", 0), ("ardupilot", 1)])
+def test_mission_protocol_answers_an_empty_mission_and_ping_and_timesync(registry, autopilot, count):
+    b = Bench(registry, autopilot=autopilot)
+    try:
+        b.mav.mission_request_list_send(1, 1, 0)
+        b.sitl.link.wait(0.02)
+        got = of(b.step(2), "MISSION_COUNT")
+        assert got and got[0].count == count and got[0].target_system == 255
+        if count:
+            b.mav.mission_request_int_send(1, 1, 0, 0)
+            b.sitl.link.wait(0.02)
+            item = of(b.step(2), "MISSION_ITEM_INT")
+            assert item and item[0].seq == 0 and item[0].x == int(47.397742e7)  # HOME
+        b.mav.mission_count_send(1, 1, 3, 0)  # an upload: not taken
+        b.sitl.link.wait(0.02)
+        assert of(b.step(2), "MISSION_ACK")[0].type == 3
+        b.mav.ping_send(123456, 7, 0, 0)
+        b.mav.timesync_send(0, 987654321)
+        b.sitl.link.wait(0.02)
+        msgs = b.step(2)
+        assert of(msgs, "PING")[0].seq == 7 and of(msgs, "PING")[0].target_system == 255
+        assert of(msgs, "TIMESYNC")[0].ts1 == 987654321 and of(msgs, "TIMESYNC")[0].tc1 > 0
+    finally:
+        b.close()
+
+
+@pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
+def test_nav_land_over_command_int_lands_reports_landed_state_and_disarms(registry, autopilot):
+    b = Bench(registry, autopilot=autopilot)
+    try:
+        assert b.command(511, 245.0, 100000.0) == 0  # EXTENDED_SYS_STATE at 10 Hz
+        assert of(b.step(20), "EXTENDED_SYS_STATE")[-1].landed_state == 2  # in the air
+        assert b.command(21, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, math.nan, kind="int") == 0
+        assert b.mode()[0] is Mode.LAND and of(b.step(20), "EXTENDED_SYS_STATE")[-1].landed_state == 4  # landing
+        speed = 0.7 if autopilot == "px4" else 0.5
+        msgs = b.step(int((2.0 / speed + 3.5) * 100))  # down from 2 m, then the autopilot's disarm delay
+        assert not b.sitl.armed and of(msgs, "EXTENDED_SYS_STATE")[-1].landed_state == 1  # on the ground
+        assert b.sitl.veh.vehicle_state().position_m[0, 2] < 0.1
+        assert b.command(400, 1.0, math.nan) == 0 and b.sitl.armed  # arm on the ground
+        b.step(50)
+        assert b.sitl.veh.vehicle_state().position_m[0, 2] < 0.1  # idles on the ground
+        assert b.command(400, 0.0, math.nan) == 0 and not b.sitl.armed
+    finally:
+        b.close()
+
+
+def test_modes_outside_the_emulated_set_are_refused_with_the_autopilots_results(registry):
+    px4, apm = Bench(registry), Bench(registry, autopilot="ardupilot")
+    try:
+        assert px4.command(176, 1.0, 1.0, 0.0) == 1  # MANUAL: TEMPORARILY_REJECTED
+        assert px4.command(176, 1.0, 4.0, 4.0) == 1  # AUTO.MISSION
+        assert px4.command(176, 0.0, 3.0, 0.0) == 2  # no custom-mode flag: DENIED
+        assert px4.command(176, 1.0, 3.0, math.nan) == 0 and px4.mode()[1] == "POSCTL"  # NaN sub mode = 0
+        assert apm.command(176, 1.0, 0.0) == 4  # STABILIZE: FAILED
+        assert apm.command(176, 1.0, 17.0) == 0 and apm.mode() == (Mode.HOLD, "BRAKE")
+        apm.mav.set_mode_send(1, 1, 4)  # SET_MODE GUIDED, acknowledged as SET_MODE (11) by ArduPilot
+        apm.sitl.link.wait(0.02)
+        acks = [m for m in apm.step(3) if m.get_type() == "COMMAND_ACK"]
+        assert acks and acks[-1].command == 11 and acks[-1].result == 0 and apm.mode() == (Mode.EXTERNAL, "GUIDED")
+    finally:
+        px4.close()
+        apm.close()
+
+
+def test_ardupilot_guided_flies_attitude_targets_and_tracks_the_quaternion_yaw(registry):
+    b = Bench(registry, autopilot="ardupilot")
+    try:
+        assert b.command(176, 1.0, 4.0) == 0  # GUIDED
+        z0 = b.sitl.veh.vehicle_state().position_m[0, 2]
+        b.step(100, send=lambda: b.attitude(thrust=0.5, mask=7, yaw=0.3))  # rates ignored: fly the yaw
+        vs = b.sitl.veh.vehicle_state()
+        assert abs(vs.position_m[0, 2] - z0) < 0.05  # 0.5 is a zero climb rate (GUID_OPTIONS 0)
+        from landing.rotation import yaw_of
+
+        assert float(yaw_of(vs.quaternion_wxyz)[0]) == pytest.approx(0.3, abs=0.05)
+        b.step(100, send=lambda: b.attitude(thrust=0.7, mask=7, yaw=0.3))
+        assert b.sitl.veh.vehicle_state().position_m[0, 2] > z0 + 0.3  # climbs at 1 m/s
+    finally:
+        b.close()
