@@ -17,7 +17,8 @@ from .errors import ConfigError
 __all__ = ["deploy_cmd"]
 
 # CLI flag -> field of the vehicle I/O's config it sets (only I/Os whose config has the field take it)
-_IO_FLAGS = {"speed": "time_scale", "signing_key": "signing_key_hex", "set_guid_options": "set_guid_options"}
+_IO_FLAGS = {"speed": "time_scale", "signing_key": "signing_key_hex", "set_guid_options": "set_guid_options",
+             "lockstep": "lockstep"}
 
 
 def _registry(ctx: click.Context) -> Any:
@@ -84,12 +85,13 @@ class _Status:
 @click.option("--speed", type=float, default=None, help="Vehicle seconds per wall second (a SITL run with --speed).")
 @click.option("--signing-key", default=None, help="MAVLink 2 signing key, 64 hex digits.")
 @click.option("--set-guid-options", is_flag=True, help="ArduPilot: set GUID_OPTIONS bit 3 if it is missing.")
+@click.option("--lockstep", is_flag=True, help="The vehicle is `landing sitl --lockstep`: run on its clock, answer every sample.")
 @click.option("--out", type=click.Path(file_okay=False), default=None, help="Run folder (default runs/deploy-<time>).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.pass_context
 def deploy_cmd(ctx: click.Context, run_dir: str | None, controller: str | None, io_name: str, connect: str | None,
                case_name: str | None, config_file: str | None, speed: float | None, signing_key: str | None,
-               set_guid_options: bool, out: str | None, as_json: bool) -> None:
+               set_guid_options: bool, lockstep: bool, out: str | None, as_json: bool) -> None:
     """Land on the moving platform with a trained agent (RUN_DIR) or a controller, through a vehicle I/O.
 
     Safety is always on: fly box with a position-hold fallback, set-points clamped to theta_max,
@@ -100,7 +102,8 @@ def deploy_cmd(ctx: click.Context, run_dir: str | None, controller: str | None, 
 
     reg = _registry(ctx)
     io_cfg, dcfg = _configs(reg, io_name, config_file,
-                            {"speed": speed, "signing_key": signing_key, "set_guid_options": set_guid_options})
+                            {"speed": speed, "signing_key": signing_key, "set_guid_options": set_guid_options,
+                             "lockstep": lockstep})
     out_dir = Path(out) if out else Path("runs") / f"deploy-{time.strftime('%Y%m%d-%H%M%S')}"
     status = _Status(not as_json)
     try:
