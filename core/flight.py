@@ -20,7 +20,7 @@ per-step Python work, not arithmetic, sets the speed of a 500 Hz loop
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
@@ -31,7 +31,7 @@ from .pid import PIDGains
 from .types import BodyWrench, VehicleParams, VehicleState
 
 __all__ = ["AttitudeGains", "FlightControllerConfig", "RotorsConfig", "RotorModel", "RotorsEmulation",
-           "allocation_matrix", "hover_rotor_speed_rad_s"]
+           "allocation_matrix", "hover_rotor_speed_rad_s", "scaled_v_z_gains"]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -40,6 +40,13 @@ class AttitudeGains:
 
     attitude: tuple[float, float, float] = (0.7, 0.7, 0.035)
     angular_rate: tuple[float, float, float] = (0.1, 0.1, 0.025)
+    #: the inertia these torque gains were tuned for: RotorS normalises them by inertia, so a
+    #: body with inertia J flies the same attitude response with gains scaled by J / J_ref
+    reference_inertia_kg_m2: tuple[float, float, float] = (0.007, 0.007, 0.012)
+
+    def __post_init__(self) -> None:
+        if not all(isinstance(j, (int, float)) and j > 0 for j in self.reference_inertia_kg_m2):
+            raise ConfigError("flight controller rotors: attitude.reference_inertia_kg_m2 must be three numbers > 0")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -50,13 +57,19 @@ class FlightControllerConfig:
         v_z: vertical-velocity PID (output total thrust, N).
         yaw: yaw PID (output yaw-rate command, rad/s).
         pid_rate_hz: rate of the v_z and yaw PIDs and of sensing.
+        reference_mass_kg: the mass the v_z PID (output in N) was tuned for; a body of mass m
+            uses its gains and limits scaled by m / reference_mass_kg, so every airframe gets
+            the same vertical response in m/s^2.
     """
 
     v_z: PIDGains = PIDGains(kp=5.0, ki=10.0, windup=10.0, lower=0.0, upper=10.0)
     yaw: PIDGains = PIDGains(kp=8.0, ki=1.0, windup=5.0, lower=-math.pi, upper=math.pi)
     pid_rate_hz: float = 100.0
+    reference_mass_kg: float = 0.716
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.reference_mass_kg, (int, float)) and self.reference_mass_kg > 0):
+            raise ConfigError(f"flight controller: reference_mass_kg = {self.reference_mass_kg!r} must be > 0")
         if not self.pid_rate_hz > 0:
             raise ConfigError(f"flight controller: pid_rate_hz = {self.pid_rate_hz} must be > 0")
 
@@ -77,6 +90,15 @@ class RotorsConfig:
     def __post_init__(self) -> None:
         if not (isinstance(self.attitude_decimation, int) and self.attitude_decimation >= 1):
             raise ConfigError("flight controller rotors: attitude_decimation must be an integer >= 1")
+
+
+def scaled_v_z_gains(config: FlightControllerConfig, vehicle: VehicleParams) -> PIDGains:
+    """The v_z PID for ``vehicle``: gains and limits (N) scaled by mass / reference mass."""
+    k = vehicle.mass_kg / config.reference_mass_kg
+    if k == 1.0:
+        return config.v_z
+    g = config.v_z
+    return replace(g, kp=g.kp * k, ki=g.ki * k, kd=g.kd * k, lower=g.lower * k, upper=g.upper * k)
 
 
 def allocation_matrix(vehicle: VehicleParams) -> np.ndarray:
@@ -291,17 +313,23 @@ class RotorsEmulation:
     """
 
     def __init__(self, vehicle: VehicleParams, n_envs: int, timestep_s: float,
-                 config: RotorsConfig = RotorsConfig(), gravity_m_s2: float = 9.8) -> None:
+                 config: RotorsConfig = RotorsConfig(), gravity_m_s2: float = 9.8,
+                 true_vehicle: VehicleParams | None = None) -> None:
+        """``vehicle``: the body the controller believes (gains, allocation); ``true_vehicle``
+        (default the same): the body whose rotors fly (the rotor model's constants)."""
         _check_context("flight controller rotors", n_envs, timestep_s)
         self.vehicle, self.config, self.n_envs, self.timestep_s = vehicle, config, int(n_envs), float(timestep_s)
         self.dt = self.timestep_s
-        self.rotors = RotorModel(vehicle, n_envs, timestep_s, gravity_m_s2)
+        self.rotors = RotorModel(true_vehicle or vehicle, n_envs, timestep_s, gravity_m_s2)
         inertia = np.asarray(vehicle.inertia_kg_m2, dtype=float)
         alloc = allocation_matrix(vehicle)
         scale = np.diag(np.concatenate([inertia, [1.0]]))
         self._acc_to_speed2 = alloc.T @ np.linalg.inv(alloc @ alloc.T) @ scale
-        self._gains = np.stack([np.asarray(config.attitude.attitude) / inertia,
-                                np.asarray(config.attitude.angular_rate) / inertia])
+        # RotorS normalises the gains by inertia: angular-acceleration gains K / J_ref, applied
+        # through this body's inertia in the allocation (the same response for every airframe)
+        j_ref = np.asarray(config.attitude.reference_inertia_kg_m2, dtype=float)
+        self._gains = np.stack([np.asarray(config.attitude.attitude) / j_ref,
+                                np.asarray(config.attitude.angular_rate) / j_ref])
         # the kernel works in the rotor model's arrays: one rotor physics, one state
         r = self.rotors
         self._params, self._directions, self._rotor_pos, self._out = r._params, r._directions, r._rotor_pos, r._out

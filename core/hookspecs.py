@@ -103,6 +103,18 @@ def landing_register_vehicle_ios(register: Register) -> None:
 
 
 @hookspec
+def landing_register_vehicles(register: Register) -> None:
+    """Register airframes (vehicle bodies) as :class:`landing.VehicleParams` presets.
+
+    Call ``register(name, landing.VehicleParams, factory, summary=...)`` where
+    ``factory(config, **context)`` returns the preset's :class:`landing.VehicleParams` (the
+    ``config`` argument is ignored; overrides are applied by the core). ``[vehicle.body]
+    preset = NAME`` selects it; every field can then be overridden or scaled there. Units
+    are SI (kg, kg m^2, m, rad/s, N s^2); cite the parameter source in the summary or docstring.
+    """
+
+
+@hookspec
 def landing_register_commands(register: Register) -> None:
     """Add commands to the ``landing`` CLI.
 
@@ -121,7 +133,8 @@ def landing_register_flight_controllers(register: Register) -> None:
 
     Factory context: ``n_envs`` (int >= 1), ``vehicle`` (:class:`landing.VehicleParams`, what
     the flight controller believes it flies), ``timestep_s`` (physics step, s),
-    ``gravity_m_s2`` (magnitude), ``seed`` (int), ``workdir`` (a :class:`pathlib.Path` the
+    ``gravity_m_s2`` (magnitude), ``seed`` (int), ``true_vehicle`` (the body the physics flies
+    when it differs from ``vehicle``: the rotor model uses it), ``workdir`` (a :class:`pathlib.Path` the
     component may keep files in, e.g. firmware settings, or None: choose a temporary folder).
     Returns a :class:`landing.FlightController`. The core's v_z and yaw PIDs stay above it;
     each physics step it gets the command (roll_ref, pitch_ref in rad, yaw_rate_cmd in rad/s,
@@ -139,5 +152,6 @@ KINDS: dict[str, str] = {
     "agent": "landing_register_agents",
     "controller": "landing_register_controllers",
     "vehicle_io": "landing_register_vehicle_ios",
+    "vehicle": "landing_register_vehicles",
     "flight_controller": "landing_register_flight_controllers",
 }

@@ -102,15 +102,25 @@ def load_run(registry: Any, path: str | os.PathLike[str], label: str | None = No
     """Read a run folder: config, episode log, checkpoint and whichever results exist."""
     rd = RunDir(path)
     cfg = load_run_config(registry, load_toml(rd.config), {}, {})
-    episodes = _read_episodes(rd.episodes)
+    try:
+        episodes = _read_episodes(rd.episodes)
+    except (KeyError, ValueError, TypeError, UnicodeDecodeError, csv.Error) as exc:
+        raise ArtifactError(f"{rd.episodes} is damaged ({type(exc).__name__}: {exc}); the episode log cannot "
+                            f"be read") from None
     files = (("summary", rd.summary), ("validation", rd.validation), ("evaluation", rd.evaluation))
     opt = {k: read_json(p, k) if p.exists() else None for k, p in files}
-    if rd.progress.exists():  # the checkpoint knows which steps ended (the log cannot tell for the last one)
-        progress = read_json(rd.progress, "checkpoint")["progress"]
-        steps = {int(p["seed"]): list(p["episodes_per_step"]) for p in progress}
-    else:  # no checkpoint: a step ended when a later one began
-        steps = {s: [int((e["curriculum_step"] == k).sum()) for k in range(int(e["curriculum_step"].max()))]
-                 for s, e in episodes.items() if len(e["curriculum_step"])}
+    for k, v in opt.items():
+        if v is not None and not isinstance(v, dict):
+            raise ArtifactError(f"{rd.path / (k + '.json')} is damaged (not a JSON object)")
+    try:
+        if rd.progress.exists():  # the checkpoint knows which steps ended (the log cannot tell for the last one)
+            progress = read_json(rd.progress, "checkpoint")["progress"]
+            steps = {int(p["seed"]): [int(n) for n in p["episodes_per_step"]] for p in progress}
+        else:  # no checkpoint: a step ended when a later one began
+            steps = {s: [int((e["curriculum_step"] == k).sum()) for k in range(int(e["curriculum_step"].max()))]
+                     for s, e in episodes.items() if len(e["curriculum_step"])}
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ArtifactError(f"{rd.progress} is damaged ({type(exc).__name__}: {exc}); start a new run") from None
     return RunData(path=rd.path, label=label or rd.path.name, config=cfg, episodes=episodes,
                    completed_steps=steps, **opt)
 
@@ -199,15 +209,16 @@ def record_trajectories(registry: Any, run: RunData, trials: int, scenario: str 
     cfg, disc, agent, seed = runlib.load_agent(registry, run.path, seed if seed is not None else run.selected_seed)
     case = cfg.case
     scenario = scenario or default_scenario(case)
-    scen = case.scenario(scenario)
+    scen = runlib.scenarios_of(registry, cfg, [scenario])[0]
     vehicle = cfg.eval.vehicle
     noiseless = dataclasses.replace(vehicle.observer, **NOISE_LEVELS["noiseless"])
     vconfig = dataclasses.replace(vehicle, observer=noiseless)
     make_motion, make_sim = runlib.motion_factory(registry, case), runlib.simulator_factory(registry, cfg, case)
     out = run_trials(lambda n: AgentController(agent, disc, case, n), make_sim, lambda n: make_motion(scen, n),
-                     case, runlib.VEHICLE,
+                     case, cfg.body,
                      PlatformGeometry(size_xy_m=case.platform_size_m), vconfig, trials,
-                     trial_seed(cfg.seed + runlib.EVAL_SEED_OFFSET, scenario, "noiseless", 0), record=True)
+                     trial_seed(cfg.seed + runlib.EVAL_SEED_OFFSET, scenario, "noiseless", 0), record=True,
+                     true_vehicle=cfg.true_body)
     traj = out["trajectory"]
     time_s = out.get("trajectory_time_s")
     if time_s is None:  # an older run_trials: row i is recorded after agent step i + 1, after the settling
@@ -320,7 +331,7 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]],
             for i, (d, n) in enumerate(zip(run_dirs, names))]
     if scenario is not None and trials:
         for r in runs:
-            r.config.case.scenario(scenario)  # raises with the valid names before anything is written
+            runlib.scenarios_of(registry, r.config, [scenario])  # raises with the valid names before any write
     out = Path(out)  # created only once every run folder has been read
     out.mkdir(parents=True, exist_ok=True)
     plots: dict[str, Plot] = {}
@@ -339,7 +350,7 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]],
             entry["trajectories"] = {"scenario": rec["scenario"], "seed": rec["seed"], "end": rec["end"],
                                      "end_time_s": rec["end_time_s"].tolist()}
         numbers["runs"].append(entry)
-    scenarios = list(dict.fromkeys(s.name for r in runs for s in r.config.case.scenarios))
+    scenarios = list(dict.fromkeys(s.name for r in runs for s in r.config.eval_scenarios))
     plots["success"] = plot_success(numbers["success"], scenarios, out / "success.png")
     cases = list({r.config.case.name: r.config.case for r in runs}.values())
     plots["theta_max"] = plot_theta_max(cases, out / "theta_max.png")

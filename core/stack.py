@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from .errors import ConfigError
-from .flight import FlightControllerConfig, RotorsEmulation
+from .flight import FlightControllerConfig, RotorsEmulation, scaled_v_z_gains
 from .pid import PID
 from .types import BodyWrench, FlightController, VehicleParams, VehicleState
 
@@ -35,13 +35,14 @@ class FlightStack:
 
     def __init__(self, vehicle: VehicleParams, n_envs: int, timestep_s: float,
                  config: FlightControllerConfig = FlightControllerConfig(), gravity_m_s2: float = 9.8,
-                 controller: FlightController | None = None) -> None:
+                 controller: FlightController | None = None, true_vehicle: VehicleParams | None = None) -> None:
         if n_envs < 1:
             raise ConfigError(f"n_envs = {n_envs} must be >= 1")
         if not timestep_s > 0:
             raise ConfigError(f"timestep_s = {timestep_s} must be > 0")
         if controller is None:
-            controller = RotorsEmulation(vehicle, n_envs, timestep_s, gravity_m_s2=gravity_m_s2)
+            controller = RotorsEmulation(vehicle, n_envs, timestep_s, gravity_m_s2=gravity_m_s2,
+                                         true_vehicle=true_vehicle)
         elif getattr(controller, "n_envs", n_envs) != n_envs:
             raise ConfigError(f"the flight controller was built for {controller.n_envs} vehicles, "
                               f"the simulator has {n_envs}; build both with the same n_envs")
@@ -49,7 +50,7 @@ class FlightStack:
         self.gravity_m_s2 = gravity_m_s2
         self.controller = controller
         self.cmd = np.zeros((n_envs, 4))
-        self.v_z_pid = PID(config.v_z, n_envs)
+        self.v_z_pid = PID(scaled_v_z_gains(config, vehicle), n_envs)
         self.yaw_pid = PID(config.yaw, n_envs)
 
     roll_ref = property(lambda self: self.cmd[:, 0])
@@ -76,7 +77,7 @@ class FlightStack:
         integrator carrying the hover thrust, the yaw integrator empty."""
         mask = np.asarray(mask, dtype=bool)
         self.controller.reset(mask)
-        self.v_z_pid.reset(mask, integral=self.hover_thrust_n / self.config.v_z.ki)
+        self.v_z_pid.reset(mask, integral=self.hover_thrust_n / self.v_z_pid.gains.ki)
         self.yaw_pid.reset(mask)
         self.cmd[mask] = (0.0, 0.0, 0.0, self.hover_thrust_n)
 

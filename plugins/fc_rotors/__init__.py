@@ -17,9 +17,11 @@ __all__ = ["make_rotors", "landing_register_flight_controllers"]
 
 
 def make_rotors(config: RotorsConfig, *, n_envs: int, vehicle: landing.VehicleParams = landing.HUMMINGBIRD,
-                timestep_s: float = 0.002, gravity_m_s2: float = 9.8, **_: Any) -> RotorsEmulation:
-    """Factory: the RotorS emulation for ``n_envs`` vehicles at the physics step ``timestep_s``."""
-    return RotorsEmulation(vehicle, n_envs, timestep_s, config, gravity_m_s2)
+                timestep_s: float = 0.002, gravity_m_s2: float = 9.8,
+                true_vehicle: landing.VehicleParams | None = None, **_: Any) -> RotorsEmulation:
+    """Factory: the RotorS emulation for ``n_envs`` vehicles at the physics step ``timestep_s``;
+    ``true_vehicle`` (model mismatch): the body whose rotors fly, if not ``vehicle``."""
+    return RotorsEmulation(vehicle, n_envs, timestep_s, config, gravity_m_s2, true_vehicle=true_vehicle)
 
 
 @landing.hookimpl
