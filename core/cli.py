@@ -335,6 +335,8 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
 @click.option("--wind-direction", "wind_dir_deg", type=float, default=None,
               help="Direction the wind blows toward, degrees from +x (east) counter-clockwise (default 0).")
 @click.option("--gusts", is_flag=True, help="Dryden turbulence on top of the mean wind (MIL-HDBK-1797 low altitude).")
+@click.option("--fc", default=None, help="Flight controller (default: the run's, rotors), e.g. betaflight "
+                                         "([vehicle] fc; its files go to RUN_DIR/fc).")
 @click.option("--out", type=click.Path(dir_okay=False), default=None, help="Also write the results JSON here.")
 @click.option("--force", is_flag=True, help="Replace an existing --out file.")
 @click.option("--json", "as_json", is_flag=True)
@@ -343,7 +345,7 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
 def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | None, controllers: tuple[str, ...],
              sim: str | None, case_name: str | None, scenarios: str | None, conditions: str | None, trials: int,
              noise: str, eval_seed: int | None, wind_m_s: float | None, wind_dir_deg: float | None, gusts: bool,
-             out: str | None, force: bool, as_json: bool, quiet: bool, progress_every: float) -> None:
+             fc: str | None, out: str | None, force: bool, as_json: bool, quiet: bool, progress_every: float) -> None:
     """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
     from . import run as runlib
     from .artifacts import write_json
@@ -358,13 +360,18 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
     results: dict[str, Any] = {}
     case = None
     cond = _conditions(conditions, wind_m_s, wind_dir_deg, gusts)
+    if fc is not None:
+        reg.get("flight_controller", fc)  # an unknown name lists the installed ones
+        cond = cond or {}
+        cond.setdefault("vehicle", {})["fc"] = fc
     with progress_from_cli(quiet, progress_every, as_json) as prog:
         for rd in run_dirs:
             cfg, disc, agent, s = runlib.load_agent(reg, Path(rd), agent_seed)
             if case_name and case_name != cfg.case.name:
                 raise ConfigError(f"{rd} was trained for case {cfg.case.name}, not {case_name}; drop --case")
             if cond is not None:
-                cfg = overlay_conditions(reg, cfg, cond, conditions or "--wind")
+                run_cond = cond if fc is None else {**cond, "vehicle": {**cond["vehicle"], "fc_dir": str(Path(rd) / "fc")}}
+                cfg = overlay_conditions(reg, cfg, run_cond, conditions or "--wind/--fc")
             case = cfg.case
             names = runlib.check_scenarios(reg, cfg, scenarios)
             ev = _eval_config(cfg, trials, noise)
@@ -373,12 +380,13 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
             res = runlib.evaluate_agent(reg, cfg, disc, agent, names, ev,
                                         (eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET),
                                         sim=sim_pair, on_batch=prog.evaluation)
-            results[f"{Path(rd).name} (seed {s})"] = {**res, "seed": s, "simulator": sim or cfg.component("sim")[0]}
+            results[f"{Path(rd).name} (seed {s})"] = {**res, "seed": s, "simulator": sim or cfg.component("sim")[0],
+                                                      "flight_controller": cfg.vehicle.fc}
         for name in controllers:
             cfg = _run_config(ctx, sim, None, name, None, case_name or (case.name if case else None), None,
                               None, None, None, None)
             if cond is not None:
-                cfg = overlay_conditions(reg, cfg, cond, conditions or "--wind")
+                cfg = overlay_conditions(reg, cfg, cond, conditions or "--wind/--fc")
             if case is not None and cfg.case.name != case.name:
                 raise ConfigError("controllers and agents must be evaluated on the same case")
             case = cfg.case
@@ -389,7 +397,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
                                              eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET,
                                              sim=cfg.component("sim"),
                                              on_batch=prog.evaluation)
-            results[name] = {**res, "simulator": cfg.component("sim")[0]}
+            results[name] = {**res, "simulator": cfg.component("sim")[0], "flight_controller": cfg.vehicle.fc}
     for res in results.values():
         res["eval_seed"] = eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET
     payload = results[next(iter(results))] if len(results) == 1 else {"results": results}

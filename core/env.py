@@ -25,7 +25,7 @@ import numpy as np
 from .errors import ConfigError
 from .rotation import rotation_into
 from .flight import FlightControllerConfig
-from .stack import FlightStack
+from .stack import FlightStack, build_flight_controller
 from .observer import Observer, ObserverConfig, relative_state
 from .body import BodySpec
 from .disturbance import DisturbanceConfig, Wind, add_disturbance
@@ -63,6 +63,11 @@ class VehicleConfig:
             overrides and scale factors; default the RotorS Hummingbird).
         true_body: the airframe the physics flies, relative to ``body`` (model mismatch);
             None: the same.
+        fc: the flight controller (a ``flight_controller`` component; ``rotors``: the RotorS
+            emulation, built by the core without a registry; any other name is built from the
+            installed plugins with its default config).
+        fc_dir: folder a flight controller keeps its files in (firmware settings), e.g. the run
+            folder; "": a temporary folder.
         disturbance: wind with gusts, external force and torque (``[vehicle.disturbance]``),
             the same on every simulator: the core folds them into the wrench it hands over.
     """
@@ -77,8 +82,12 @@ class VehicleConfig:
     body: BodySpec = field(default_factory=BodySpec)
     true_body: BodySpec | None = None
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    fc: str = "rotors"
+    fc_dir: str = ""
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.fc, str) and self.fc):
+            raise ConfigError(f"fc = {self.fc!r} must be the name of a flight controller (e.g. rotors, betaflight)")
         if not (isinstance(self.timestep_s, (int, float)) and 1e-6 <= self.timestep_s <= 0.1):
             raise ConfigError(f"timestep_s = {self.timestep_s!r} must be in [1e-6, 0.1] s (paper: 0.002)")
         if not (isinstance(self.sensing_rate_hz, (int, float)) and 0.1 <= self.sensing_rate_hz <= 1e6):
@@ -177,6 +186,8 @@ class SimulatedVehicle:
         self.agent_dt = 1.0 / agent_rate_hz
         self.rng = np.random.default_rng(seed)
         self.env_rngs = [np.random.default_rng([seed, 7, i]) for i in range(n)]
+        if flight_controller is None and config.fc != "rotors":
+            flight_controller = build_flight_controller(config, n, vehicle, true_vehicle, seed)
         self.fc = FlightStack(vehicle, n, self.dt, config.flight, config.gravity_m_s2, flight_controller,
                               true_vehicle=true_vehicle)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))

@@ -115,6 +115,7 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
     """
     controller = make_controller(n)
     sim = make_simulator(n)
+    veh = None
     try:
         veh = SimulatedVehicle(sim, make_motion(n), vehicle=vehicle_params, platform=platform,
                                agent_rate_hz=controller.rate_hz, config=vconfig, seed=int(np.random.SeedSequence(
@@ -185,6 +186,8 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         return out
     finally:
         sim.close()
+        if veh is not None:
+            veh.fc.close()  # the flight controller's processes (firmware in the loop)
 
 
 def summarize(outcome: dict[str, Any]) -> dict[str, Any]:

@@ -132,7 +132,8 @@ def landing_register_flight_controllers(register: Register) -> None:
     """Register flight controllers: set-points + vehicle state -> rotor forces, physics rate.
 
     Factory context: ``n_envs`` (int >= 1), ``vehicle`` (:class:`landing.VehicleParams`, what
-    the flight controller believes it flies), ``timestep_s`` (physics step, s),
+    the flight controller believes it flies), ``true_vehicle`` (the body whose rotors fly: the
+    rotor model's constants; default ``vehicle``), ``timestep_s`` (physics step, s),
     ``gravity_m_s2`` (magnitude), ``seed`` (int), ``true_vehicle`` (the body the physics flies
     when it differs from ``vehicle``: the rotor model uses it), ``workdir`` (a :class:`pathlib.Path` the
     component may keep files in, e.g. firmware settings, or None: choose a temporary folder).

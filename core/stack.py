@@ -10,6 +10,8 @@ emulation, Betaflight SITL, ...) turns into rotor forces at the physics rate.
 from __future__ import annotations
 
 import math
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -18,7 +20,7 @@ from .flight import FlightControllerConfig, RotorsEmulation, scaled_v_z_gains
 from .pid import PID
 from .types import BodyWrench, FlightController, VehicleParams, VehicleState
 
-__all__ = ["FlightStack"]
+__all__ = ["FlightStack", "build_flight_controller"]
 
 
 class FlightStack:
@@ -102,3 +104,17 @@ class FlightStack:
 
     def close(self) -> None:
         self.controller.close()
+
+
+def build_flight_controller(config: Any, n_envs: int, vehicle: VehicleParams, true_vehicle: VehicleParams | None,
+                            seed: int = 0, registry: Any = None) -> FlightController:
+    """The flight controller ``config.fc`` (a :class:`landing.env.VehicleConfig`) from the
+    installed plugins, with its default config, for ``n_envs`` vehicles."""
+    if registry is None:
+        from .registry import build_registry
+
+        registry = build_registry()
+    workdir = Path(config.fc_dir) if config.fc_dir else None
+    return registry.build("flight_controller", config.fc, None, n_envs=n_envs, vehicle=vehicle,
+                          true_vehicle=true_vehicle or vehicle, timestep_s=config.timestep_s,
+                          gravity_m_s2=config.gravity_m_s2, seed=seed, workdir=workdir)

@@ -44,7 +44,7 @@ class BetaflightConfig:
     startup_s: float = 6.0
     motor_order: tuple[int, ...] = (2, 1, 3, 0)
     extra_cli: tuple[str, ...] = ()
-    timeout_s: float = 10.0
+    timeout_s: float = 20.0
 
     def __post_init__(self) -> None:
         if not 10 <= self.max_angle_deg <= 85:
@@ -66,7 +66,7 @@ class BetaflightConfig:
 
 def make_betaflight(config: BetaflightConfig, *, n_envs: int, vehicle: landing.VehicleParams = landing.HUMMINGBIRD,
                     timestep_s: float = 0.002, gravity_m_s2: float = 9.8, workdir: Any = None,
-                    **_: Any) -> Any:
+                    true_vehicle: landing.VehicleParams | None = None, **_: Any) -> Any:
     """Factory: build (once) the patched SITL, start ``n_envs`` instances, arm them."""
     from pathlib import Path
 
@@ -79,7 +79,7 @@ def make_betaflight(config: BetaflightConfig, *, n_envs: int, vehicle: landing.V
         raise ConfigError("flight controller betaflight: the plugin flies quadrotors (4 rotors) only")
     binary = firmware_binary()
     return BetaflightFC(config, binary, vehicle, n_envs, timestep_s, gravity_m_s2,
-                        None if workdir is None else Path(workdir), _cache_root())
+                        None if workdir is None else Path(workdir), _cache_root(), true_vehicle or vehicle)
 
 
 @landing.hookimpl

@@ -56,6 +56,10 @@ def cli_commands(config: Any) -> list[str]:
         "set runaway_takeoff_prevention = OFF",  # the vehicle starts in the air
         "set small_angle = 180",  # arm at any attitude
         "set throttle_boost = 0",  # keep the throttle-to-motor map static (the v_z loop is the core's)
+        # the Hummingbird's yaw authority is small (k_m = 0.016 m): with the stock limit (400 of
+        # 1000) a yaw demand makes the mixer lift the collective to keep it, and the vehicle climbs
+        # at zero thrust command (measured: +0.8 m in 3 s at the pi/4 relative-yaw set-point)
+        "set pidsum_limit_yaw = 100",
     ]
     return cmds + list(config.extra_cli)
 
@@ -68,13 +72,14 @@ class BetaflightFC:
     """Satisfies :class:`landing.FlightController` with real firmware in the loop."""
 
     def __init__(self, config: Any, binary: Path, vehicle: VehicleParams, n_envs: int, timestep_s: float,
-                 gravity_m_s2: float, workdir: Path | None, cache_dir: Path) -> None:
+                 gravity_m_s2: float, workdir: Path | None, cache_dir: Path,
+                 true_vehicle: VehicleParams | None = None) -> None:
         ratio = config.gyro_hz * timestep_s
         if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
             raise ConfigError(f"flight controller betaflight: gyro_hz = {config.gyro_hz} must be a whole multiple "
                               f"of the physics rate {1 / timestep_s:g} Hz")
         self.config, self.vehicle, self.n_envs, self.timestep_s = config, vehicle, int(n_envs), float(timestep_s)
-        self.rotors = RotorModel(vehicle, n_envs, timestep_s, gravity_m_s2)
+        self.rotors = RotorModel(true_vehicle or vehicle, n_envs, timestep_s, gravity_m_s2)
         self.rotor_speed = self.rotors.rotor_speed
         self._own_dir = workdir is None
         self.workdir = Path(tempfile.mkdtemp(prefix="landing-betaflight-")) if workdir is None else Path(workdir)

@@ -73,33 +73,60 @@ class Sitl:
 
     # ------------------------------------------------------------------ process
     def start(self) -> None:
-        """Reserve ports, start the firmware, wait for its CLI port to listen."""
+        """Reserve ports, start the firmware, wait for its CLI port to listen (a port block the
+        firmware cannot bind, e.g. taken by another program meanwhile, is skipped)."""
         self._lock_dir.mkdir(parents=True, exist_ok=True)
+        tried: set[int] = set()
         with open(self._lock_dir / "ports.lock", "w") as lock:
             fcntl.flock(lock, fcntl.LOCK_EX)
-            for k in range(1, 200):
-                offset = k * _SPACING
-                if not _free(offset):
-                    continue
-                motor = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            for _ in range(5):
+                self._reserve(tried)
+                self._spawn()
                 try:
-                    motor.bind(("127.0.0.1", 9002 + offset))
-                except OSError:
-                    motor.close()
-                    continue
-                self.offset, self._motor_sock = offset, motor
-                break
+                    self._wait_listening()
+                    break
+                except LinkError:
+                    self._kill()
+                    if "failed!!" not in (self.workdir / "sitl.log").read_text(errors="replace"):
+                        raise
             else:
-                raise LinkError("betaflight: no free port block for a SITL instance on 127.0.0.1 (tried 199)")
-            self._spawn()
-            self._wait_listening()
+                raise LinkError(f"betaflight SITL could not bind its ports in 5 port blocks "
+                                f"(see {self.workdir / 'sitl.log'})")
+        assert self._motor_sock is not None
         self._motor_sock.settimeout(self.timeout_s)
         self._out = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+
+    def _reserve(self, tried: set[int]) -> None:
+        if self._motor_sock is not None:
+            self._motor_sock.close()
+            self._motor_sock = None
+        for k in range(1, 200):
+            offset = k * _SPACING
+            if offset in tried or not _free(offset):
+                continue
+            motor = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                motor.bind(("127.0.0.1", 9002 + offset))
+            except OSError:
+                motor.close()
+                continue
+            self.offset, self._motor_sock = offset, motor
+            tried.add(offset)
+            return
+        raise LinkError("betaflight: no free port block for a SITL instance on 127.0.0.1 (tried 199)")
+
+    def _kill(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        self.proc = None
 
     def _spawn(self) -> None:
         env = {**os.environ, "LANDING_BF_PORT_OFFSET": str(self.offset), "LANDING_BF_GYRO_HZ": str(self.gyro_hz),
                "LANDING_BF_QUANTUM_US": str(self.quantum_us)}
-        self._log = open(self.workdir / "sitl.log", "ab")
+        if getattr(self, "_log", None) is not None:
+            self._log.close()
+        self._log = open(self.workdir / "sitl.log", "wb")  # this boot's log
         self.proc = subprocess.Popen([str(self.binary), "127.0.0.1"], cwd=self.workdir, env=env,
                                      stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
