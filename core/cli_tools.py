@@ -29,6 +29,8 @@ def _print_json(data):  # noqa: ANN001, ANN202
 @click.option("--agents", "agent_dirs", multiple=True, type=click.Path(file_okay=False),
               help="Run folder of a trained agent (repeatable).")
 @click.option("--sims", default=None, help="Comma-separated simulators (default: every installed one).")
+@click.option("--fcs", default=None, help="Comma-separated flight controllers, a second axis (e.g. rotors,betaflight; "
+                                          "default: each entry's own).")
 @click.option("--case", "case_name", default=None, help="Case for controllers without an agent (default simulation-rpm1.6).")
 @click.option("--scenarios", default=None,
               help="Comma-separated scenarios (as in landing eval; default: each entry's).")
@@ -41,7 +43,7 @@ def _print_json(data):  # noqa: ANN001, ANN202
 @click.option("--json", "as_json", is_flag=True)
 @progress_options
 @click.pass_context
-def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...], sims: str | None,
+def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...], sims: str | None, fcs: str | None,
                case_name: str | None, scenarios: str | None, conditions: str | None, trials: int, noise: str,
                out: str | None, force: bool, as_json: bool, quiet: bool, progress_every: float) -> None:
     """Success rates of controllers and agents on every simulator, with the spread across them."""
@@ -61,7 +63,8 @@ def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...]
     cond = load_toml(conditions) if conditions else None
     with from_cli(quiet, progress_every, as_json) as prog:
         res = matrix(reg, ctrl, [Path(a) for a in agent_dirs], sim_list, trials, noise, case_name, scenarios,
-                     on_batch=prog.evaluation, conditions=cond)
+                     on_batch=prog.evaluation, conditions=cond,
+                     fcs=[f for f in fcs.split(",") if f] if fcs else None)
     if out:
         write_json(Path(out), res)
     if as_json:
@@ -71,11 +74,12 @@ def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...]
     from rich.table import Table
 
     table = Table(title=f"success rate [%], {res['case']}, {trials} trials per cell")
-    for col in ("controller", "scenario", "noise", *sim_list, "spread"):
-        table.add_column(col, justify="right" if col in sim_list or col == "spread" else "left")
+    cols = res.get("columns", sim_list)
+    for col in ("controller", "scenario", "noise", *cols, "spread"):
+        table.add_column(col, justify="right" if col in cols or col == "spread" else "left")
     for row in res["rows"].values():
         table.add_row(row["controller"], row["scenario"], row["noise"],
-                      *[f"{100 * row['success_rate'][s]:.1f}" for s in sim_list], f"{100 * row['spread']:.1f}")
+                      *[f"{100 * row['success_rate'][s]:.1f}" for s in cols], f"{100 * row['spread']:.1f}")
     Console().print(table)
 
 

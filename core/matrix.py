@@ -1,7 +1,8 @@
-"""The cross-simulator matrix: the same controllers and saved agents evaluated on several simulators.
+"""The cross-simulator matrix: the same controllers and saved agents evaluated on several simulators
+(and, with ``fcs``, several flight controllers).
 
-Only rigid-body physics differs between the columns: the flight-controller emulation,
-observer, touchdown test and loop are the core's. The spread (max - min over simulators) of a
+Only rigid-body physics (and the flight controller's control law) differs between the columns:
+the v_z and yaw PIDs, rotor model, observer, touchdown test and loop are the core's. The spread (max - min over simulators) of a
 row is what the matrix is for.
 """
 
@@ -21,16 +22,19 @@ __all__ = ["matrix"]
 def matrix(registry: Any, controllers: list[str], agents: list[Path], sims: list[str], trials: int,
            noise: str = "none", case_name: str | None = None, scenarios: str | None = None,
            on_batch: Callable[[str, str, int], None] | None = None,
-           conditions: dict[str, Any] | None = None) -> dict[str, Any]:
+           conditions: dict[str, Any] | None = None, fcs: list[str] | None = None) -> dict[str, Any]:
     """Evaluate every controller and agent on every simulator; returns rows with per-simulator
     success rates and their spread.
 
     ``scenarios`` is a ``--scenarios`` value (None: each entry's run scenarios);
     ``conditions`` a parsed conditions file (``[vehicle...]``, ``[eval...]`` tables) laid over
-    every entry's config.
+    every entry's config. ``fcs`` adds the flight-controller axis: every simulator is flown
+    with each of them and the columns are ``SIM/FC`` (None: each entry's own, columns ``SIM``).
     """
     for s in sims:
         registry.get("simulator", s)  # unknown names fail before any work
+    for f in fcs or ():
+        registry.get("flight_controller", f)
     entries: list[tuple[str, Callable[[tuple[str, Any], Any], dict[str, Any]], Any]] = []
     case = None
     for run_dir in agents:
@@ -39,8 +43,9 @@ def matrix(registry: Any, controllers: list[str], agents: list[Path], sims: list
             cfg = overlay_conditions(registry, cfg, conditions)
         case = cfg.case
 
-        def agent_eval(sim: tuple[str, Any], ev: Any, cfg=cfg, disc=disc, agent=agent, seed=seed) -> dict[str, Any]:
-            return runlib.evaluate_agent(registry, cfg, disc, agent, scen_of[id(cfg)], ev,
+        def agent_eval(sim: tuple[str, Any], ev: Any, fly: Any, cfg=cfg, disc=disc, agent=agent,
+                       seed=seed) -> dict[str, Any]:
+            return runlib.evaluate_agent(registry, fly, disc, agent, scen_of[id(cfg)], ev,
                                          cfg.seed + runlib.EVAL_SEED_OFFSET, sim=sim, on_batch=on_batch)
 
         entries.append((f"{Path(run_dir).name} (seed {seed})", agent_eval, cfg))
@@ -51,8 +56,8 @@ def matrix(registry: Any, controllers: list[str], agents: list[Path], sims: list
             cfg = overlay_conditions(registry, cfg, conditions)
         case = cfg.case
 
-        def ctrl_eval(sim: tuple[str, Any], ev: Any, cfg=cfg, name=name) -> dict[str, Any]:
-            return runlib.evaluate_controller(registry, cfg, name, cfg.component("controller")[1], scen_of[id(cfg)],
+        def ctrl_eval(sim: tuple[str, Any], ev: Any, fly: Any, cfg=cfg, name=name) -> dict[str, Any]:
+            return runlib.evaluate_controller(registry, fly, name, cfg.component("controller")[1], scen_of[id(cfg)],
                                               ev, cfg.seed + runlib.EVAL_SEED_OFFSET, sim=sim, on_batch=on_batch)
 
         entries.append((name, ctrl_eval, cfg))
@@ -65,13 +70,18 @@ def matrix(registry: Any, controllers: list[str], agents: list[Path], sims: list
         ev = dataclasses.replace(cfg.eval, trials=trials, batch=min(cfg.eval.batch, trials), noise=noise)
         per_sim = {}
         for s in sims:
-            res = fn((s, registry.get("simulator", s).config_type()), ev)
-            per_sim[s] = res
+            for f in fcs or [None]:
+                fly = cfg if f is None else overlay_conditions(registry, cfg, {"vehicle": {"fc": f}}, "--fcs")
+                per_sim[s if f is None else f"{s}/{f}"] = fn((s, registry.get("simulator", s).config_type()), ev, fly)
+        cols = list(per_sim)
         for scen in names:
             for level in ev.levels:
-                rates = {s: per_sim[s]["success_rate"][scen][level] for s in sims}
+                rates = {c: per_sim[c]["success_rate"][scen][level] for c in cols}
                 rows[f"{label} | {scen} | {level}"] = {
                     "controller": label, "scenario": scen, "noise": level, "success_rate": rates,
                     "spread": max(rates.values()) - min(rates.values()),
-                    "metrics": {s: per_sim[s]["metrics"][scen][level] for s in sims}}
-    return {"case": case.name, "simulators": sims, "trials": trials, "rows": rows, **runlib.provenance()}
+                    "metrics": {c: per_sim[c]["metrics"][scen][level] for c in cols}}
+    out = {"case": case.name, "simulators": sims, "trials": trials, "rows": rows, **runlib.provenance()}
+    if fcs:
+        out["flight_controllers"], out["columns"] = list(fcs), [f"{s}/{f}" for s in sims for f in fcs]
+    return out
