@@ -31,6 +31,7 @@ T0_S = 0.0  # time stamp of the first state packet (the firmware adds its boot c
 # ENU -> NED (world) and FRD -> FLU (body), for the attitude the firmware expects
 _ENU_TO_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 _FRD_TO_FLU = np.diag([1.0, -1.0, -1.0])
+_FLU_TO_FRD = np.array([1.0, -1.0, -1.0])
 ARM, ANGLE = 4, 5  # channel indices of AUX1 (arm) and AUX2 (ANGLE mode)
 
 
@@ -62,10 +63,6 @@ def cli_commands(config: Any) -> list[str]:
         "set pidsum_limit_yaw = 100",
     ]
     return cmds + list(config.extra_cli)
-
-
-def _pressure_pa(z_m: float) -> float:
-    return 101325.0 * (1.0 - 2.25577e-5 * z_m) ** 5.25588
 
 
 class BetaflightFC:
@@ -104,9 +101,12 @@ class BetaflightFC:
         errors: list[BaseException] = []
         self.boot_attempts = [0] * self.n_envs
 
+        gate = threading.Semaphore(4)  # boots side by side: CLI sessions time out on a loaded machine
+
         def start(i: int) -> None:
             try:
-                self._boot(i)
+                with gate:
+                    self._boot(i)
             except BaseException as exc:  # reported below, from the calling thread
                 errors.append(exc)
 
@@ -209,18 +209,21 @@ class BetaflightFC:
         pitch = 1500.0 + 500.0 * np.clip(np.degrees(command[:, 1]) / cfg.max_angle_deg, -1.0, 1.0)
         yaw = 1500.0 - 500.0 * np.clip(np.degrees(command[:, 2]) / cfg.max_yaw_rate_deg_s, -1.0, 1.0)
         throttle = self._throttle(command[:, 3])
-        q = state.quaternion_wxyz
-        w = state.angular_velocity_rad_s
+        n = self.n_envs
         f = self._last_force / self._mass  # specific force of the last step, body FLU
-        for i in range(self.n_envs):
-            rc = [int(round(roll[i])), int(round(pitch[i])), int(round(throttle[i])), int(round(yaw[i])),
-                  1800, 1800] + [1000] * 10
-            qn = _quat_ned_frd(q[i])
-            p, v = state.position_m[i], state.velocity_m_s[i]
-            pkt = [w[i, 0], -w[i, 1], -w[i, 2], f[i, 0], -f[i, 1], -f[i, 2], *qn, v[0], v[1], v[2],
-                   p[0], p[1], p[2], _pressure_pa(float(p[2]))]
-            self.t_fw[i] += self.timestep_s
-            self.sitls[i].send(self.t_fw[i], rc, pkt)
+        pkt = np.empty((n, 17))
+        pkt[:, 0:3] = state.angular_velocity_rad_s * _FLU_TO_FRD  # body rates, FRD
+        pkt[:, 3:6] = f * _FLU_TO_FRD  # specific force, FRD ((0, 0, -g) at rest)
+        pkt[:, 6:10] = quat_ned_frd(state.quaternion_wxyz)
+        pkt[:, 10:13] = state.velocity_m_s
+        pkt[:, 13:16] = state.position_m
+        pkt[:, 16] = 101325.0 * (1.0 - 2.25577e-5 * state.position_m[:, 2]) ** 5.25588  # ISA pressure
+        rc = np.full((n, 16), 1000, dtype=np.int64)
+        rc[:, 0], rc[:, 1], rc[:, 2], rc[:, 3] = np.rint(roll), np.rint(pitch), np.rint(throttle), np.rint(yaw)
+        rc[:, ARM] = rc[:, ANGLE] = 1800
+        self.t_fw += self.timestep_s
+        for i in range(n):
+            self.sitls[i].send(float(self.t_fw[i]), rc[i].tolist(), pkt[i].tolist())
         u = np.empty((self.n_envs, 4))
         for i in range(self.n_envs):
             u[i] = self.sitls[i].receive(self.t_fw[i])
@@ -236,24 +239,18 @@ class BetaflightFC:
             shutil.rmtree(self.workdir, ignore_errors=True)
 
 
-def _quat_ned_frd(q: np.ndarray) -> np.ndarray:
-    """Body FLU -> world ENU quaternion (w, x, y, z) as body FRD -> world NED."""
-    w, x, y, z = q
-    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-    m = _ENU_TO_NED @ r @ _FRD_TO_FLU
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        out = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s])
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2]) * 2
-        out = np.array([(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s])
-    elif m[1, 1] > m[2, 2]:
-        s = math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2]) * 2
-        out = np.array([(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s])
-    else:
-        s = math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1]) * 2
-        out = np.array([(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s])
-    return out if out[0] >= 0 else -out
+def _qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    aw, ax, ay, az = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bw, bx, by, bz = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw], axis=-1)
+
+
+_Q_ENU_TO_NED = np.array([0.0, math.sqrt(0.5), math.sqrt(0.5), 0.0])  # pi about (1, 1, 0) / sqrt 2
+_Q_FRD_TO_FLU = np.array([0.0, 1.0, 0.0, 0.0])  # pi about x
+
+
+def quat_ned_frd(q: np.ndarray) -> np.ndarray:
+    """(N, 4) body FLU -> world ENU quaternions (w, x, y, z) as body FRD -> world NED (w >= 0)."""
+    out = _qmul(_qmul(_Q_ENU_TO_NED, q), _Q_FRD_TO_FLU)
+    return np.where(out[:, :1] < 0, -out, out)

@@ -147,9 +147,7 @@ class Sitl:
         """
         replies = []
         with socket.create_connection(("127.0.0.1", 5761 + self.offset), timeout=self.timeout_s) as cli:
-            time.sleep(1.0)  # the SITL ignores bytes sent right after the connect
-            cli.sendall(b"#")
-            replies.append(self._prompt(cli))
+            replies.append(self._enter_cli(cli))
             for cmd in commands:
                 cli.sendall(cmd.encode() + b"\r\n")
                 reply = self._prompt(cli)
@@ -169,13 +167,39 @@ class Sitl:
         self._wait_listening()
         return "".join(replies)
 
+    def _enter_cli(self, cli: socket.socket) -> str:
+        """Send '#' until the CLI answers: the SITL drops bytes sent right after the connect
+        (about 1 s; longer on a loaded machine)."""
+        deadline = time.monotonic() + 3 * self.timeout_s
+        cli.settimeout(0.5)
+        data = b""
+        time.sleep(1.0)
+        while time.monotonic() < deadline:
+            cli.sendall(b"#")
+            end = time.monotonic() + 2.0
+            while time.monotonic() < end:
+                try:
+                    chunk = cli.recv(65536)
+                except OSError:
+                    continue
+                if not chunk:
+                    raise LinkError("betaflight CLI closed the connection")
+                data += chunk
+                if data.endswith(b"\r\n# "):
+                    cli.settimeout(self.timeout_s)
+                    return data.decode(errors="replace")
+        raise LinkError(f"betaflight CLI did not answer within {3 * self.timeout_s} s (see {self.workdir / 'sitl.log'})")
+
     def _prompt(self, cli: socket.socket) -> str:
         data = b""
         deadline = time.monotonic() + self.timeout_s
         while not data.endswith(b"\r\n# "):
             if time.monotonic() > deadline:
                 raise LinkError(f"betaflight CLI gave no prompt within {self.timeout_s} s (got {data[-200:]!r})")
-            chunk = cli.recv(65536)
+            try:
+                chunk = cli.recv(65536)
+            except OSError as exc:
+                raise LinkError(f"betaflight CLI: {exc} (see {self.workdir / 'sitl.log'})") from exc
             if not chunk:
                 raise LinkError("betaflight CLI closed the connection")
             data += chunk
