@@ -101,7 +101,7 @@ class BetaflightFC:
         errors: list[BaseException] = []
         self.boot_attempts = [0] * self.n_envs
 
-        gate = threading.Semaphore(4)  # boots side by side: CLI sessions time out on a loaded machine
+        gate = threading.Semaphore(2)  # boots side by side: CLI sessions time out on a loaded machine
 
         def start(i: int) -> None:
             try:
@@ -127,15 +127,21 @@ class BetaflightFC:
         s = self.sitls[i]
         one = np.zeros(self.n_envs, bool)
         one[i] = True
+        last: Exception | None = None
         for attempt in range(attempts):
             self.boot_attempts[i] = attempt + 1
-            s.start()
-            # the settings live in the working directory's eeprom.bin; written once per set of commands
-            wanted = "\n".join(cli_commands(self.config)) + "\n"
-            done = s.workdir / "cli.txt"
-            if not (s.workdir / "eeprom.bin").exists() or not done.exists() or done.read_text() != wanted:
-                s.configure(cli_commands(self.config))
-                done.write_text(wanted)
+            try:
+                s.start()
+                # the settings live in the working directory's eeprom.bin; written once per set of commands
+                wanted = "\n".join(cli_commands(self.config)) + "\n"
+                done = s.workdir / "cli.txt"
+                if not (s.workdir / "eeprom.bin").exists() or not done.exists() or done.read_text() != wanted:
+                    s.configure(cli_commands(self.config))
+                    done.write_text(wanted)
+            except LinkError as exc:  # a slow or failed boot on a loaded machine: start again
+                last = exc
+                s.close()
+                continue
             s.drain()
             self.t_fw[i] = T0_S
             self._bench(one, self.config.startup_s, arm=False)
@@ -145,7 +151,8 @@ class BetaflightFC:
                 self._bench(one, 0.1, arm=True)
                 return
             s.close()
-        raise LinkError(f"betaflight SITL did not arm in {attempts} boots (see {s.workdir / 'sitl.log'})")
+        raise LinkError(f"betaflight SITL did not arm in {attempts} boots (last error: {last}; see "
+                        f"{s.workdir / 'sitl.log'})")
 
     def _bench(self, mask: np.ndarray, duration_s: float, arm: bool, throttle: float = 1000.0) -> np.ndarray:
         """Firmware-only time for the masked vehicles: level, at rest, sticks centred."""

@@ -131,7 +131,7 @@ class Sitl:
                                      stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
 
     def _wait_listening(self) -> None:
-        deadline = time.monotonic() + self.timeout_s
+        deadline = time.monotonic() + 2 * self.timeout_s
         while not _listening(5761 + self.offset):
             if self.proc is None or self.proc.poll() is not None:
                 raise LinkError(f"betaflight SITL exited at start (see {self.workdir / 'sitl.log'})")
