@@ -13,6 +13,7 @@ import socket
 import struct
 import subprocess
 import time
+import weakref
 from pathlib import Path
 from typing import Sequence
 
@@ -41,6 +42,12 @@ def _tcp_states(port: int) -> set[str]:
 
 def _listening(port: int) -> bool:
     return "0A" in _tcp_states(port)
+
+
+def _end(proc: subprocess.Popen[bytes]) -> None:
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
 
 
 def _free(offset: int) -> bool:
@@ -127,8 +134,9 @@ class Sitl:
         if getattr(self, "_log", None) is not None:
             self._log.close()
         self._log = open(self.workdir / "sitl.log", "wb")  # this boot's log
-        self.proc = subprocess.Popen([str(self.binary), "127.0.0.1"], cwd=self.workdir, env=env,
+        proc = self.proc = subprocess.Popen([str(self.binary), "127.0.0.1"], cwd=self.workdir, env=env,
                                      stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+        weakref.finalize(self, _end, proc)  # no firmware outlives a forgotten close() or the interpreter
 
     def _wait_listening(self) -> None:
         deadline = time.monotonic() + 2 * self.timeout_s
