@@ -61,6 +61,16 @@ def cli_commands(config: Any) -> list[str]:
         # 1000) a yaw demand makes the mixer lift the collective to keep it, and the vehicle climbs
         # at zero thrust command (measured: +0.8 m in 3 s at the pi/4 relative-yaw set-point)
         "set pidsum_limit_yaw = 100",
+        # no stick feedforward on roll and pitch: the set-points come as steps at the agent's rate
+        # (22.9 Hz), not from a pilot's stick; feedforward turns each step into a rate spike that
+        # saturates the motors, and the mixer then gives up the commanded collective (measured:
+        # 12.9 N at a 10 N command, v_z swinging +-1 m/s; the agent's success on static fell from
+        # 100 % to 43 % with it, see docs/FLIGHT_CONTROLLERS.md)
+        "set f_roll = 0", "set f_pitch = 0", "set angle_feedforward = 0",
+        # without feedforward ANGLE mode is angle P -> rate loop; stock 50 gives a 0.42 s rise on
+        # the 10 deg step; 70 gives 0.16 s without overshoot, the nearest to the RotorS emulation
+        # (0.186 s, 4 %) of those measured (80: 0.13 s, 2 %; 100: 0.11 s, 16 %; 150: 0.08 s, 29 %)
+        "set angle_p_gain = 70",
     ]
     return cmds + list(config.extra_cli)
 
