@@ -201,6 +201,21 @@ class Wind:
         return np.stack([speed * np.cos(psi), speed * np.sin(psi), self._vertical], axis=-1)
 
     @property
+    def mean_speed_m_s(self) -> np.ndarray:
+        """(N,) mean horizontal wind speed per environment."""
+        return self._speed.copy()
+
+    @property
+    def direction_deg(self) -> np.ndarray:
+        """(N,) direction the mean wind blows toward, degrees."""
+        return np.degrees(self._psi)
+
+    @property
+    def mean_vertical_m_s(self) -> np.ndarray:
+        """(N,) mean vertical wind per environment."""
+        return self._vertical.copy()
+
+    @property
     def sigma_m_s(self) -> np.ndarray:
         """Turbulence standard deviations (N, 3) for u, v, w (zero when gusts are off)."""
         return self._sigma.copy()

@@ -201,10 +201,11 @@ class SimulatedVehicle:
         self.external_torque_body_nm = np.tile(np.asarray(dist.external_torque_body_nm, dtype=float), (n, 1))
         self._drag_c = np.asarray(true_vehicle.body_drag_coefficients_n_s2_m2, dtype=float)
         self._mean_rotor_m = self._rotor_pos.mean(axis=0)
-        self._update_disturbed()
+        self.refresh_disturbance()
         self._state = simulator.vehicle_state()
 
-    def _update_disturbed(self) -> None:
+    def refresh_disturbance(self) -> None:
+        """Re-derive whether any disturbance acts (after per-environment changes)."""
         # the undisturbed loop stays exactly today's (no air-velocity or wrench work per step)
         self.disturbed = bool(self.wind.active or self._drag_c.any() or self.external_force_world_n.any()
                               or self.external_torque_body_nm.any())
@@ -217,7 +218,7 @@ class SimulatedVehicle:
             self.external_force_world_n[mask] = force_world_n
         if torque_body_nm is not None:
             self.external_torque_body_nm[mask] = torque_body_nm
-        self._update_disturbed()
+        self.refresh_disturbance()
 
     # ------------------------------------------------------------------ episode control
     def reset(self, mask: np.ndarray, position_m: np.ndarray, yaw_rad: np.ndarray | float = 0.0,
@@ -246,7 +247,7 @@ class SimulatedVehicle:
         self.observer.reset(mask)
         if self.wind.active:
             self.wind.reset(mask)
-            self._wind_v = self.wind.velocity_m_s
+        self._wind_v = self.wind.velocity_m_s
         if setpoints is not None:
             self.set_setpoints(setpoints, mask)
         td = self.touchdown

@@ -19,6 +19,7 @@ from .case import Scenario, TrainingCase
 from .env import SimulatedVehicle, VehicleConfig
 from .errors import ConfigError
 from .observer import PAPER_NOISE
+from .randomize import RandomizeConfig, Randomizer
 from .reward import End
 from .types import PlatformGeometry, RelativeState, Setpoints, VehicleParams
 
@@ -67,12 +68,15 @@ class EvalConfig:
         batch: environments simulated side by side (<= trials).
         noise: which noise levels to run: "none", "paper" or "both".
         vehicle: timing and low-level stack of the simulated vehicle (noise is set per level).
+        randomize: per-trial draws of conditions (``[eval.randomize]``, :mod:`landing.randomize`);
+            every draw is recorded under ``randomization`` in the results.
     """
 
     trials: int = 150
     batch: int = 150
     noise: str = "both"
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.trials, int) and self.trials >= 1):
@@ -107,7 +111,8 @@ def _jitter(history: np.ndarray, duration_s: np.ndarray) -> np.ndarray:
 def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[int], Any],
                make_motion: Callable[[int], Any], case: TrainingCase, vehicle_params: VehicleParams,
                platform: PlatformGeometry, vconfig: VehicleConfig, n: int, seed_seq: list[int],
-               record: bool = False, true_vehicle: VehicleParams | None = None) -> dict[str, Any]:
+               record: bool = False, true_vehicle: VehicleParams | None = None,
+               randomize: RandomizeConfig | None = None) -> dict[str, Any]:
     """Run ``n`` landings side by side; per-trial outcome arrays (and trajectories if ``record``).
 
     ``vehicle_params`` is the body the flight controller believes, ``true_vehicle`` (default
@@ -125,6 +130,9 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         pos = np.stack([x0, y0, np.full(n, case.z_init_eval_m)], axis=1)
         sp = Setpoints.hold(n, case.v_z_ref_m_s, case.eval_yaw_rel_rad)
         everyone = np.ones(n, dtype=bool)
+        draws: dict[str, np.ndarray] = {}
+        if randomize is not None and randomize.active:  # a stream of its own: the trials stay the same
+            draws = Randomizer(randomize, veh).apply(veh, everyone, np.random.default_rng([*seed_seq, 5]))
         veh.reset(everyone, pos, 0.0, sp)
         controller.reset(everyone)
         for _ in range(veh.settle_intervals):
@@ -178,6 +186,7 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
             "touchdown_error_m": np.where(at_td, np.linalg.norm(err_xy, axis=1), np.nan),
             "touchdown_rel_speed_m_s": np.where(at_td, np.linalg.norm(td.relative_velocity_m_s, axis=1), np.nan),
             "engine_contact": td.engine_contact.copy(), "jitter_per_s": jit / 2, "x0": x0, "y0": y0,
+            **{f"rand.{k}": v for k, v in draws.items()},
         }
         if record:
             out["trajectory"] = np.stack(traj) if traj else np.zeros((0, n, 6))
@@ -230,6 +239,7 @@ def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[in
     platform = PlatformGeometry(size_xy_m=case.platform_size_m)
     rates: dict[str, dict[str, float]] = {}
     metrics: dict[str, dict[str, Any]] = {}
+    randomization: dict[str, dict[str, Any]] = {}
     for scen in scenarios:
         name = scen.name
         base = apply_vehicle_tables(config.vehicle, scen.vehicle, f"scenario '{name}'")
@@ -244,7 +254,8 @@ def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[in
                 n = min(config.batch, config.trials - done)
                 outcomes.append(run_trials(make_controller, lambda m: make_simulator(m, body),
                                            lambda m: make_motion(scen, m), case, vehicle_params, platform, vconfig,
-                                           n, trial_seed(seed, name, level, batch_index), true_vehicle=body))
+                                           n, trial_seed(seed, name, level, batch_index), true_vehicle=body,
+                                           randomize=config.randomize))
                 done += n
                 batch_index += 1
                 if on_batch is not None:
@@ -253,8 +264,14 @@ def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[in
             s = summarize(merged)
             rates.setdefault(name, {})[level] = s["success_rate"]
             metrics.setdefault(name, {})[level] = s
-    return {"success_rate": rates, "metrics": metrics, "trials": config.trials,
-            "scenarios": {s.name: s.to_json() for s in scenarios}}
+            drawn = {k[5:]: merged[k].tolist() for k in merged if k.startswith("rand.")}
+            if drawn:
+                randomization.setdefault(name, {})[level] = {**drawn, "success": merged["success"].tolist()}
+    out = {"success_rate": rates, "metrics": metrics, "trials": config.trials,
+           "scenarios": {s.name: s.to_json() for s in scenarios}}
+    if randomization:
+        out["randomization"] = randomization
+    return out
 
 
 def paper_table_order(case: TrainingCase) -> list[str]:

@@ -58,6 +58,8 @@ class ObserverConfig:
         delay_samples: extra sensing ticks between sampling and delivery (latency).
         drop_probability: chance that a sensing tick produces no sample (rate drops; the real
             flights saw ~60 Hz of 100 Hz, i.e. 0.4).
+        sample_every: deliver one sample every k sensing ticks (k = 2: 50 Hz sensing at the
+            100 Hz tick; the v_z and yaw PIDs keep the tick rate).
     """
 
     accel_cutoff_hz: float = 0.3
@@ -67,8 +69,12 @@ class ObserverConfig:
     noise_vertical: bool = False
     delay_samples: int = 0
     drop_probability: float = 0.0
+    sample_every: int = 1
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.sample_every, int) and not isinstance(self.sample_every, bool)
+                and self.sample_every >= 1):
+            raise ConfigError(f"observer: sample_every = {self.sample_every!r} must be an integer >= 1")
         if not self.accel_cutoff_hz > 0:
             raise ConfigError(f"observer: accel_cutoff_hz = {self.accel_cutoff_hz} must be > 0")
         if self.noise_position_m < 0 or self.noise_velocity_m_s < 0:
@@ -84,6 +90,9 @@ class ObserverConfig:
 
 
 PAPER_NOISE = {"noise_position_m": 0.1, "noise_velocity_m_s": 0.25}
+#: the settings an observer keeps per environment (randomization draws them per episode)
+PER_ENV = ("noise_position_m", "noise_velocity_m_s", "delay_samples", "drop_probability", "sample_every")
+_FLOAT = {"noise_position_m", "noise_velocity_m_s", "drop_probability"}
 
 
 @numba.njit(cache=True)
@@ -158,6 +167,36 @@ class Observer:
                                     np.zeros(n_envs), np.zeros(n_envs))
         self.samples_taken = np.zeros(n_envs, dtype=np.int64)
         self._all_valid = np.ones(n_envs, dtype=np.bool_)
+        # per-environment settings (randomization may change them per episode)
+        self._params = {name: np.full(n_envs, getattr(config, name), dtype=float if name in _FLOAT else np.int64)
+                        for name in PER_ENV}
+        self._ticks = np.zeros(n_envs, dtype=np.int64)
+        self._refresh()
+
+    def _refresh(self) -> None:
+        p = self._params
+        self._plain = not (p["noise_position_m"].any() or p["noise_velocity_m_s"].any() or p["drop_probability"].any()
+                           or p["delay_samples"].any() or (p["sample_every"] != 1).any())
+        self._max_delay = int(p["delay_samples"].max())
+
+    def param(self, name: str) -> np.ndarray:
+        """(N,) current value of a per-environment setting (one of ``PER_ENV``)."""
+        return self._params[name].copy()
+
+    def set_params(self, mask: np.ndarray, **values: np.ndarray) -> None:
+        """Per-environment noise, delay, drop and rate settings for the masked environments."""
+        mask = np.asarray(mask, dtype=bool)
+        for name, value in values.items():
+            if name not in self._params:
+                raise ConfigError(f"observer: '{name}' is not a per-environment setting ({', '.join(PER_ENV)})")
+            v = np.asarray(value, dtype=float)
+            if name in _FLOAT:
+                if np.any(v < 0) or (name == "drop_probability" and np.any(v >= 1)):
+                    raise ConfigError(f"observer: {name} draws must be >= 0 (drop_probability < 1)")
+            elif np.any(v < (1 if name == "sample_every" else 0)):
+                raise ConfigError(f"observer: {name} draws out of range")
+            self._params[name][mask] = v
+        self._refresh()
 
     def reset(self, mask: np.ndarray) -> None:
         """The vehicle of the masked environments was just placed for a new episode."""
@@ -169,6 +208,7 @@ class Observer:
         for sample in self._pending:  # a delayed sample of the previous episode is stale
             sample.time_s[mask] = np.nan
         self.samples_taken[mask] = 0
+        self._ticks[mask] = 0
 
     def episode_start(self, mask: np.ndarray) -> None:
         """The first observation s_0 of the masked environments was read: the end of the
@@ -183,9 +223,9 @@ class Observer:
 
         Returns the sample delivered now (after drops and delay): the newest observation.
         """
-        cfg, n = self.config, self.n
+        cfg, n, prm = self.config, self.n, self._params
         t = t_s.copy() if isinstance(t_s, np.ndarray) and t_s.shape == (n,) else np.full(n, t_s, dtype=float)
-        if not (cfg.noisy or cfg.drop_probability > 0 or cfg.delay_samples > 0):
+        if self._plain:
             # fast path: no noise, drops or delay -> the filter writes straight into `latest`
             lt = self.latest
             lt.position_m[:] = p
@@ -200,25 +240,34 @@ class Observer:
         p = p.copy()
         v = v.copy()
         axes = 3 if cfg.noise_vertical else 2
-        if cfg.noise_position_m > 0:
-            p[:, :axes] += self.rng.normal(0.0, cfg.noise_position_m, (n, axes))
-        if cfg.noise_velocity_m_s > 0:
-            v[:, :axes] += self.rng.normal(0.0, cfg.noise_velocity_m_s, (n, axes))
+        # scale arrays draw exactly what a scalar scale draws (normal = loc + scale * z)
+        if prm["noise_position_m"].any():
+            p[:, :axes] += self.rng.normal(0.0, prm["noise_position_m"][:, None], (n, axes))
+        if prm["noise_velocity_m_s"].any():
+            v[:, :axes] += self.rng.normal(0.0, prm["noise_velocity_m_s"][:, None], (n, axes))
         valid = np.ones(n, dtype=np.bool_)
-        if cfg.drop_probability > 0:
-            valid = self.rng.random(n) >= cfg.drop_probability
+        if prm["drop_probability"].any():
+            valid = self.rng.random(n) >= prm["drop_probability"]
+        every = prm["sample_every"]
+        if (every != 1).any():
+            valid &= self._ticks % every == 0
+        self._ticks += 1
         _filter_kernel(v, valid, t, self._prev_v, self._prev_t, self._accel, self._zero_next, self._cutoff)
         self.samples_taken += valid
         new = RelativeState(p, v, self._accel.copy(), np.asarray(yaw, dtype=float).copy(), t)
         new.valid = valid  # type: ignore[attr-defined]
         self._pending.append(new)
-        if len(self._pending) <= cfg.delay_samples:
-            return self.latest
-        out = self._pending.popleft()
-        keep = out.valid & np.isfinite(out.time_s)  # type: ignore[attr-defined]
+        while len(self._pending) > self._max_delay + 1:
+            self._pending.popleft()
         lt = self.latest
-        for name in ("position_m", "velocity_m_s", "acceleration_m_s2"):
-            getattr(lt, name)[keep] = getattr(out, name)[keep]
-        lt.yaw_rad[keep] = out.yaw_rad[keep]
-        lt.time_s[keep] = out.time_s[keep]
+        delay = prm["delay_samples"]
+        for d in (np.unique(delay) if self._max_delay else (0,)):
+            if len(self._pending) <= d:
+                continue  # nothing old enough yet: the previous observation stands
+            out = self._pending[-1 - int(d)]
+            keep = out.valid & np.isfinite(out.time_s) & (delay == d)  # type: ignore[attr-defined]
+            for name in ("position_m", "velocity_m_s", "acceleration_m_s2"):
+                getattr(lt, name)[keep] = getattr(out, name)[keep]
+            lt.yaw_rad[keep] = out.yaw_rad[keep]
+            lt.time_s[keep] = out.time_s[keep]
         return lt

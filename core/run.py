@@ -91,6 +91,11 @@ def scenarios_of(registry: Any, cfg: RunConfig, names: list[str] | list[Scenario
     return [n if isinstance(n, Scenario) else resolve_scenario(registry, cfg.case, n, defined) for n in names]
 
 
+def episode_fields(cfg: RunConfig) -> tuple[str, ...]:
+    """The episode log's columns: the paper's, plus one per randomized condition (its draw)."""
+    return EPISODE_FIELDS + tuple(f"rand.{g}.{k}" for g, k, _ in cfg.train.randomize.items())
+
+
 def _agent_meta(cfg: RunConfig, disc: Any) -> dict[str, Any]:
     return {"case": cfg.case.name, "discretizer": cfg.component("discretizer")[0],
             "state_shape": list(disc.state_shape), "hparams": {k: v for k, v in cfg.case.hparams().items()
@@ -145,14 +150,14 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         agents = [agent_comp.factory.load(rd.tables(s), expect={"case": case.name}) for s in seeds]
         if all(p.finished for p in progress):  # finished work is never rewritten
             return _train_summary(float(state.get("wall_s", 0.0)), progress, agents)
-        log = EpisodeLog(rd.episodes, EPISODE_FIELDS, keep_rows=_logged_rows(rd, state))
+        log = EpisodeLog(rd.episodes, episode_fields(cfg), keep_rows=_logged_rows(rd, state))
         wall_before = float(state.get("wall_s", 0.0))
     else:
         atomic_write_text(rd.config, dump_toml(cfg.to_toml_dict()))
         agents = [agent_comp.build(agent_cfg, case=case, discretizer=disc, seed=s) for s in seeds]
         for a in agents:
             a.meta.update(_agent_meta(cfg, disc))
-        log = EpisodeLog(rd.episodes, EPISODE_FIELDS)
+        log = EpisodeLog(rd.episodes, episode_fields(cfg))
         wall_before = 0.0
     n = cfg.seeds * cfg.train.envs_per_seed
     sim_name, _ = cfg.component("sim")

@@ -22,6 +22,7 @@ import numpy as np
 from .case import TrainingCase
 from .env import SimulatedVehicle
 from .errors import ConfigError
+from .randomize import RandomizeConfig, Randomizer
 from .reward import End, Reward, basis_end, basis_success
 from .types import Setpoints
 
@@ -48,6 +49,8 @@ class TrainConfig:
         success_window, success_needed: a step ends at 96 successes in the last 100 episodes.
         max_episodes_per_step: hard cap per step (50,000).
         envs_per_seed: environments sharing one agent's tables (batch training).
+        randomize: per-episode draws of conditions (``[train.randomize]``, see
+            :mod:`landing.randomize`); empty: off, the paper's training bit for bit.
     """
 
     curriculum: CurriculumMode = CurriculumMode.SEQUENTIAL
@@ -59,6 +62,7 @@ class TrainConfig:
     success_needed: int = 96
     max_episodes_per_step: int = 50_000
     envs_per_seed: int = 1
+    randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
 
     def __post_init__(self) -> None:
         if not 0 <= self.eps_hold_episodes <= self.eps_end_episode:
@@ -160,6 +164,11 @@ class Trainer:
         self.active = np.zeros(n, dtype=bool)
         self.grid = case.pitch_grid_rad
         self.n_ep = case.steps_per_train_episode
+        # randomized conditions: a stream of their own per seed, so the paper's streams are untouched
+        self.randomizer = Randomizer(config.randomize, vehicle) if config.randomize.active else None
+        self.rand_rngs = [np.random.default_rng([s, 5]) for s in self.seeds]
+        self.rand_values = {f"rand.{key}": np.full(n, np.nan) for key in (self.randomizer.keys if self.randomizer
+                                                                           else [])}
         self._step_wall_start = [time.perf_counter()] * k
         self._step_sim_start = [p.sim_time_s for p in self.progress]
         for p in self.progress:  # a resumed step keeps its success window; its transfer is in the tables
@@ -210,6 +219,9 @@ class Trainer:
             self.ep_eps[rows] = self.config.epsilon(0 if first_step else p.step, idx)
             p.epsilon = float(self.ep_eps[rows][-1])
             p.episodes_started += m
+            if self.randomizer is not None:
+                for key, values in self.randomizer.apply(self.vehicle, rows, self.rand_rngs[g]).items():
+                    self.rand_values[f"rand.{key}"][rows] = values
         pos = np.stack([x0, np.zeros(n), np.full(n, c.z_init_train_m)], axis=1)
         self.vehicle.reset(mask, pos, 0.0, Setpoints.hold(n, c.v_z_ref_m_s, 0.0))
         self.pitch_idx[mask] = c.n_theta
@@ -324,7 +336,8 @@ class Trainer:
                    "episode": p.total_episodes, "epsilon": float(self.ep_eps[i]),
                    "return": float(self.ep_return[i]), "agent_steps": int(self.n_step[i]),
                    "end": End(int(end[i])).name.lower(), "success": succ,
-                   "sim_time_s": float(self.n_step[i] * c.agent_dt_s)}
+                   "sim_time_s": float(self.n_step[i] * c.agent_dt_s),
+                   **{key: float(v[i]) for key, v in self.rand_values.items()}}
             p.episodes_done += 1
             p.total_episodes += 1
             p.successes.append(succ)

@@ -70,3 +70,43 @@ def test_broken_plugin_names_itself(tmp_path):
     out = _landing(["plugins"], tmp_path)
     assert out.returncode == 1
     assert "circle" in out.stderr and "boom" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_third_party_motion_is_an_evaluation_scenario_with_parameters(tmp_path):
+    """`landing eval --scenarios` takes an installed motion, with and without parameters."""
+    _install(tmp_path)
+    out = _landing(["eval", "--controller", "pi", "--scenarios", "static,circle,circle:radius_m=1.5:speed_m_s=0.4",
+                    "--trials", "2", "--noise", "none", "--json"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    assert list(res["success_rate"]) == ["static", "circle", "circle:radius_m=1.5:speed_m_s=0.4"]
+    assert res["scenarios"]["circle"] == {"name": "circle", "motion": "circle", "params": {}}
+    assert res["scenarios"]["circle:radius_m=1.5:speed_m_s=0.4"]["params"] == {"radius_m": 1.5, "speed_m_s": 0.4}
+    assert res["success_rate"]["circle:radius_m=1.5:speed_m_s=0.4"]["noiseless"] == 1.0  # the PI lands on it
+
+
+def test_third_party_motion_in_a_toml_scenario_list(tmp_path):
+    _install(tmp_path)
+    run_file = tmp_path / "conditions.toml"
+    run_file.write_text(textwrap.dedent("""
+        [[eval.scenarios]]
+        name = "wide circle"
+        motion = "circle"
+        radius_m = 2.0
+        [[eval.scenarios]]
+        name = "rpm1.6"
+    """))
+    out = _landing(["eval", "--controller", "pi", "--config", str(run_file), "--trials", "2", "--noise", "none",
+                    "--json"], tmp_path)
+    assert out.returncode == 0, out.stderr
+    res = json.loads(out.stdout)
+    assert list(res["success_rate"]) == ["wide circle", "rpm1.6"]
+    assert res["scenarios"]["wide circle"] == {"name": "wide circle", "motion": "circle", "params": {"radius_m": 2.0}}
+    assert res["scenarios"]["rpm1.6"]["params"] == {"speed_m_s": 1.6, "radius_m": 2.0}
+    run_file.write_text('[[eval.scenarios]]\nname = "c"\nmotion = "circle"\nradius = 2.0\n')
+    bad = _landing(["eval", "--controller", "pi", "--config", str(run_file)], tmp_path)
+    assert bad.returncode == 1 and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+    assert "unknown key 'circle.radius'" in bad.stderr and "radius_m, speed_m_s" in bad.stderr
+    run_file.write_text('[[eval.scenarios]]\nname = "c"\nmotion = "cirle"\n')
+    bad = _landing(["eval", "--controller", "pi", "--config", str(run_file)], tmp_path)
+    assert bad.returncode == 1 and "platform motions: circle, eight, rpm, static" in bad.stderr, bad.stderr

@@ -9,6 +9,7 @@ x(t) = r sin(omega (t + t0)), so the initial velocity is v cos(omega t0), not ze
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -71,14 +72,45 @@ class EightConfig:
 
 
 class Periodic:
-    """x = rx sin(wx t'), y = ry sin(wy t') with t' = t + phase (N,), plus a fixed offset."""
+    """x = rx sin(wx t'), y = ry sin(wy t') with t' = t + phase (N,), plus a fixed offset.
+
+    Amplitudes, frequencies and offset are per environment, so per-episode randomization can
+    give every environment its own motion parameters (:meth:`set_params`).
+    """
 
     def __init__(self, n_envs: int, rx: float, wx: float, ry: float, wy: float, phase_max_s: float,
-                 offset_m: tuple[float, float] = (0.0, 0.0)) -> None:
-        self.n, self.rx, self.wx, self.ry, self.wy = n_envs, rx, wx, ry, wy
+                 offset_m: tuple[float, float] = (0.0, 0.0), params: dict[str, float] | None = None,
+                 derive: Callable[..., tuple[Any, ...]] | None = None) -> None:
+        self.n = n_envs
+        self.rx, self.wx, self.ry, self.wy = (np.full(n_envs, float(x)) for x in (rx, wx, ry, wy))
         self.phase_max_s = phase_max_s
-        self.offset = np.array([offset_m[0], offset_m[1], 0.0])
+        self.offset = np.tile(np.array([offset_m[0], offset_m[1], 0.0]), (n_envs, 1))
         self.phase_s = np.zeros(n_envs)
+        self._values = {k: np.full(n_envs, float(v)) for k, v in (params or {}).items()}
+        self._derive = derive
+
+    @property
+    def randomizable(self) -> tuple[str, ...]:
+        """Config keys :meth:`set_params` accepts."""
+        return tuple(self._values)
+
+    def param(self, key: str) -> np.ndarray:
+        """(N,) current value of a config key per environment."""
+        return self._values[key].copy()
+
+    def set_params(self, mask: np.ndarray, **values: np.ndarray) -> None:
+        """Give the masked environments other config values (e.g. speed_m_s) from now on."""
+        mask = np.asarray(mask, dtype=bool)
+        for key, value in values.items():
+            if key not in self._values:
+                raise ConfigError(f"platform motion: '{key}' cannot be set per environment "
+                                  f"(settable: {', '.join(self._values) or 'none'})")
+            self._values[key][mask] = value
+        rx, wx, ry, wy, ox, oy = self._derive(**self._values)
+        for name, v in (("rx", rx), ("wx", wx), ("ry", ry), ("wy", wy)):
+            getattr(self, name)[mask] = np.broadcast_to(v, (self.n,))[mask]
+        self.offset[mask, 0] = np.broadcast_to(ox, (self.n,))[mask]
+        self.offset[mask, 1] = np.broadcast_to(oy, (self.n,))[mask]
 
     def reset(self, mask: np.ndarray, rng: np.random.Generator) -> None:
         """Redraw the masked environments' phase t0 ~ U(0, phase_max_s)."""
@@ -91,7 +123,7 @@ class Periodic:
         shape = t.shape + (3,)
         pos, vel, acc = np.zeros(shape), np.zeros(shape), np.zeros(shape)
         for axis, r, w in ((0, self.rx, self.wx), (1, self.ry, self.wy)):
-            if w == 0.0:
+            if not w.any():
                 continue
             s, c = np.sin(w * t), np.cos(w * t)
             pos[..., axis] = r * s
@@ -107,20 +139,35 @@ def _phase_max(case: landing.TrainingCase) -> float:
 
 
 def make_static(config: StaticConfig, *, n_envs: int, case: landing.TrainingCase, **_: object) -> Periodic:
-    return Periodic(n_envs, 0.0, 0.0, 0.0, 0.0, _phase_max(case), (config.x_m, config.y_m))
+    def derive(x_m: Any, y_m: Any) -> tuple[Any, ...]:
+        return 0.0, 0.0, 0.0, 0.0, x_m, y_m
+
+    return Periodic(n_envs, 0.0, 0.0, 0.0, 0.0, _phase_max(case), (config.x_m, config.y_m),
+                    {"x_m": config.x_m, "y_m": config.y_m}, derive)
 
 
 def make_rpm(config: RpmConfig, *, n_envs: int, case: landing.TrainingCase, **_: object) -> Periodic:
     v = case.v_mp_m_s if config.speed_m_s is None else config.speed_m_s
     r = case.r_mp_m if config.radius_m is None else config.radius_m
     rl = r if config.lateral_radius_m is None else config.lateral_radius_m
-    return Periodic(n_envs, r, v / r, rl, config.lateral_speed_m_s / rl, _phase_max(case))
+
+    def derive(speed_m_s: Any, radius_m: Any, lateral_speed_m_s: Any) -> tuple[Any, ...]:
+        lat = radius_m if config.lateral_radius_m is None else rl
+        return radius_m, speed_m_s / radius_m, lat, lateral_speed_m_s / lat, 0.0, 0.0
+
+    return Periodic(n_envs, r, v / r, rl, config.lateral_speed_m_s / rl, _phase_max(case), (0.0, 0.0),
+                    {"speed_m_s": v, "radius_m": r, "lateral_speed_m_s": config.lateral_speed_m_s}, derive)
 
 
 def make_eight(config: EightConfig, *, n_envs: int, case: landing.TrainingCase, **_: object) -> Periodic:
     v = case.v_mp_m_s if config.speed_m_s is None else config.speed_m_s
     r = case.r_mp_m if config.radius_m is None else config.radius_m
-    return Periodic(n_envs, r, v / r, r, 0.5 * v / r, _phase_max(case))
+
+    def derive(speed_m_s: Any, radius_m: Any) -> tuple[Any, ...]:
+        return radius_m, speed_m_s / radius_m, radius_m, 0.5 * speed_m_s / radius_m, 0.0, 0.0
+
+    return Periodic(n_envs, r, v / r, r, 0.5 * v / r, _phase_max(case), (0.0, 0.0),
+                    {"speed_m_s": v, "radius_m": r}, derive)
 
 
 @landing.hookimpl

@@ -26,11 +26,11 @@ class MujocoSimulator:
     Attributes:
         n_envs: N.
         timestep_s: physics step (s).
-        features: ``{"contact"}``.
+        features: ``{"contact", "mass-properties"}``.
         env_offsets_m: (N, 3) world offset of each environment inside the MuJoCo model.
     """
 
-    features = frozenset({"contact"})
+    features = frozenset({"contact", "mass-properties"})
 
     def __init__(self, mujoco: Any, model: Any, *, n_envs: int, timestep_s: float,
                  offsets_m: np.ndarray) -> None:
@@ -178,6 +178,12 @@ class MujocoSimulator:
             out[ve[hit_a, 0]] = True
             out[ve[hit_b, 1]] = True
         return out
+
+    def set_mass_properties(self, mask: np.ndarray, mass_kg: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
+        """Masked vehicles' mass (m,) and principal inertia (m, 3) from now on (randomization)."""
+        ids = 1 + np.flatnonzero(np.asarray(mask, dtype=bool))
+        self._m.body_mass[ids] = mass_kg
+        self._m.body_inertia[ids] = inertia_kg_m2
 
     def close(self) -> None:
         """Drop the MuJoCo model and data (views included); the simulator is unusable after."""

@@ -47,7 +47,7 @@ class PybulletSimulator:
     offers :meth:`platform_state`, the platform bodies as the engine has them.
     """
 
-    features = frozenset({"contact"})
+    features = frozenset({"contact", "mass-properties"})
 
     def __init__(self, pb: ModuleType, *, n_envs: int, vehicle: VehicleParams,
                  platform: PlatformGeometry, timestep_s: float, gravity_m_s2: float,
@@ -240,6 +240,13 @@ class PybulletSimulator:
             else:
                 out[i] = _touching(pb.getContactPoints(v, p, physicsClientId=cid))
         return out
+
+    def set_mass_properties(self, mask: np.ndarray, mass_kg: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
+        """Masked vehicles' mass (m,) and principal inertia (m, 3) from now on (randomization)."""
+        for k, i in enumerate(np.flatnonzero(np.asarray(mask, dtype=bool))):
+            self._pb.changeDynamics(self._vehicles[i], -1, mass=float(mass_kg[k]),
+                                    localInertiaDiagonal=[float(x) for x in inertia_kg_m2[k]],
+                                    physicsClientId=self._client)
 
     def close(self) -> None:
         """Disconnect the PyBullet client (idempotent)."""
