@@ -22,7 +22,8 @@ from typing import Any
 from .errors import ConfigError
 from .types import HUMMINGBIRD, VehicleParams
 
-__all__ = ["BodySpec", "BodyScale", "resolve_body", "body_table", "body_spec", "NUMERIC_FIELDS", "scale_body"]
+__all__ = ["BodySpec", "BodyScale", "resolve_body", "body_table", "body_spec", "body_quantities", "NUMERIC_FIELDS",
+           "scale_body"]
 
 _FIELDS = [f for f in fields(VehicleParams) if f.init]
 _HINTS = typing.get_type_hints(VehicleParams)
@@ -116,3 +117,15 @@ def body_table(params: VehicleParams, preset: str | None = None) -> dict[str, An
 def body_spec(params: VehicleParams) -> Any:
     """The explicit :class:`BodySpec` of a resolved body (every field set, no preset, no scale)."""
     return BodySpec(**{f.name: getattr(params, f.name) for f in _FIELDS})
+
+
+def body_quantities(params: VehicleParams, name: str = "custom", gravity_m_s2: float = 9.8) -> dict[str, Any]:
+    """What follows from a body (``landing hparams --body``): hover and thrust figures, JSON-ready."""
+    import math
+
+    n = len(params.rotor_angles_rad)
+    max_thrust = n * params.rotor_force_constant_n_s2 * params.max_rotor_speed_rad_s ** 2
+    hover = params.mass_kg * gravity_m_s2
+    return {"body": name, "body_mass_kg": params.mass_kg, "hover_thrust_n": hover, "max_thrust_n": max_thrust,
+            "thrust_to_weight": max_thrust / hover, "hover_throttle": hover / max_thrust,
+            "hover_rotor_speed_rad_s": math.sqrt(hover / (n * params.rotor_force_constant_n_s2))}

@@ -120,12 +120,18 @@ def plugins_cmd(ctx: click.Context, as_json: bool) -> None:
 
 @cli.command("hparams")
 @click.option("--case", "case_name", default="simulation-rpm1.6", show_default=True, help="Training case preset.")
+@click.option("--body", default=None, help="Also the quantities of a vehicle preset (hover thrust, thrust scale).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def hparams_cmd(case_name: str, as_json: bool) -> None:
-    """Print every quantity the paper derives from a training case."""
+@click.pass_context
+def hparams_cmd(ctx: click.Context, case_name: str, body: str | None, as_json: bool) -> None:
+    """Print every quantity the paper derives from a training case (and a body's, with --body)."""
     from .case import get_case
 
     h = get_case(case_name).hparams()
+    if body is not None:
+        from .body import body_quantities
+
+        h.update(body_quantities(_registry(ctx).build("vehicle", body, None), body))
     if as_json:
         _print_json(h)
         return

@@ -80,6 +80,8 @@ class _Status:
 @click.option("--connect", default=None,
               help="MAVLink connection: udpin:HOST:PORT, udpout:HOST:PORT, tcp:HOST:PORT, /dev/ttyUSB0,921600.")
 @click.option("--case", "case_name", default=None, help="Case for --controller (default simulation-rpm1.6).")
+@click.option("--body", default=None,
+              help="Vehicle preset flown (thrust scale, hover; default: the run's body, else hummingbird).")
 @click.option("--config", "config_file", type=click.Path(dir_okay=False), default=None,
               help="TOML file with [deploy] and [io.NAME] tables.")
 @click.option("--speed", type=float, default=None, help="Vehicle seconds per wall second (a SITL run with --speed).")
@@ -90,7 +92,7 @@ class _Status:
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.pass_context
 def deploy_cmd(ctx: click.Context, run_dir: str | None, controller: str | None, io_name: str, connect: str | None,
-               case_name: str | None, config_file: str | None, speed: float | None, signing_key: str | None,
+               case_name: str | None, body: str | None, config_file: str | None, speed: float | None, signing_key: str | None,
                set_guid_options: bool, lockstep: bool, out: str | None, as_json: bool) -> None:
     """Land on the moving platform with a trained agent (RUN_DIR) or a controller, through a vehicle I/O.
 
@@ -108,7 +110,8 @@ def deploy_cmd(ctx: click.Context, run_dir: str | None, controller: str | None, 
     status = _Status(not as_json)
     try:
         summary = run_deploy(reg, io_name=io_name, io_config=io_cfg, connect=connect, run_dir=run_dir,
-                             controller=controller, case_name=case_name, out=out_dir, config=dcfg, on_status=status)
+                             controller=controller, case_name=case_name, out=out_dir, config=dcfg, on_status=status,
+                             body=reg.build("vehicle", body, None) if body else None)
     finally:
         status.close()
     if as_json:

@@ -369,8 +369,10 @@ def _row(t: float, stamp: float, vs: VehicleState, ps: PlatformState, sp: Setpoi
 
 
 def build_controller(registry: Any, run_dir: str | Path | None, controller: str | None,
-                     case_name: str | None) -> tuple[Any, TrainingCase, str, ObserverConfig]:
-    """A trained agent pair (``run_dir``) or a registered controller (``controller``), for one vehicle."""
+                     case_name: str | None, body: VehicleParams | None = None
+                     ) -> tuple[Any, TrainingCase, str, ObserverConfig, VehicleParams]:
+    """A trained agent pair (``run_dir``) or a registered controller (``controller``), for one
+    vehicle, and the body it flies (``body``, else the run's, else the Hummingbird)."""
     if (run_dir is None) == (controller is None):
         raise ConfigError("deploy needs exactly one of a run folder (a trained agent) or --controller NAME")
     if run_dir is not None:
@@ -382,18 +384,21 @@ def build_controller(registry: Any, run_dir: str | Path | None, controller: str 
             raise ConfigError(f"{run_dir} was trained for case {cfg.case.name}, not {case_name}; drop --case")
         # the observer as trained, minus what emulated the real world (noise, rate drops)
         obs = replace(cfg.vehicle.observer, noise_position_m=0.0, noise_velocity_m_s=0.0, drop_probability=0.0)
-        return AgentController(agent, disc, cfg.case, 1), cfg.case, f"{Path(run_dir).name} (seed {seed})", obs
+        return (AgentController(agent, disc, cfg.case, 1), cfg.case, f"{Path(run_dir).name} (seed {seed})", obs,
+                body or cfg.body)
     from .case import DEFAULT_CASE
 
     case = get_case(case_name or DEFAULT_CASE)
-    ctrl = registry.build("controller", controller, None, case=case, n_envs=1, vehicle=HUMMINGBIRD)
-    return ctrl, case, str(controller), ObserverConfig()
+    body = body or HUMMINGBIRD
+    ctrl = registry.build("controller", controller, None, case=case, n_envs=1, vehicle=body)
+    return ctrl, case, str(controller), ObserverConfig(), body
 
 
 def run_deploy(registry: Any, *, io_name: str, io_config: Any = None, connect: str | None = None,
                run_dir: str | Path | None = None, controller: str | None = None, case_name: str | None = None,
                out: str | Path, config: DeployConfig = DeployConfig(),
-               on_status: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+               on_status: Callable[[dict[str, Any]], None] | None = None,
+               body: VehicleParams | None = None) -> dict[str, Any]:
     """Build the controller and the vehicle I/O from the registry, fly, write the run folder.
 
     The folder gets ``flight.csv`` (one row per vehicle-state sample, ENU positions, set-points,
@@ -401,10 +406,10 @@ def run_deploy(registry: Any, *, io_name: str, io_config: Any = None, connect: s
     """
     from .run import provenance
 
-    ctrl, case, label, obs = build_controller(registry, run_dir, controller, case_name)
+    ctrl, case, label, obs, body = build_controller(registry, run_dir, controller, case_name, body)
     geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
     io = registry.build("vehicle_io", io_name, io_config, case=case, connect=connect, registry=registry,
-                        vehicle=HUMMINGBIRD, platform=geometry)
+                        vehicle=body, platform=geometry)
     rd = RunDir(out, create=True)
     log = EpisodeLog(rd.path / "flight.csv", LOG_FIELDS)
     try:

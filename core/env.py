@@ -434,15 +434,21 @@ def emulated_vehicle(registry: Any, *, simulator: str, platform: str, case: Trai
                      config: VehicleConfig = VehicleConfig()) -> tuple[Any, np.ndarray]:
     """One simulated vehicle (simulator + platform motion from the registry) reset at its start.
 
-    The shared back end of the ``sim`` vehicle I/O and the MAVLink SITL. ``start_m`` None draws
+    The shared back end of the ``sim`` vehicle I/O and the MAVLink SITL. ``platform`` is a motion
+    name, ``MOTION:KEY=VALUE[:...]`` or a case scenario (``rpm0.8``); ``vehicle`` the body flown.
+    ``start_m`` None draws
     x0, y0 ~ U(-x_max, x_max) from ``seed`` at the case's z_init_eval_m, as the evaluation does;
     the platform phase comes from ``seed`` too. Returns the vehicle and the (1, 3) start.
     """
     geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
     sim = registry.build("simulator", simulator, None, n_envs=1, vehicle=vehicle, platform=geometry,
                          timestep_s=config.timestep_s, gravity_m_s2=config.gravity_m_s2, seed=seed)
-    motion = registry.build("platform_motion", platform, None, n_envs=1, case=case,
-                            rng=np.random.default_rng(seed))
+    from .scenarios import motion_config, resolve_scenario
+
+    scen = resolve_scenario(registry, case, platform)  # a motion, MOTION:KEY=VALUE or a case scenario
+    motion = registry.build("platform_motion", scen.motion,
+                            motion_config(registry, scen.motion, scen.motion_config, f"platform '{platform}'"),
+                            n_envs=1, case=case, rng=np.random.default_rng(seed))
     veh = SimulatedVehicle(sim, motion, vehicle=vehicle, platform=geometry, agent_rate_hz=config.sensing_rate_hz,
                            config=config, seed=seed)
     if start_m is None:

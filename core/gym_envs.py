@@ -33,14 +33,20 @@ __all__ = ["Basis1DEnv", "LandingEnv", "LandingVectorEnv", "register_envs"]
 
 
 def _vehicle(n: int, case_name: str, sim: str, platform: str, seed: int, rate_hz: float | None = None,
-             vconfig: VehicleConfig = VehicleConfig()) -> tuple[SimulatedVehicle, Any]:
+             vconfig: VehicleConfig = VehicleConfig(), body: str | None = None) -> tuple[SimulatedVehicle, Any]:
+    """``platform``: a motion, ``MOTION:KEY=VALUE[:...]`` or a case scenario; ``body``: a vehicle preset."""
+    from .scenarios import motion_config, resolve_scenario
+
     reg = build_registry()
     case = get_case(case_name)
+    vehicle = HUMMINGBIRD if body is None else reg.build("vehicle", body, None)
     geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
-    simulator = reg.build("simulator", sim, n_envs=n, vehicle=HUMMINGBIRD, platform=geometry,
+    simulator = reg.build("simulator", sim, n_envs=n, vehicle=vehicle, platform=geometry,
                           timestep_s=vconfig.timestep_s, gravity_m_s2=vconfig.gravity_m_s2, seed=seed)
-    motion = reg.build("platform_motion", platform, n_envs=n, case=case)
-    veh = SimulatedVehicle(simulator, motion, vehicle=HUMMINGBIRD, platform=geometry,
+    scen = resolve_scenario(reg, case, platform)
+    motion = reg.build("platform_motion", scen.motion,
+                       motion_config(reg, scen.motion, scen.motion_config, f"platform '{platform}'"), n_envs=n, case=case)
+    veh = SimulatedVehicle(simulator, motion, vehicle=vehicle, platform=geometry,
                            agent_rate_hz=rate_hz or case.f_ag_hz, config=vconfig, seed=seed)
     return veh, reg
 
@@ -51,10 +57,10 @@ class Basis1DEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, case: str = "simulation-rpm1.6", sim: str = "mujoco", platform: str = "rpm",
-                 latest_step: int | None = None, seed: int = 0) -> None:
+                 latest_step: int | None = None, seed: int = 0, body: str | None = None) -> None:
         self.case = get_case(case)
         self._args = (case, sim, platform)
-        self.veh, reg = _vehicle(1, case, sim, platform, seed)
+        self.veh, reg = _vehicle(1, case, sim, platform, seed, body=body)
         self.disc = reg.build("discretizer", "curriculum", case=self.case)
         self.latest = self.case.n_cs if latest_step is None else int(latest_step)
         self.action_space = spaces.Discrete(3)
@@ -117,10 +123,10 @@ class Basis1DEnv(gym.Env):
 class _Landing2D:
     """N batched 2D landing episodes with autoreset; shared by the single and vector envs."""
 
-    def __init__(self, n: int, case: str, sim: str, platform: str, seed: int) -> None:
+    def __init__(self, n: int, case: str, sim: str, platform: str, seed: int, body: str | None = None) -> None:
         self.case = get_case(case)
         self.n = n
-        self.veh, _ = _vehicle(n, case, sim, platform, seed)
+        self.veh, _ = _vehicle(n, case, sim, platform, seed, body=body)
         self.rng = np.random.default_rng(seed)
         self.steps = np.zeros(n, dtype=np.int64)
         self.max_steps = self.case.steps_per_eval_episode
@@ -168,8 +174,9 @@ class LandingEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, case: str = "simulation-rpm1.6", sim: str = "mujoco", platform: str = "rpm", seed: int = 0):
-        self.core = _Landing2D(1, case, sim, platform, seed)
+    def __init__(self, case: str = "simulation-rpm1.6", sim: str = "mujoco", platform: str = "rpm", seed: int = 0,
+                 body: str | None = None):
+        self.core = _Landing2D(1, case, sim, platform, seed, body)
         self.observation_space, self.action_space = _box()
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
@@ -192,9 +199,9 @@ class LandingVectorEnv(VectorEnv):
     """N 2D landing environments in one simulator batch, with next-step autoreset."""
 
     def __init__(self, num_envs: int = 1, case: str = "simulation-rpm1.6", sim: str = "mujoco", platform: str = "rpm",
-                 seed: int = 0, **_: Any) -> None:
+                 seed: int = 0, body: str | None = None, **_: Any) -> None:
         self.num_envs = num_envs
-        self.core = _Landing2D(num_envs, case, sim, platform, seed)
+        self.core = _Landing2D(num_envs, case, sim, platform, seed, body)
         self.single_observation_space, self.single_action_space = _box()
         self.observation_space = gym.vector.utils.batch_space(self.single_observation_space, num_envs)
         self.action_space = gym.vector.utils.batch_space(self.single_action_space, num_envs)

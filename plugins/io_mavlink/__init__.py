@@ -154,7 +154,9 @@ class SitlConfig:
     """The emulated autopilot of ``landing sitl``.
 
     Attributes:
-        simulator, platform: registered simulator and platform-motion names.
+        simulator, platform: registered simulator name; platform motion (a name,
+            ``MOTION:KEY=VALUE[:...]`` or a case scenario such as ``rpm0.8``).
+        body: a registered vehicle preset (None: the Hummingbird).
         autopilot: ``px4`` or ``ardupilot`` (whose rules the emulation follows).
         listen: connection string it serves (udpin:127.0.0.1:14550: deploy uses udpout: to it).
         speed: emulated seconds per wall second (1: real time).
@@ -176,6 +178,7 @@ class SitlConfig:
 
     simulator: str = "mujoco"
     platform: str = "rpm"
+    body: str | None = None
     autopilot: Autopilot = Autopilot.PX4
     listen: str = "udpin:127.0.0.1:14550"
     speed: float = 1.0

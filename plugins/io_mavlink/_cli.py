@@ -21,7 +21,9 @@ def _start(value: str | None) -> tuple[float, float, float] | None:
 
 @click.command("sitl")
 @click.option("--sim", "simulator", default="mujoco", show_default=True, help="Simulator plugin.")
-@click.option("--platform", default="rpm", show_default=True, help="Platform motion (its speed is the case's).")
+@click.option("--platform", default="rpm", show_default=True,
+              help="Platform motion: a name (its speed is the case's), MOTION:KEY=VALUE[:...] or a case scenario.")
+@click.option("--body", default=None, help="Vehicle preset (landing plugins lists them; default hummingbird).")
 @click.option("--autopilot", type=click.Choice(["px4", "ardupilot"]), default="px4", show_default=True)
 @click.option("--listen", default="udpin:127.0.0.1:14550", show_default=True,
               help="Connection string to serve (deploy connects with udpout: to a udpin:, tcp: to a tcpin:).")
@@ -43,7 +45,7 @@ def _start(value: str | None) -> tuple[float, float, float] | None:
               help="Wall seconds a lockstep tick waits for its set-point (then flies the previous one, counted stale).")
 @click.option("--duration", type=float, default=None, help="Stop after this many emulated seconds.")
 @click.pass_context
-def sitl_cmd(ctx: click.Context, simulator: str, platform: str, autopilot: str, listen: str, speed: float,
+def sitl_cmd(ctx: click.Context, simulator: str, platform: str, body: str | None, autopilot: str, listen: str, speed: float,
              case_name: str | None, seed: int, start: str | None, platform_stream: str, odometry: bool, failsafe: str,
              guid_options: int, signing_key: str | None, lockstep: bool, lockstep_timeout: float,
              duration: float | None) -> None:
@@ -58,7 +60,7 @@ def sitl_cmd(ctx: click.Context, simulator: str, platform: str, autopilot: str, 
     from . import SitlConfig
     from ._sitl import EmulatedAutopilot
 
-    cfg = SitlConfig(simulator=simulator, platform=platform, autopilot=autopilot, listen=listen, speed=speed,
+    cfg = SitlConfig(simulator=simulator, platform=platform, body=body, autopilot=autopilot, listen=listen, speed=speed,
                      case=case_name or DEFAULT_CASE, seed=seed, start_m=_start(start), platform_stream=platform_stream,
                      odometry=odometry, failsafe=failsafe, signing_key_hex=signing_key, guid_options=guid_options,
                      lockstep=lockstep, lockstep_timeout_s=lockstep_timeout)

@@ -71,9 +71,11 @@ class EmulatedAutopilot:
         self.case = get_case(config.case)
         self.rules = rules_for(Autopilot(config.autopilot))
         self.geometry = PlatformGeometry(size_xy_m=self.case.platform_size_m)
+        self.body = HUMMINGBIRD if config.body is None else registry.build("vehicle", config.body, None)
         self.veh, self.start_m = emulated_vehicle(registry, simulator=config.simulator, platform=config.platform,
-                                                  case=self.case, seed=config.seed, start_m=config.start_m)
-        self.max_thrust_n = vehicle_max_thrust_n(HUMMINGBIRD)
+                                                  case=self.case, seed=config.seed, start_m=config.start_m,
+                                                  vehicle=self.body)
+        self.max_thrust_n = vehicle_max_thrust_n(self.body)
         self.link = Link(config.listen, sysid=config.sysid, compid=1, key=parse_key(config.signing_key_hex))
         self.vehicle_mav = self.link.mav
         self.platform_mav = self.link.encoder(config.platform_sysid, PLATFORM_COMPID)
@@ -232,8 +234,8 @@ class EmulatedAutopilot:
 
     def _landed(self) -> bool:
         vs, ps = self.veh.vehicle_state(), self.veh.platform_state()
-        on_ground = vs.position_m[0, 2] - HUMMINGBIRD.collision_bottom_m <= 0.02
-        on_deck = bool(touchdown_test(vs, ps, HUMMINGBIRD, self.geometry, tolerance_m=0.02)[0])
+        on_ground = vs.position_m[0, 2] - self.body.collision_bottom_m <= 0.02
+        on_deck = bool(touchdown_test(vs, ps, self.body, self.geometry, tolerance_m=0.02)[0])
         return (on_ground or on_deck) and abs(vs.velocity_m_s[0, 2] - ps.velocity_m_s[0, 2]) < 0.3
 
     def landed_state(self) -> int:
