@@ -51,6 +51,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=10.0)
     args = ap.parse_args()
     reg = build_registry()
+    fly(reg, "rotors", 1, 1.0)  # warm-up: load the compiled kernels before anything is timed
     for n in (int(x) for x in args.envs.split(",")):
         rates = {}
         for fc in ("rotors", "betaflight"):

@@ -65,10 +65,10 @@ def test_conformance_hover_step_and_repeatability(betaflight):
     from landing.testing import check_flight_controller
 
     out = check_flight_controller(betaflight)
-    # Betaflight's ANGLE loop (stock PIDs, 1 kHz in simulated time) on the Hummingbird: faster and
-    # less damped than the RotorS emulation (0.186 s, 4 %), see docs/FLIGHT_CONTROLLERS.md
-    assert 0.08 <= out["pitch_rise_10_90_s"] <= 0.20, out
-    assert 0.05 <= out["pitch_overshoot"] <= 0.25, out
+    # Betaflight's ANGLE loop (1 kHz in simulated time, no feedforward, angle_p_gain 70) on the
+    # Hummingbird: 0.16 s, no overshoot; the RotorS emulation: 0.186 s, 4 % (docs/FLIGHT_CONTROLLERS.md)
+    assert 0.10 <= out["pitch_rise_10_90_s"] <= 0.25, out
+    assert out["pitch_overshoot"] <= 0.05, out
     assert abs(out["pitch_final_deg"] - 10.0) < 0.5, out
     assert out["hover_max_deviation_m"] < 0.01, out
     # simulated time drives the firmware: two fresh processes fly the same response bit for bit
