@@ -97,7 +97,10 @@ def test_instances_side_by_side_on_loopback_with_settings_in_the_workdir(betafli
         for _ in range(50):
             w = fc.step(state, cmd)
         assert abs(w.torque_body_nm[0, 1]) < 1e-3 < w.torque_body_nm[1, 1]  # pitch demand only on vehicle 1
-        assert w.force_body_n[:, 2] == pytest.approx([0.716 * 9.8] * 2, rel=0.03)
+        assert w.force_body_n[0, 2] == pytest.approx(0.716 * 9.8, rel=0.03)
+        # vehicle 1 is held level against a 10 deg demand: its rate I-term winds up and the mixer
+        # lifts the collective to keep the differential (the effect behind the feedforward finding)
+        assert w.force_body_n[1, 2] > 0.716 * 9.8
     finally:
         fc.close()
     assert all(s.proc is None for s in fc.sitls)
