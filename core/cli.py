@@ -333,6 +333,8 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
 @click.option("--config", "conditions", type=click.Path(dir_okay=False), default=None,
               help="TOML file of conditions: [vehicle...] (body, true_body, observer, disturbance) and "
                    "[eval...] tables, [[eval.scenarios]].")
+@click.option("--suite", default=None,
+              help="A scenario suite: a shipped one (robust) or a TOML file of [[eval.scenarios]].")
 @click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
 @click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="both", show_default=True)
 @click.option("--eval-seed", type=int, default=None, help="Seed of the trial draws (default: the final evaluation's).")
@@ -347,7 +349,8 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
 @progress_options
 @click.pass_context
 def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | None, controllers: tuple[str, ...],
-             sim: str | None, case_name: str | None, scenarios: str | None, conditions: str | None, trials: int,
+             sim: str | None, case_name: str | None, scenarios: str | None, conditions: str | None, suite: str | None,
+             trials: int,
              noise: str, eval_seed: int | None, wind_m_s: float | None, wind_dir_deg: float | None, gusts: bool,
              out: str | None, force: bool, as_json: bool, quiet: bool, progress_every: float) -> None:
     """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
@@ -363,7 +366,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
 
     results: dict[str, Any] = {}
     case = None
-    cond = _conditions(conditions, wind_m_s, wind_dir_deg, gusts)
+    cond = _conditions(conditions, wind_m_s, wind_dir_deg, gusts, suite)
     with progress_from_cli(quiet, progress_every, as_json) as prog:
         for rd in run_dirs:
             cfg, disc, agent, s = runlib.load_agent(reg, Path(rd), agent_seed)
@@ -413,11 +416,16 @@ def _sim_pair(reg: Any, name: str) -> tuple[str, Any]:
 
 
 def _conditions(path: str | None, wind_m_s: float | None, wind_dir_deg: float | None,
-                gusts: bool) -> dict[str, Any] | None:
-    """A conditions file's tables with the wind flags laid over them (None: neither given)."""
+                gusts: bool, suite: str | None = None) -> dict[str, Any] | None:
+    """A suite's scenarios, a conditions file's tables and the wind flags laid over them (None: none given)."""
     from .config import load_toml
+    from .suites import load_suite
 
     data = load_toml(path) if path else {}
+    if suite is not None:
+        if "scenarios" in data.get("eval", {}):
+            raise ConfigError("--suite and [[eval.scenarios]] in --config both list scenarios; use one")
+        data.setdefault("eval", {})["scenarios"] = load_suite(suite)
     if wind_m_s is None and (wind_dir_deg is not None or gusts):
         raise ConfigError("--wind-direction and --gusts need --wind SPEED (the turbulence scales with the mean wind; "
                           "set gust_sigma_m_s in [vehicle.disturbance.wind] for gusts in calm air)")
@@ -428,7 +436,7 @@ def _conditions(path: str | None, wind_m_s: float | None, wind_dir_deg: float | 
             wind["direction_deg"] = wind_dir_deg
         if gusts:
             wind["gusts"] = "dryden"
-    return data if (path or wind_m_s is not None) else None
+    return data if (path or wind_m_s is not None or suite is not None) else None
 
 
 def _eval_config(cfg: Any, trials: int, noise: str) -> Any:
@@ -438,20 +446,29 @@ def _eval_config(cfg: Any, trials: int, noise: str) -> Any:
 
 
 def _print_eval_table(results: dict[str, Any], case: Any) -> None:
+    """Success rates: one column per scenario (up to 8), else one row per scenario."""
     from rich.console import Console
     from rich.table import Table
 
     first = next(iter(results.values()))
     scen = list(first["success_rate"])
     table = Table(title=f"success rate [%], {case.name if case else ''}, {first.get('trials', '?')} trials per scenario")
-    table.add_column("controller")
-    table.add_column("noise")
-    for s in scen:
-        table.add_column(s, justify="right")
-    for name, res in results.items():
-        levels = list(next(iter(res["success_rate"].values())))
-        for level in levels:
-            table.add_row(name, level, *[f"{100 * res['success_rate'][s][level]:.0f}" for s in scen])
+    if len(scen) <= 8:
+        table.add_column("controller")
+        table.add_column("noise")
+        for s in scen:
+            table.add_column(s, justify="right")
+        for name, res in results.items():
+            levels = list(next(iter(res["success_rate"].values())))
+            for level in levels:
+                table.add_row(name, level, *[f"{100 * res['success_rate'][s][level]:.0f}" for s in scen])
+    else:
+        cols = [(name, level) for name, res in results.items() for level in next(iter(res["success_rate"].values()))]
+        table.add_column("scenario")
+        for name, level in cols:
+            table.add_column(f"{name}\n{level}", justify="right")
+        for s in scen:
+            table.add_row(s, *[f"{100 * results[name]['success_rate'][s][level]:.0f}" for name, level in cols])
     Console().print(table)
 
 

@@ -220,16 +220,17 @@ def summarize(outcome: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[int, VehicleParams], Any],
+def evaluate(make_controller: Callable[..., Any], make_simulator: Callable[[int, VehicleParams], Any],
              make_motion: Callable[[Scenario, int], Any], case: TrainingCase, scenarios: list[Scenario],
              config: EvalConfig, seed: int, vehicle_params: VehicleParams,
              on_batch: Callable[[str, str, int], None] | None = None,
-             true_body: Callable[[VehicleConfig], VehicleParams] | None = None) -> dict[str, Any]:
+             bodies: Callable[[VehicleConfig], tuple[VehicleParams, VehicleParams]] | None = None) -> dict[str, Any]:
     """Run the protocol over ``scenarios`` and the configured noise levels.
 
-    ``make_simulator(n, body)`` builds n environments of the physics' body; ``true_body`` maps a
+    ``make_controller(n, body)`` builds the controller for n environments of the believed body;
+    ``make_simulator(n, body)`` n environments of the physics' body; ``bodies`` maps a
     scenario's vehicle config (the run's, with the scenario's ``[vehicle]`` tables merged) to
-    that body (default: the believed ``vehicle_params``).
+    the (believed, true) bodies (default: ``vehicle_params`` for both).
 
     Returns ``{"success_rate": {scenario: {level: fraction}}, "metrics": {...}, "trials": n,
     "scenarios": {scenario: definition}}``.
@@ -243,7 +244,7 @@ def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[in
     for scen in scenarios:
         name = scen.name
         base = apply_vehicle_tables(config.vehicle, scen.vehicle, f"scenario '{name}'")
-        body = true_body(base) if true_body is not None else vehicle_params
+        believed, body = bodies(base) if bodies is not None else (vehicle_params, vehicle_params)
         for level in config.levels:
             obs = replace(base.observer, **NOISE_LEVELS[level])
             vconfig = replace(base, observer=obs)
@@ -252,8 +253,8 @@ def evaluate(make_controller: Callable[[int], Any], make_simulator: Callable[[in
             batch_index = 0
             while done < config.trials:
                 n = min(config.batch, config.trials - done)
-                outcomes.append(run_trials(make_controller, lambda m: make_simulator(m, body),
-                                           lambda m: make_motion(scen, m), case, vehicle_params, platform, vconfig,
+                outcomes.append(run_trials(lambda m: make_controller(m, believed), lambda m: make_simulator(m, body),
+                                           lambda m: make_motion(scen, m), case, believed, platform, vconfig,
                                            n, trial_seed(seed, name, level, batch_index), true_vehicle=body,
                                            randomize=config.randomize))
                 done += n

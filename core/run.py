@@ -73,12 +73,13 @@ def motion_factory(registry: Any, case: TrainingCase) -> Callable[[Scenario, int
     return make
 
 
-def true_body_resolver(registry: Any, cfg: RunConfig) -> Callable[[Any], VehicleParams]:
-    """Maps a (scenario's) vehicle config to the body the physics flies."""
-    def resolve(vconfig: Any) -> VehicleParams:
+def body_resolver(registry: Any, cfg: RunConfig) -> Callable[[Any], tuple[VehicleParams, VehicleParams]]:
+    """Maps a (scenario's) vehicle config to the bodies (believed, flown)."""
+    def resolve(vconfig: Any) -> tuple[VehicleParams, VehicleParams]:
+        body = resolve_body(registry, vconfig.body, HUMMINGBIRD, "vehicle.body")
         if vconfig.true_body is None:
-            return cfg.body
-        return resolve_body(registry, vconfig.true_body, cfg.body, "vehicle.true_body")
+            return body, body
+        return body, resolve_body(registry, vconfig.true_body, body, "vehicle.true_body")
 
     return resolve
 
@@ -260,9 +261,9 @@ def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenari
                    ev: EvalConfig, seed: int, sim: tuple[str, Any] | None = None,
                    on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
-    res = evaluate(lambda n: AgentController(agent, disc, case, n), simulator_factory(registry, cfg, case, sim),
-                   motion_factory(registry, case), case, scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body,
-                   on_batch, true_body_resolver(registry, cfg))
+    res = evaluate(lambda n, body=None: AgentController(agent, disc, case, n),
+                   simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
+                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch, body_resolver(registry, cfg))
     return {**res, "conditions": conditions_json(cfg)}
 
 
@@ -272,10 +273,9 @@ def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg
                         on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
     comp = registry.get("controller", name)
-    res = evaluate(lambda n: comp.build(controller_cfg, case=case, n_envs=n, vehicle=cfg.body),
+    res = evaluate(lambda n, body=None: comp.build(controller_cfg, case=case, n_envs=n, vehicle=body or cfg.body),
                    simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
-                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch,
-                   true_body_resolver(registry, cfg))
+                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch, body_resolver(registry, cfg))
     return {**res, "conditions": conditions_json(cfg)}
 
 

@@ -141,12 +141,13 @@ def apply_vehicle_tables(vehicle: Any, tables: tuple[tuple[str, Any], ...], wher
         return vehicle
     from .config import from_dict, to_dict
 
-    if "body" in dict(tables):
-        raise ConfigError(f"{where}.vehicle.body: a scenario cannot change the body the controller believes; "
-                          f"set the physics' body with true_body (model mismatch)")
     base = to_dict(vehicle)
-    for key, table in tables:
-        if isinstance(table, dict) and isinstance(base.get(key), dict):
+    for key, table in sorted(tables, key=lambda kv: kv[0] != "body"):  # the body before its true_body
+        if key in ("body", "true_body") and isinstance(table, dict) and "preset" in table:
+            base[key] = table  # another airframe: its preset replaces the run's body, not merged into it
+            if key == "body":
+                base["true_body"] = None  # ... and the physics flies it too, unless the scenario says otherwise
+        elif isinstance(table, dict) and isinstance(base.get(key), dict):
             base[key] = _merge(base[key], table)
         else:
             base[key] = table
