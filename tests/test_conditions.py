@@ -202,3 +202,22 @@ def test_training_randomization_is_drawn_per_episode_and_logged(tmp_path):
     wind = np.array([float(r["rand.wind.speed_m_s"]) for r in logs[0]])
     assert np.all((mass >= 0.9) & (mass <= 1.1)) and len(set(mass)) == len(mass)
     assert np.all((wind >= 0) & (wind <= 3))
+
+
+def test_the_shipped_robust_suite_resolves_every_cell():
+    from landing.scenarios import apply_vehicle_tables
+    from landing.suites import load_suite, suite_names
+
+    assert "robust" in suite_names()
+    cfg = load_run_config(REG, {"eval": {"scenarios": load_suite("robust")}}, {}, {})
+    names = [s.name for s in cfg.eval_scenarios]
+    assert names[:6] == ["static", "rpm0.4", "rpm0.8", "rpm1.2", "rpm1.6", "eight"] and len(names) == 20
+    resolve = runlib.body_resolver(REG, cfg)
+    bodies = {s.name: resolve(apply_vehicle_tables(cfg.vehicle, s.vehicle, s.name)) for s in cfg.eval_scenarios}
+    hb = landing.HUMMINGBIRD
+    assert bodies["iris"][0] == bodies["iris"][1] == REG.build("vehicle", "iris", None)
+    assert bodies["mass+20%"][0] == hb and bodies["mass+20%"][1].mass_kg == pytest.approx(1.2 * hb.mass_kg)
+    assert bodies["motor-lag-x2"][1].motor_time_constant_down_s == pytest.approx(0.05)
+    assert bodies["static"] == (hb, hb)
+    out = _landing("eval", "--controller", "pi", "--suite", "sturdy")
+    assert out.returncode == 1 and "unknown suite 'sturdy' (shipped: robust" in out.stderr
