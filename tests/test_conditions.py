@@ -221,3 +221,16 @@ def test_the_shipped_robust_suite_resolves_every_cell():
     assert bodies["static"] == (hb, hb)
     out = _landing("eval", "--controller", "pi", "--suite", "sturdy")
     assert out.returncode == 1 and "unknown suite 'sturdy' (shipped: robust" in out.stderr
+
+
+def test_the_readme_conditions_file_is_valid():
+    from pathlib import Path
+    import tomllib
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text[text.index("## Your own conditions"):]
+    block = section[section.index("```toml") + 7:section.index("```", section.index("```toml") + 7)]
+    data = tomllib.loads(block)
+    cfg = load_run_config(REG, data, {}, {})
+    assert cfg.body.mass_kg == 1.62 and cfg.true_body.mass_kg == pytest.approx(1.62 * 1.15)
+    assert cfg.eval_scenarios[0].motion == "wander" and cfg.eval.randomize.active
