@@ -24,7 +24,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .rotation import rotation_into
-from .flight import FlightControllerConfig
+from .flight import FlightControllerConfig, RotorsConfig
 from .stack import FlightStack, build_flight_controller
 from .observer import Observer, ObserverConfig, relative_state
 from .body import BodySpec
@@ -68,6 +68,8 @@ class VehicleConfig:
             installed plugins with its default config).
         fc_dir: folder a flight controller keeps its files in (firmware settings), e.g. the run
             folder; "": a temporary folder.
+        rotors: the RotorS emulation's gains and attitude rate (``[vehicle.rotors]``), used when
+            ``fc`` is ``rotors``.
         disturbance: wind with gusts, external force and torque (``[vehicle.disturbance]``),
             the same on every simulator: the core folds them into the wrench it hands over.
     """
@@ -84,6 +86,7 @@ class VehicleConfig:
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
     fc: str = "rotors"
     fc_dir: str = ""
+    rotors: RotorsConfig = field(default_factory=RotorsConfig)
 
     def __post_init__(self) -> None:
         if not (isinstance(self.fc, str) and self.fc):
@@ -189,7 +192,7 @@ class SimulatedVehicle:
         if flight_controller is None and config.fc != "rotors":
             flight_controller = build_flight_controller(config, n, vehicle, true_vehicle, seed)
         self.fc = FlightStack(vehicle, n, self.dt, config.flight, config.gravity_m_s2, flight_controller,
-                              true_vehicle=true_vehicle)
+                              true_vehicle=true_vehicle, rotors=config.rotors)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
         self.setpoints = Setpoints.hold(n)
         self.t_local = np.zeros(n)  # episode clock of each env (s)

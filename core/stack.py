@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigError
-from .flight import FlightControllerConfig, RotorsEmulation, scaled_v_z_gains
+from .flight import FlightControllerConfig, RotorsConfig, RotorsEmulation, scaled_v_z_gains
 from .pid import PID
 from .types import BodyWrench, FlightController, VehicleParams, VehicleState
 
@@ -37,13 +37,14 @@ class FlightStack:
 
     def __init__(self, vehicle: VehicleParams, n_envs: int, timestep_s: float,
                  config: FlightControllerConfig = FlightControllerConfig(), gravity_m_s2: float = 9.8,
-                 controller: FlightController | None = None, true_vehicle: VehicleParams | None = None) -> None:
+                 controller: FlightController | None = None, true_vehicle: VehicleParams | None = None,
+                 rotors: RotorsConfig = RotorsConfig()) -> None:
         if n_envs < 1:
             raise ConfigError(f"n_envs = {n_envs} must be >= 1")
         if not timestep_s > 0:
             raise ConfigError(f"timestep_s = {timestep_s} must be > 0")
         if controller is None:
-            controller = RotorsEmulation(vehicle, n_envs, timestep_s, gravity_m_s2=gravity_m_s2,
+            controller = RotorsEmulation(vehicle, n_envs, timestep_s, rotors, gravity_m_s2=gravity_m_s2,
                                          true_vehicle=true_vehicle)
         elif getattr(controller, "n_envs", n_envs) != n_envs:
             raise ConfigError(f"the flight controller was built for {controller.n_envs} vehicles, "
@@ -109,12 +110,14 @@ class FlightStack:
 def build_flight_controller(config: Any, n_envs: int, vehicle: VehicleParams, true_vehicle: VehicleParams | None,
                             seed: int = 0, registry: Any = None) -> FlightController:
     """The flight controller ``config.fc`` (a :class:`landing.env.VehicleConfig`) from the
-    installed plugins, with its default config, for ``n_envs`` vehicles."""
+    installed plugins, for ``n_envs`` vehicles: ``rotors`` with ``config.rotors``, any other
+    with its default config."""
     if registry is None:
         from .registry import build_registry
 
         registry = build_registry()
     workdir = Path(config.fc_dir) if config.fc_dir else None
-    return registry.build("flight_controller", config.fc, None, n_envs=n_envs, vehicle=vehicle,
+    fc_config = config.rotors if config.fc == "rotors" else None
+    return registry.build("flight_controller", config.fc, fc_config, n_envs=n_envs, vehicle=vehicle,
                           true_vehicle=true_vehicle or vehicle, timestep_s=config.timestep_s,
                           gravity_m_s2=config.gravity_m_s2, seed=seed, workdir=workdir)

@@ -53,3 +53,20 @@ def test_matrix_has_a_flight_controller_axis():
     assert set(row["success_rate"]) == {"mujoco/rotors"} and row["spread"] == 0.0
     with pytest.raises(landing.UnknownComponentError, match="unknown flight controller 'nope'"):
         matrix(build_registry(), ["pi"], [], ["mujoco"], 1, "none", None, "static", fcs=["nope"])
+
+
+def test_vehicle_rotors_table_configures_the_emulation():
+    """[vehicle.rotors] attitude_decimation = 2 reaches the RotorS emulation of a run file."""
+    from landing.config import load_run_config
+
+    reg = build_registry()
+    cfg = load_run_config(reg, {"vehicle": {"rotors": {"attitude_decimation": 2}}}, {}, {})
+    assert cfg.vehicle.rotors.attitude_decimation == 2
+    sim = reg.build("simulator", "mujoco", n_envs=1, vehicle=landing.HUMMINGBIRD, platform=landing.PlatformGeometry(),
+                    timestep_s=0.002, gravity_m_s2=9.8, seed=0)
+    veh = SimulatedVehicle(sim, _Fixed(1), vehicle=landing.HUMMINGBIRD, platform=landing.PlatformGeometry(),
+                           agent_rate_hz=20.0, config=cfg.vehicle)
+    assert veh.fc.controller.config.attitude_decimation == 2
+    sim.close()
+    with pytest.raises(landing.ConfigError, match="attitude_decimation must be an integer >= 1"):
+        load_run_config(reg, {"vehicle": {"rotors": {"attitude_decimation": 0}}}, {}, {})
