@@ -108,7 +108,8 @@ def test_every_entry_point_loads_and_matches_plugins_folder():
 def test_packages_list_matches_plugins_folder():
     packages = set(_pyproject()["tool"]["setuptools"]["packages"])
     folders = {f"landing.plugins.{p.name}" for p in (ROOT / "plugins").iterdir() if (p / "__init__.py").exists()}
-    assert folders | {"landing", "landing.plugins"} == packages
+    core = {f"landing.{p.name}" for p in (ROOT / "core").iterdir() if (p / "__init__.py").exists()}
+    assert folders | core | {"landing", "landing.plugins"} == packages
 
 
 def _imports(path: Path) -> set[str]:
