@@ -24,8 +24,8 @@ import numpy as np
 
 from .errors import ConfigError
 from .rotation import rotation_into
-from .flight import FlightControllerConfig
-from .stack import FlightStack
+from .flight import FlightControllerConfig, RotorsConfig
+from .stack import FlightStack, build_flight_controller
 from .observer import Observer, ObserverConfig, relative_state
 from .body import BodySpec
 from .disturbance import DisturbanceConfig, Wind, add_disturbance
@@ -63,6 +63,13 @@ class VehicleConfig:
             overrides and scale factors; default the RotorS Hummingbird).
         true_body: the airframe the physics flies, relative to ``body`` (model mismatch);
             None: the same.
+        fc: the flight controller (a ``flight_controller`` component; ``rotors``: the RotorS
+            emulation, built by the core without a registry; any other name is built from the
+            installed plugins with its default config).
+        fc_dir: folder a flight controller keeps its files in (firmware settings), e.g. the run
+            folder; "": a temporary folder.
+        rotors: the RotorS emulation's gains and attitude rate (``[vehicle.rotors]``), used when
+            ``fc`` is ``rotors``.
         disturbance: wind with gusts, external force and torque (``[vehicle.disturbance]``),
             the same on every simulator: the core folds them into the wrench it hands over.
     """
@@ -77,19 +84,27 @@ class VehicleConfig:
     body: BodySpec = field(default_factory=BodySpec)
     true_body: BodySpec | None = None
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    fc: str = "rotors"
+    fc_dir: str = ""
+    rotors: RotorsConfig = field(default_factory=RotorsConfig)
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.timestep_s, (int, float)) and math.isfinite(self.timestep_s)
-                and self.timestep_s > 0):
-            raise ConfigError(f"timestep_s = {self.timestep_s!r} must be a finite number > 0 (paper: 0.002)")
+        if not (isinstance(self.fc, str) and self.fc):
+            raise ConfigError(f"fc = {self.fc!r} must be the name of a flight controller (e.g. rotors, betaflight)")
+        if not (isinstance(self.timestep_s, (int, float)) and 1e-6 <= self.timestep_s <= 0.1):
+            raise ConfigError(f"timestep_s = {self.timestep_s!r} must be in [1e-6, 0.1] s (paper: 0.002)")
+        if not (isinstance(self.sensing_rate_hz, (int, float)) and 0.1 <= self.sensing_rate_hz <= 1e6):
+            raise ConfigError(f"sensing_rate_hz = {self.sensing_rate_hz!r} must be in [0.1, 1e6] Hz (paper: 100)")
         ratio = 1.0 / (self.sensing_rate_hz * self.timestep_s)
-        if not (self.sensing_rate_hz > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
+        if not (abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
             raise ConfigError(f"sensing_rate_hz = {self.sensing_rate_hz} must divide the physics rate "
                               f"1/timestep_s = {1 / self.timestep_s:g} Hz")
-        if not self.gravity_m_s2 > 0:
-            raise ConfigError(f"gravity_m_s2 = {self.gravity_m_s2} must be > 0")
-        if self.settle_s < 0:
-            raise ConfigError(f"settle_s = {self.settle_s} must be >= 0")
+        if not 0 < self.gravity_m_s2 <= 100:
+            raise ConfigError(f"gravity_m_s2 = {self.gravity_m_s2} must be in (0, 100]")
+        if not 0 <= self.settle_s <= 60:
+            raise ConfigError(f"settle_s = {self.settle_s} must be in [0, 60] s")
+        if not 0 <= self.touchdown_tolerance_m <= 1:
+            raise ConfigError(f"touchdown_tolerance_m = {self.touchdown_tolerance_m} must be in [0, 1] m")
 
     @property
     def physics_per_sensing(self) -> int:
@@ -174,8 +189,10 @@ class SimulatedVehicle:
         self.agent_dt = 1.0 / agent_rate_hz
         self.rng = np.random.default_rng(seed)
         self.env_rngs = [np.random.default_rng([seed, 7, i]) for i in range(n)]
+        if flight_controller is None and config.fc != "rotors":
+            flight_controller = build_flight_controller(config, n, vehicle, true_vehicle, seed)
         self.fc = FlightStack(vehicle, n, self.dt, config.flight, config.gravity_m_s2, flight_controller,
-                              true_vehicle=true_vehicle)
+                              true_vehicle=true_vehicle, rotors=config.rotors)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
         self.setpoints = Setpoints.hold(n)
         self.t_local = np.zeros(n)  # episode clock of each env (s)
@@ -198,7 +215,7 @@ class SimulatedVehicle:
         self.external_torque_body_nm = np.tile(np.asarray(dist.external_torque_body_nm, dtype=float), (n, 1))
         self._drag_c = np.asarray(true_vehicle.body_drag_coefficients_n_s2_m2, dtype=float)
         self._mean_rotor_m = self._rotor_pos.mean(axis=0)
-        self._update_disturbed()
+        self.refresh_disturbance()
         self._state = simulator.vehicle_state()
         self._fused = None  # the one-call-per-interval loop (landing.fastpath) where the simulator has it
         compiled = getattr(simulator, "compiled_step", None)
@@ -206,14 +223,12 @@ class SimulatedVehicle:
             from .fastpath import FusedLoop
 
             self._fused = FusedLoop(self, compiled())
-        obs_cfg = config.observer
-        self._fast_sense = None
-        if not (obs_cfg.noisy or obs_cfg.drop_probability > 0 or obs_cfg.delay_samples > 0):
-            from .fastpath import CompiledSensing
+        from .fastpath import CompiledSensing
 
-            self._fast_sense = CompiledSensing(self)  # the generic loop's tick in one compiled call
+        self._fast_sense = CompiledSensing(self)  # the generic loop's tick in one compiled call
 
-    def _update_disturbed(self) -> None:
+    def refresh_disturbance(self) -> None:
+        """Re-derive whether any disturbance acts (after per-environment changes)."""
         # the undisturbed loop stays exactly today's (no air-velocity or wrench work per step)
         self.disturbed = bool(self.wind.active or self._drag_c.any() or self.external_force_world_n.any()
                               or self.external_torque_body_nm.any())
@@ -226,7 +241,7 @@ class SimulatedVehicle:
             self.external_force_world_n[mask] = force_world_n
         if torque_body_nm is not None:
             self.external_torque_body_nm[mask] = torque_body_nm
-        self._update_disturbed()
+        self.refresh_disturbance()
 
     # ------------------------------------------------------------------ episode control
     def reset(self, mask: np.ndarray, position_m: np.ndarray, yaw_rad: np.ndarray | float = 0.0,
@@ -255,7 +270,7 @@ class SimulatedVehicle:
         self.observer.reset(mask)
         if self.wind.active:
             self.wind.reset(mask)
-            self._wind_v = self.wind.velocity_m_s
+        self._wind_v = self.wind.velocity_m_s
         if setpoints is not None:
             self.set_setpoints(setpoints, mask)
         td = self.touchdown
@@ -382,8 +397,8 @@ class SimulatedVehicle:
 
     def _sense(self, state: VehicleState, plat: PlatformState, t_local: np.ndarray) -> None:
         """A sensing tick: observer sample, v_z and yaw PIDs, touchdown test, divergence."""
-        if self._fast_sense is not None and self._fast_sense(state, plat, t_local):
-            return
+        if self._fast_sense is not None and self.observer._plain and self._fast_sense(state, plat, t_local):
+            return  # (the observer's plain path: no noise, drops, delay or decimation in any env)
         p, v, yaw = relative_state(state, plat)
         if not (np.isfinite(p.sum()) and np.isfinite(v.sum())):
             finite = np.isfinite(state.position_m).all(axis=1) & np.isfinite(state.velocity_m_s).all(axis=1)
@@ -450,15 +465,21 @@ def emulated_vehicle(registry: Any, *, simulator: str, platform: str, case: Trai
                      config: VehicleConfig = VehicleConfig()) -> tuple[Any, np.ndarray]:
     """One simulated vehicle (simulator + platform motion from the registry) reset at its start.
 
-    The shared back end of the ``sim`` vehicle I/O and the MAVLink SITL. ``start_m`` None draws
+    The shared back end of the ``sim`` vehicle I/O and the MAVLink SITL. ``platform`` is a motion
+    name, ``MOTION:KEY=VALUE[:...]`` or a case scenario (``rpm0.8``); ``vehicle`` the body flown.
+    ``start_m`` None draws
     x0, y0 ~ U(-x_max, x_max) from ``seed`` at the case's z_init_eval_m, as the evaluation does;
     the platform phase comes from ``seed`` too. Returns the vehicle and the (1, 3) start.
     """
     geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
     sim = registry.build("simulator", simulator, None, n_envs=1, vehicle=vehicle, platform=geometry,
                          timestep_s=config.timestep_s, gravity_m_s2=config.gravity_m_s2, seed=seed)
-    motion = registry.build("platform_motion", platform, None, n_envs=1, case=case,
-                            rng=np.random.default_rng(seed))
+    from .scenarios import motion_config, resolve_scenario
+
+    scen = resolve_scenario(registry, case, platform)  # a motion, MOTION:KEY=VALUE or a case scenario
+    motion = registry.build("platform_motion", scen.motion,
+                            motion_config(registry, scen.motion, scen.motion_config, f"platform '{platform}'"),
+                            n_envs=1, case=case, rng=np.random.default_rng(seed))
     veh = SimulatedVehicle(sim, motion, vehicle=vehicle, platform=geometry, agent_rate_hz=config.sensing_rate_hz,
                            config=config, seed=seed)
     if start_m is None:

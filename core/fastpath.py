@@ -292,9 +292,9 @@ class FusedLoop:
         return veh.sim is self.sim and type(veh.fc.controller) is RotorsEmulation and not veh.disturbed
 
     def compiled_sensing(self) -> bool:
-        """Sensing runs in the kernel when the observer takes its no-noise/drop/delay path."""
-        cfg = self.veh.observer.config
-        return not (cfg.noisy or cfg.drop_probability > 0 or cfg.delay_samples > 0)
+        """Sensing runs in the kernel when the observer takes its plain path (no noise, drops,
+        delay or decimation in any environment; randomization may change that per episode)."""
+        return bool(self.veh.observer._plain)
 
     def run(self, n_phys: int, phase: int, pos_k: np.ndarray, vel_k: np.ndarray, acc_k: np.ndarray,
             times: np.ndarray) -> None:

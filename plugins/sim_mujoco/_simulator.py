@@ -31,12 +31,12 @@ class MujocoSimulator:
     Attributes:
         n_envs: N.
         timestep_s: physics step (s).
-        features: ``{"contact", "compiled_step"}`` (the latter only where the MuJoCo shared
-            library is found next to the Python bindings).
+        features: ``{"contact", "mass-properties", "compiled_step"}`` (the last only where the
+            MuJoCo shared library is found next to the Python bindings).
         env_offsets_m: (N, 3) world offset of each environment inside the MuJoCo model.
     """
 
-    features = frozenset({"contact", "compiled_step"})
+    features = frozenset({"contact", "mass-properties", "compiled_step"})
 
     def __init__(self, mujoco: Any, model: Any, *, n_envs: int, timestep_s: float,
                  offsets_m: np.ndarray) -> None:
@@ -75,7 +75,7 @@ class MujocoSimulator:
         self._step2 = mujoco.mj_step2
         self._c_steps = _c_step_functions(mujoco)
         if self._c_steps is None:
-            self.features = frozenset({"contact"})
+            self.features = frozenset({"contact", "mass-properties"})
         mujoco.mj_forward(self._m, self._d)
 
     # ------------------------------------------------------------------ construction checks
@@ -202,6 +202,12 @@ class MujocoSimulator:
         """A zero-argument callable doing one bare ``mj_step`` of the whole model (the engine's
         own step rate, the baseline of ``landing bench``); applied wrenches are held."""
         return functools.partial(self._mj.mj_step, self._m, self._d)
+
+    def set_mass_properties(self, mask: np.ndarray, mass_kg: np.ndarray, inertia_kg_m2: np.ndarray) -> None:
+        """Masked vehicles' mass (m,) and principal inertia (m, 3) from now on (randomization)."""
+        ids = 1 + np.flatnonzero(np.asarray(mask, dtype=bool))
+        self._m.body_mass[ids] = mass_kg
+        self._m.body_inertia[ids] = inertia_kg_m2
 
     def close(self) -> None:
         """Drop the MuJoCo model and data (views included); the simulator is unusable after."""
