@@ -47,9 +47,9 @@ def test_observation_delay_is_exactly_the_configured_ticks(registry, case):
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({"timestep_s": -0.002}, "timestep_s = -0.002 must be a finite number > 0"),
+    ({"timestep_s": -0.002}, r"timestep_s = -0.002 must be in \[1e-6, 0.1\] s"),
     ({"timestep_s": 0.003}, "must divide the physics rate"),
-    ({"settle_s": -1.0}, "settle_s = -1.0 must be >= 0"),
+    ({"settle_s": -1.0}, r"settle_s = -1.0 must be in \[0, 60\] s"),
 ])
 def test_bad_vehicle_config(kwargs, message):
     with pytest.raises(ConfigError, match=message):
