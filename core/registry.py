@@ -23,6 +23,7 @@ KIND_LABELS = {
     "controller": "controller",
     "vehicle_io": "vehicle I/O",
     "vehicle": "vehicle",
+    "flight_controller": "flight controller",
 }
 
 
