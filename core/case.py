@@ -159,6 +159,8 @@ class TrainingCase:
             raise bad("v_z_ref_m_s", self.v_z_ref_m_s, "a descent speed in [-10, 0) m/s")
         if not abs(self.eval_yaw_rel_rad) <= 2 * math.pi:
             raise bad("eval_yaw_rel_rad", self.eval_yaw_rel_rad, "in [-2 pi, 2 pi]")
+        if len(self.eval_speeds_m_s) > 100:
+            raise bad("eval_speeds_m_s", f"<{len(self.eval_speeds_m_s)} speeds>", "a list of at most 100 speeds")
         if not all(isinstance(v, (int, float)) and 0 <= v <= MAX_INPUT for v in self.eval_speeds_m_s):
             raise bad("eval_speeds_m_s", list(self.eval_speeds_m_s), f"a list of speeds in [0, {MAX_INPUT:g}] m/s")
         self._check_derived(bad)

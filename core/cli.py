@@ -460,9 +460,12 @@ cli.add_command(report_cmd)
 cli.add_command(sweep_cmd)
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None, *, registry: Any = None) -> None:
+    """The ``landing`` command; ``registry`` (tests) replaces the one built from entry points."""
+    obj = _Ctx()
+    obj._registry = registry
     try:
-        cli.main(args=argv, prog_name="landing", standalone_mode=False)
+        cli.main(args=argv, prog_name="landing", standalone_mode=False, obj=obj)
     except click.exceptions.Abort:
         click.echo("aborted", err=True)
         sys.exit(130)

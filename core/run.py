@@ -205,6 +205,28 @@ def _train_summary(wall: float, progress: list[SeedProgress], agents: list[Any])
          "unvisited_pairs": a.unvisited_pairs()} for p, a in zip(progress, agents)]}
 
 
+def _finished_summary(rd: RunDir) -> dict[str, Any]:
+    """A finished run's summary.json, checked to have what a summary has (it is printed as is)."""
+    s = read_json(rd.summary, "run summary")
+
+    def number(x: Any) -> bool:
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    ev, tr = s.get("eval"), s.get("train")
+    rates = ev.get("success_rate") if isinstance(ev, dict) else None
+    ok = (isinstance(s.get("selected_seed"), int) and number(s.get("wall_s")) and isinstance(tr, dict)
+          and number(tr.get("wall_s")) and isinstance(rates, dict) and rates and isinstance(ev.get("trials"), int)
+          and all(isinstance(v, dict) and v and all(number(x) for x in v.values()) for v in rates.values()))
+    ctrl = s.get("controller")
+    if ctrl is not None and not (isinstance(ctrl, dict) and isinstance(ctrl.get("name"), str)
+                                 and isinstance(ctrl.get("success_rate"), dict)):
+        ok = False
+    if not ok:
+        raise ArtifactError(f"{rd.summary} is damaged (selected_seed, wall_s, train.wall_s, eval.success_rate or "
+                            f"eval.trials missing or of the wrong type); delete it to evaluate the run again")
+    return s
+
+
 def _logged_rows(rd: RunDir, state: dict[str, Any]) -> int:
     rows = state.get("episodes_logged")
     if isinstance(rows, bool) or not isinstance(rows, int) or rows < 0:
@@ -308,7 +330,7 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     ``on_phase(name, total=trials, steps=curriculum steps)`` is called when a phase starts."""
     t0 = time.perf_counter()
     if resume and RunDir(out).summary.exists():
-        return {**read_json(RunDir(out).summary, "run summary"), "already_finished": True}
+        return {**_finished_summary(RunDir(out)), "already_finished": True}
     phase = on_phase or (lambda *a, **k: None)
     tr = train(registry, cfg, out, resume=resume, on_progress=on_progress, on_phase=on_phase)
     levels = len(cfg.eval.levels)

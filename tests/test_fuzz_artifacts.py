@@ -26,6 +26,7 @@ from landing.registry import build_registry
 
 TINY = {"train": {"success_needed": 2, "success_window": 3, "max_episodes_per_step": 4},
         "eval": {"trials": 1, "batch": 1, "noise": "none"}, "seeds": 1, "validation_trials": 1}
+REGISTRY = build_registry()
 FILES = ["config.toml", "summary.json", "progress.json", "episodes.csv", "seed_0.npz", "seed_0.json"]
 
 
@@ -98,7 +99,7 @@ def test_damaged_run_folder_gives_a_result_or_one_line(finished_run, tmp_path_fa
     capsys.readouterr()
     code = 0
     try:
-        main(COMMANDS[command](rd))
+        main(COMMANDS[command](rd), registry=REGISTRY)
     except SystemExit as exc:
         code = exc.code
     _, err = capsys.readouterr()

@@ -13,6 +13,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from landing.cli import cli, main
+from landing.registry import build_registry
+
+REGISTRY = build_registry()
 
 VALUES = st.one_of(st.sampled_from(["0", "-1", "1", "nan", "inf", "-inf", "1e308", "9" * 30, "", " ", "abc",
                                     "mujoco", "dq", "pi", "rpm", "simulation-rpm1.6", "sequential", "/nonexistent",
@@ -50,7 +53,7 @@ def test_any_flags_give_a_result_or_one_line(capsys, args):
     capsys.readouterr()
     code = 0
     try:
-        main(args)
+        main(args, registry=REGISTRY)
     except SystemExit as exc:
         code = exc.code
     _, err = capsys.readouterr()
@@ -67,6 +70,6 @@ def test_any_flags_give_a_result_or_one_line(capsys, args):
 ])
 def test_regression_usage_errors_are_one_line_exit_1(capsys, args, message):
     with pytest.raises(SystemExit) as exc:
-        main(args)
+        main(args, registry=REGISTRY)
     err = capsys.readouterr().err
     assert exc.value.code == 1 and err.count("\n") == 1 and message in err, err

@@ -39,7 +39,7 @@ from landing.registry import build_registry
 REGISTRY = build_registry()
 HINTS = typing.get_type_hints(config_mod.RunConfig)
 UNKNOWN = "zz_not_a_key"
-FUZZ = settings(max_examples=150, deadline=None, derandomize=True, database=None,
+FUZZ = settings(max_examples=300, deadline=None, derandomize=True, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
@@ -317,7 +317,7 @@ def run_cli(args: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, s
     capsys.readouterr()
     code = 0
     try:
-        main(args)
+        main(args, registry=REGISTRY)
     except SystemExit as exc:
         code = exc.code if isinstance(exc.code, int) else 1
     out, err = capsys.readouterr()
@@ -404,7 +404,7 @@ def test_regression_huge_file_and_folder_are_one_line(tmp_path, capsys):
     big_array = tmp_path / "big.toml"
     big_array.write_text("[case_overrides]\neval_speeds_m_s = [" + ", ".join(["0.5"] * 200_000) + "]\n")
     code, _, err = run_cli(["run", "--config", str(big_array), "--dry-run"], capsys)
-    assert code == 0 or (code == 1 and err.count("\n") == 1)
+    assert code == 1 and "a list of at most 100 speeds" in err and err.count("\n") == 1  # was minutes of work
     code, _, err = run_cli(["run", "--config", str(tmp_path), "--dry-run"], capsys)
     assert code == 1 and err.count("\n") == 1 and str(tmp_path) in err
 
@@ -424,6 +424,7 @@ def test_regression_huge_file_and_folder_are_one_line(tmp_path, capsys):
     ("[vehicle]\nsensing_rate_hz = 0.0\n", "sensing_rate_hz"),  # was ZeroDivisionError
     ("[vehicle]\ntimestep_s = 5e-324\n", "timestep_s"),  # was OverflowError
     ("[controller.pi]\nouter_rate_hz = 5e-324\n", "outer_rate_hz"),  # was OverflowError
+    ("[controller.pi]\nreference_mass_kg = 0.0\n", "reference_mass_kg"),  # was ZeroDivisionError
     ("[vehicle]\nsensing_rate_hz = 10.0\n", "agent frequency"),  # agent faster than its sensing
 ])
 def test_regression_values_that_gave_tracebacks(tmp_path, capsys, toml, message):

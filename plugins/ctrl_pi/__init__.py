@@ -118,7 +118,7 @@ class PIConfig:
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise bad(f.name, "a finite number")
-        for key in ("outer_rate_hz", "inner_rate_hz", "z_velocity_limit_m_s"):
+        for key in ("outer_rate_hz", "inner_rate_hz", "z_velocity_limit_m_s", "reference_mass_kg"):
             if not getattr(self, key) > 0:
                 raise bad(key, "> 0")
         for key in ("velocity_limit_m_s", "attitude_limit_deg"):
