@@ -6,7 +6,7 @@ with an empty numba cache (``NUMBA_CACHE_DIR`` set to a new folder), then twice 
 the first run filled. The cold-minus-warm difference is the compilation a new user waits for
 once. With ``--install`` the fresh-venv install time (``pip install .``) is measured too.
 
-    python bench/first_run.py [--install] [--repeat 2]
+    python bench/first_run.py [--install] [--repeat 2] [--controller pi]
 
 Prints JSON; the times are wall seconds on this machine (report ratios, machines differ).
 """
@@ -38,15 +38,20 @@ noise = "none"
 """
 
 
-def timed_run(python: str, work: Path, cache: Path, tag: str) -> float:
+def timed_run(python: str, work: Path, cache: Path, tag: str, extra: list[str]) -> float:
     env = {**os.environ, "NUMBA_CACHE_DIR": str(cache)}
     cfg = work / "tiny.toml"
     cfg.write_text(TINY)
     t0 = time.perf_counter()
     subprocess.run([python, "-c", "from landing.cli import main; main()", "run", "--config", str(cfg),
-                    "--out", str(work / f"run-{tag}"), "-q", "--json"], check=True, env=env,
+                    "--out", str(work / f"run-{tag}"), "-q", "--json", *extra], check=True, env=env,
                    stdout=subprocess.DEVNULL)
     return time.perf_counter() - t0
+
+
+def compiled(cache: Path) -> list[str]:
+    """Kernel signatures numba compiled and cached (one .nbc file each)."""
+    return sorted(p.name for p in cache.rglob("*.nbc"))
 
 
 def import_time(python: str, cache: Path) -> float:
@@ -68,6 +73,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--install", action="store_true", help="also time 'pip install .' into a fresh venv")
     ap.add_argument("--repeat", type=int, default=2, help="cold and warm runs each (default 2)")
+    ap.add_argument("--controller", default=None, help="also evaluate this controller in the run (e.g. pi)")
     args = ap.parse_args()
     out: dict[str, object] = {"machine": f"{platform.machine()} {os.cpu_count()} cores, {platform.system()}",
                               "python": platform.python_version()}
@@ -77,11 +83,13 @@ def main() -> None:
         if args.install:
             out["install_s"] = round(install_time(work), 1)
             python = str(work / "venv" / "bin" / "python")
+        extra = ["--controller", args.controller] if args.controller else []
         cold, warm = [], []
         for k in range(args.repeat):
             cache = work / f"numba-cache-{k}"
-            cold.append(timed_run(python, work, cache, f"cold{k}"))
-            warm.append(timed_run(python, work, cache, f"warm{k}"))
+            cold.append(timed_run(python, work, cache, f"cold{k}", extra))
+            out["compiled_signatures"] = compiled(cache)
+            warm.append(timed_run(python, work, cache, f"warm{k}", extra))
             shutil.rmtree(cache, ignore_errors=True)
         out["import_s"] = round(import_time(python, work / "numba-cache-import"), 2)
         out["cold_run_s"] = [round(t, 2) for t in cold]

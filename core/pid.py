@@ -102,7 +102,11 @@ class PID:
     def __call__(self, error: np.ndarray, dt_s: float) -> np.ndarray:
         """One update with errors (N,) over dt_s seconds; returns the clamped outputs (N,)."""
         g = self.gains
-        if not (isinstance(error, np.ndarray) and error.shape == self._out.shape and error.dtype == np.float64):
-            error = np.ascontiguousarray(np.broadcast_to(np.asarray(error, dtype=float), self._out.shape))
-        _pid_kernel(self.state, error, float(dt_s), g.kp, g.ki, g.kd, g.windup, g.lower, g.upper, self._out)
+        # one kernel signature: a strided or read-only array (np.broadcast_to's) would compile another
+        if not (isinstance(error, np.ndarray) and error.shape == self._out.shape and error.dtype == np.float64
+                and error.flags.c_contiguous and error.flags.writeable):
+            error = np.array(np.broadcast_to(np.asarray(error, dtype=float), self._out.shape), order="C")
+        # floats always: an int gain (ki = 0 in a TOML file) would compile a second kernel signature
+        _pid_kernel(self.state, error, float(dt_s), float(g.kp), float(g.ki), float(g.kd), float(g.windup),
+                    float(g.lower), float(g.upper), self._out)
         return self._out.copy()

@@ -173,3 +173,18 @@ def test_zero_kd_adds_nothing():
 def test_invalid_gains(kwargs, key):
     with pytest.raises(landing.ConfigError, match=key):
         PIDGains(**kwargs)
+
+
+def test_one_kernel_signature_for_strided_errors_and_int_gains():
+    """A strided, read-only or float32 error or an int gain would compile (and cache) a second kernel."""
+    from landing.pid import PID, PIDGains, _pid_kernel
+
+    pid = PID(PIDGains(kp=1, ki=0, kd=0), 3)
+    pid(np.zeros(3), 0.01)
+    n = len(_pid_kernel.signatures)
+    cols = np.arange(12.0).reshape(3, 4)
+    out = pid(cols[:, 2], 0.01)  # a strided view
+    pid(np.zeros(3, dtype=np.float32), 1)
+    pid(np.broadcast_to(np.zeros(1), (3,)), 0.01)  # read-only
+    assert len(_pid_kernel.signatures) == n == 1
+    assert out == pytest.approx(PID(PIDGains(kp=1.0), 3)(np.ascontiguousarray(cols[:, 2]), 0.01))
