@@ -29,6 +29,8 @@ def _print_json(data):  # noqa: ANN001, ANN202
 @click.option("--agents", "agent_dirs", multiple=True, type=click.Path(file_okay=False),
               help="Run folder of a trained agent (repeatable).")
 @click.option("--sims", default=None, help="Comma-separated simulators (default: every installed one).")
+@click.option("--fcs", default=None, help="Comma-separated flight controllers, a second axis (e.g. rotors,betaflight; "
+                                          "default: each entry's own).")
 @click.option("--case", "case_name", default=None, help="Case for controllers without an agent (default simulation-rpm1.6).")
 @click.option("--scenarios", default=None,
               help="Comma-separated scenarios (as in landing eval; default: each entry's).")
@@ -41,7 +43,7 @@ def _print_json(data):  # noqa: ANN001, ANN202
 @click.option("--json", "as_json", is_flag=True)
 @progress_options
 @click.pass_context
-def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...], sims: str | None,
+def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...], sims: str | None, fcs: str | None,
                case_name: str | None, scenarios: str | None, conditions: str | None, trials: int, noise: str,
                out: str | None, force: bool, as_json: bool, quiet: bool, progress_every: float) -> None:
     """Success rates of controllers and agents on every simulator, with the spread across them."""
@@ -61,7 +63,8 @@ def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...]
     cond = load_toml(conditions) if conditions else None
     with from_cli(quiet, progress_every, as_json) as prog:
         res = matrix(reg, ctrl, [Path(a) for a in agent_dirs], sim_list, trials, noise, case_name, scenarios,
-                     on_batch=prog.evaluation, conditions=cond)
+                     on_batch=prog.evaluation, conditions=cond,
+                     fcs=[f for f in fcs.split(",") if f] if fcs else None)
     if out:
         write_json(Path(out), res)
     if as_json:
@@ -71,28 +74,42 @@ def matrix_cmd(ctx: click.Context, controllers: str, agent_dirs: tuple[str, ...]
     from rich.table import Table
 
     table = Table(title=f"success rate [%], {res['case']}, {trials} trials per cell")
-    for col in ("controller", "scenario", "noise", *sim_list, "spread"):
-        table.add_column(col, justify="right" if col in sim_list or col == "spread" else "left")
+    cols = res.get("columns", sim_list)
+    for col in ("controller", "scenario", "noise", *cols, "spread"):
+        table.add_column(col, justify="right" if col in cols or col == "spread" else "left")
     for row in res["rows"].values():
         table.add_row(row["controller"], row["scenario"], row["noise"],
-                      *[f"{100 * row['success_rate'][s]:.1f}" for s in sim_list], f"{100 * row['spread']:.1f}")
+                      *[f"{100 * row['success_rate'][s]:.1f}" for s in cols], f"{100 * row['spread']:.1f}")
     Console().print(table)
 
 
 @click.command("bench")
 @click.option("--sim", default="mujoco", show_default=True, help="Simulator to measure.")
-@click.option("--envs", type=int, default=1, show_default=True, help="Environments stepped together.")
+@click.option("--envs", default="1,4,16,64", show_default=True,
+              help="Environments stepped together; a comma-separated list measures each.")
 @click.option("--seconds", type=float, default=5.0, show_default=True, help="Simulated seconds to run.")
-@click.option("--json", "as_json", is_flag=True)
+@click.option("--json", "as_json", is_flag=True, help="One object per N (a list for several N).")
 @click.pass_context
-def bench_cmd(ctx: click.Context, sim: str, envs: int, seconds: float, as_json: bool) -> None:
-    """Simulated seconds per wall second: full stack and physics alone, side by side."""
+def bench_cmd(ctx: click.Context, sim: str, envs: str, seconds: float, as_json: bool) -> None:
+    """Simulated seconds per second: full stack, the engine's own step rate, their ratio."""
     from .bench import bench
 
-    res = bench(_registry(ctx), sim, envs, seconds)
+    try:
+        counts = [int(e) for e in str(envs).split(",") if e.strip()]
+    except ValueError as exc:
+        raise ConfigError(f"--envs {envs!r}: give whole numbers, e.g. 1,4,16,64") from exc
+    for n in counts:
+        if n < 1:
+            raise ConfigError(f"--envs {n}: need at least 1 environment")
+    reg = _registry(ctx)
+    results = [bench(reg, sim, n, seconds) for n in counts]
     if as_json:
-        _print_json(res)
-    else:
-        click.echo(f"{sim}, {envs} env(s): full stack {res['realtime_factor']:.0f}x real time "
-                   f"(aggregate; {res['realtime_factor_per_env']:.1f}x per env), physics alone "
-                   f"{res['physics_realtime_factor']:.0f}x")
+        _print_json(results[0] if len(results) == 1 else results)
+        return
+    for res in results:
+        engine = (f"engine {res['engine_realtime_factor_cpu']:.0f}x, full stack / engine "
+                  f"{res['ratio_to_engine']:.2f}" if res["ratio_to_engine"] is not None else "engine n/a")
+        click.echo(f"{sim}, {res['envs']:3d} env(s), per CPU second: full stack {res['realtime_factor_cpu']:.0f}x "
+                   f"real time ({res['realtime_factor_cpu'] / res['envs']:.1f}x per env), {engine}, python "
+                   f"physics loop {res['physics_realtime_factor_cpu']:.0f}x; wall: full stack "
+                   f"{res['realtime_factor']:.0f}x")
