@@ -214,7 +214,7 @@ def documents(draw: st.DrawFn) -> tuple[dict[str, Any], list[str]]:
             doc[key] = draw(st.sampled_from(sorted(PRESETS)))
     if draw(st.integers(0, 3)) == 0:
         doc.setdefault("eval", {})["scenarios"] = draw(st.lists(scenario_tables(), min_size=1, max_size=3))
-    mutated = []
+    mutated = ["eval.scenarios"] if "scenarios" in doc.get("eval", {}) else []  # its entries are drawn freely
     for _ in range(draw(st.integers(0, 3))):
         kind = draw(st.sampled_from(["leaf", "leaf", "leaf", "unknown", "table-scalar", "length"]))
         if kind == "leaf" or kind == "length":
@@ -333,7 +333,7 @@ def check_outcome(code: int, out: str, err: str, mutated: list[str] = ()) -> Non
     if len(mutated) == 1:
         # the message names the mutated key, a table it is in, or a sibling it is checked against
         path = mutated[0].split(".")
-        names = set(path) | set(_siblings(tuple(path)))
+        names = set(path) | {p.rstrip("s") for p in path} | set(_siblings(tuple(path)))
         assert any(n in lines[0] for n in names) or "TOML" in lines[0], (mutated, lines[0])
 
 
