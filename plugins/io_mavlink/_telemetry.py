@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from landing.frames import enu_to_ned, flu_to_frd, quat_enu_flu_to_ned_frd, quat_to_euler_zyx, yaw_enu_to_ned
+from landing.rotation import yaw_of
 
 __all__ = ["Telemetry", "MSG", "HOME_LAT_DEG", "HOME_LON_DEG", "HOME_ALT_M", "PLATFORM_COMPID"]
 
@@ -115,7 +116,7 @@ class Telemetry:
             mav.local_position_ned_send(ms, *p, *v)
         elif msg_id == 33:
             lat, lon = self.geodetic(p)
-            hdg = float(yaw_enu_to_ned(self._yaw_enu(vs)))
+            hdg = float(yaw_enu_to_ned(float(yaw_of(vs.quaternion_wxyz)[0])))
             mav.global_position_int_send(ms, lat, lon, int(round((HOME_ALT_M - p[2]) * 1000)),
                                          int(round(-p[2] * 1000)), *(int(round(c * 100)) for c in v),
                                          int(round(math.degrees(hdg) % 360 * 100)) % 36000)
@@ -134,11 +135,6 @@ class Telemetry:
         elif msg_id == 331:
             nan21 = [math.nan] + [0.0] * 20
             mav.odometry_send(us, 1, 1, *p, list(q_ned), *v, *w, nan21, nan21, 0, 0, 100)
-
-    @staticmethod
-    def _yaw_enu(vs: Any) -> float:
-        q = vs.quaternion_wxyz[0]
-        return math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
 
     @staticmethod
     def geodetic(p_ned: np.ndarray) -> tuple[int, int]:
