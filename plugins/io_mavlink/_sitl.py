@@ -49,18 +49,8 @@ from landing.frames import quat_ned_frd_to_enu_flu, quat_to_rotors, wrap_pi
 from landing.rotation import yaw_of
 from landing.types import HUMMINGBIRD
 
-from ._autopilot import (
-    ACCEPTED,
-    ATTITUDE_IGNORE,
-    GUID_OPTIONS_THRUST_BIT,
-    THROTTLE_IGNORE,
-    YAW_RATE_IGNORE,
-    Autopilot,
-    Mode,
-    ardupilot_climb_rate_m_s,
-    rules_for,
-    unit_to_thrust,
-)
+from ._autopilot import (ACCEPTED, ATTITUDE_IGNORE, GUID_OPTIONS_THRUST_BIT, THROTTLE_IGNORE, YAW_RATE_IGNORE,
+                         Autopilot, Mode, ardupilot_climb_rate_m_s, rules_for, unit_to_thrust)
 from ._gcs import GroundProtocol
 from ._link import Link, parse_key
 from ._telemetry import LANDED_IN_AIR, LANDED_LANDING, LANDED_ON_GROUND, MSG, PLATFORM_COMPID, Telemetry

@@ -25,14 +25,8 @@ os.environ["MAVLINK20"] = "1"  # before pymavlink is imported by anything in thi
 pytest.importorskip("pymavlink", reason="pymavlink is not installed")
 
 from landing.plugins.io_mavlink import MavlinkConfig, SitlConfig  # noqa: E402
-from landing.plugins.io_mavlink._autopilot import (  # noqa: E402
-    ARDUPILOT,
-    PX4,
-    Mode,
-    ardupilot_climb_rate_m_s,
-    thrust_to_unit,
-    unit_to_thrust,
-)
+from landing.plugins.io_mavlink._autopilot import (ARDUPILOT, PX4, Mode, ardupilot_climb_rate_m_s,  # noqa: E402
+                                                   thrust_to_unit, unit_to_thrust)
 from landing.plugins.io_mavlink._link import Link  # noqa: E402
 from landing.plugins.io_mavlink._sitl import EmulatedAutopilot  # noqa: E402
 
