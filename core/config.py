@@ -18,13 +18,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .case import DEFAULT_CASE, TrainingCase, get_case
+from .body import body_spec, body_table, resolve_body
+from .case import DEFAULT_CASE, Scenario, TrainingCase, get_case
 from .env import VehicleConfig
 from .errors import ConfigError
 from .evaluation import EvalConfig
 from .training import TrainConfig
+from .types import HUMMINGBIRD, VehicleParams
 
-__all__ = ["RunConfig", "from_dict", "to_dict", "load_toml", "dump_toml", "load_run_config"]
+__all__ = ["RunConfig", "from_dict", "to_dict", "load_toml", "dump_toml", "load_run_config", "overlay_conditions"]
 
 
 def _type_name(tp: Any) -> str:
@@ -61,11 +63,15 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
             valid = ", ".join(repr(m.value) for m in tp)
             raise ConfigError(f"{where} = {value!r} is invalid (valid: {valid})") from None
     if origin is tuple:
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where} must be a list, got {value!r}")
         args = typing.get_args(tp)
-        elem = args[0] if args else Any
-        return tuple(_coerce(v, elem, f"{where}[{i}]") for i, v in enumerate(value))
+        fixed = bool(args) and not (len(args) == 2 and args[1] is Ellipsis)
+        what = f"a list of {len(args)} {_type_name(args[0])}s" if fixed else "a list"
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be {what}, got {value!r}")
+        if fixed and len(value) != len(args):
+            raise ConfigError(f"{where} must be {what}, got {len(value)} values")
+        elems = args if fixed else [args[0] if args else Any] * len(value)
+        return tuple(_coerce(v, e, f"{where}[{i}]") for i, (v, e) in enumerate(zip(value, elems)))
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where} must be true or false, got {value!r}")
@@ -89,6 +95,9 @@ def _coerce(value: Any, tp: Any, where: str) -> Any:
 
 def from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
     """Build the dataclass ``cls`` from a TOML table; unknown keys and wrong types are errors."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{'[' + where + ']' if where else cls.__name__} must be a table of {cls.__name__} "
+                          f"settings, got {data!r}")
     hints = typing.get_type_hints(cls)
     names = [f.name for f in dataclasses.fields(cls) if f.init]
     prefix = f"{where}." if where else ""
@@ -134,27 +143,55 @@ def dump_toml(data: dict[str, Any]) -> str:
     """Minimal TOML writer for nested tables of scalars and lists (None values are left out)."""
     lines: list[str] = []
 
-    def table(d: dict[str, Any], path: list[str]) -> None:
-        scalars = [(k, v) for k, v in d.items() if not isinstance(v, dict) and v is not None]
+    def is_tables(v: Any) -> bool:
+        return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
+
+    def table(d: dict[str, Any], path: list[str], header: str | None = None) -> None:
+        scalars = [(k, v) for k, v in d.items() if not isinstance(v, dict) and not is_tables(v) and v is not None]
         subs = [(k, v) for k, v in d.items() if isinstance(v, dict)]
-        if path and (scalars or not subs):
+        arrays = [(k, v) for k, v in d.items() if is_tables(v)]
+        if header is not None:
+            lines.append(header)
+        elif path and (scalars or not (subs or arrays)):
             lines.append(f"\n[{'.'.join(path)}]")
         for k, v in scalars:
             lines.append(f"{k} = {_toml_value(v)}")
         for k, v in subs:
             table(v, path + [k])
+        for k, v in arrays:
+            for item in v:
+                table(item, path + [k], f"\n[[{'.'.join(path + [k])}]]")
 
     table(data, [])
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
+MAX_TOML_BYTES = 4 * 1024 * 1024  # a run file is a few KB; beyond this it is not one
+
+
 def load_toml(path: str | Path) -> dict[str, Any]:
+    """Parse a TOML file; a missing, unreadable, oversized, non-UTF-8 or malformed file is a ConfigError."""
     path = Path(path)
     try:
+        size = path.stat().st_size
+        if path.is_dir():
+            raise ConfigError(f"config file {path} is a folder; pass a TOML file")
+        if size > MAX_TOML_BYTES:
+            raise ConfigError(f"config file {path} is {size / 2**20:.1f} MB; a run file is at most "
+                              f"{MAX_TOML_BYTES // 2**20} MB of TOML")
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
+            raw = fh.read(MAX_TOML_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"config file {path} not found") from None
+    except OSError as exc:
+        raise ConfigError(f"config file {path} cannot be read ({exc.strerror or exc})") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"config file {path} is not UTF-8 text (byte {exc.start}: {raw[exc.start:exc.start + 1]!r}); "
+                          f"save it as UTF-8") from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"config file {path} is not valid TOML: {exc}") from None
 
@@ -172,22 +209,42 @@ class RunConfig:
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    body: VehicleParams = HUMMINGBIRD
+    true_body: VehicleParams = HUMMINGBIRD
+    scenarios: tuple[Scenario, ...] | None = None
+
+    @property
+    def eval_scenarios(self) -> list[Scenario]:
+        """The scenarios of validation and evaluation: ``[[eval.scenarios]]``, else the case's."""
+        return list(self.scenarios) if self.scenarios is not None else list(self.case.scenarios)
 
     def component(self, slot: str) -> tuple[str, Any]:
         return self.components[slot]
 
     def to_toml_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"case": self.case.name, "seed": self.seed, "seeds": self.seeds,
+        # a case renamed in [case_overrides] is written as the default preset plus overrides (with
+        # its name), so the run folder's config.toml loads again
+        preset = self.case.name if self.case.name in _preset_names() else DEFAULT_CASE
+        out: dict[str, Any] = {"case": preset, "seed": self.seed, "seeds": self.seeds,
                                "validation_trials": self.validation_trials}
-        base = get_case(self.case.name) if self.case.name in _preset_names() else TrainingCase()
-        over = {k: v for k, v in to_dict(self.case).items() if v != to_dict(getattr(base, k)) and k != "name"}
+        base = get_case(preset)
+        over = {k: v for k, v in to_dict(self.case).items() if v != to_dict(getattr(base, k))}
         if over:
             out["case_overrides"] = over
         for slot, (name, cfg) in self.components.items():
             out[slot] = {name: to_dict(cfg)}
         out["train"] = to_dict(self.train)
         out["eval"] = {k: v for k, v in to_dict(self.eval).items() if k != "vehicle"}
+        if self.scenarios is not None:
+            out["eval"]["scenarios"] = [{"name": s.name, "motion": s.motion, **dict(s.params),
+                                         **({"vehicle": dict(s.vehicle)} if s.vehicle else {})}
+                                        for s in self.scenarios]
         out["vehicle"] = to_dict(self.vehicle)
+        # the bodies fully resolved, so the run folder says what flew even if presets change
+        out["vehicle"]["body"] = body_table(self.body)
+        out["vehicle"].pop("true_body", None)
+        if self.true_body != self.body:
+            out["vehicle"]["true_body"] = body_table(self.true_body)
         return out
 
 
@@ -218,6 +275,9 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         raise ConfigError(f"case must be a string, got {case_name!r}")
     case = get_case(case_name)
     if "case_overrides" in data:
+        if not isinstance(data["case_overrides"], dict):
+            raise ConfigError(f"[case_overrides] must be a table of TrainingCase settings, "
+                              f"got {data['case_overrides']!r}")
         merged = {**to_dict(case), **data["case_overrides"]}
         merged.pop("weights", None)
         weights = data["case_overrides"].get("weights")
@@ -234,6 +294,9 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
             raise ConfigError(f"[{slot}] must be a table like [{slot}.NAME]")
         if len(table) > 1:
             raise ConfigError(f"[{slot}] has several components ({', '.join(table)}); choose one")
+        if table and not isinstance(next(iter(table.values())), dict):
+            raise ConfigError(f"[{slot}.{next(iter(table))}] must be a table of the component's settings, "
+                              f"got {next(iter(table.values()))!r}")
         name = choices.get(slot) or (next(iter(table)) if table else defaults.get(slot))
         if name is None:
             continue
@@ -249,11 +312,70 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         raise ConfigError(f"seeds = {top['seeds']} must be >= 1")
     if top.get("validation_trials", 30) < 1:
         raise ConfigError(f"validation_trials = {top['validation_trials']} must be >= 1")
-    train = from_dict(TrainConfig, {**data.get("train", {}), **overrides.get("train", {})}, "train")
-    vehicle = from_dict(VehicleConfig, data.get("vehicle", {}), "vehicle")
-    eval_table = {**data.get("eval", {}), **overrides.get("eval", {})}
+    train = from_dict(TrainConfig, {**_table(data, "train"), **overrides.get("train", {})}, "train")
+    vehicle = from_dict(VehicleConfig, _table(data, "vehicle"), "vehicle")
+    body = resolve_body(registry, vehicle.body, HUMMINGBIRD, "vehicle.body")
+    true_body = resolve_body(registry, vehicle.true_body, body, "vehicle.true_body")
+    # what was resolved is what the config says from now on (a run folder records the bodies)
+    vehicle = dataclasses.replace(vehicle, body=body_spec(body),
+                                  true_body=body_spec(true_body) if true_body != body else None)
+    eval_table = {**_table(data, "eval"), **overrides.get("eval", {})}
     if "vehicle" in eval_table:
         raise ConfigError("unknown key 'eval.vehicle': the simulated vehicle is configured once, in [vehicle]")
+    scen_tables = eval_table.pop("scenarios", None)
     ev = from_dict(EvalConfig, eval_table, "eval")
     ev = dataclasses.replace(ev, vehicle=vehicle)
-    return RunConfig(case=case, components=components, train=train, eval=ev, vehicle=vehicle, **top)
+    if case.f_ag_hz > vehicle.sensing_rate_hz:
+        raise ConfigError(f"vehicle.sensing_rate_hz = {vehicle.sensing_rate_hz:g} must be >= the agent frequency "
+                          f"f_ag = {case.f_ag_hz:g} Hz of case '{case.name}' (the agent acts on sensed states)")
+    scenarios = None
+    if scen_tables is not None:
+        if not isinstance(scen_tables, list) or not scen_tables:
+            raise ConfigError("eval.scenarios must be a non-empty array of tables ([[eval.scenarios]] with name, "
+                              "motion and the motion's keys)")
+        from .scenarios import scenario_from_table
+
+        scenarios = tuple(scenario_from_table(registry, case, t, i) for i, t in enumerate(scen_tables))
+        names = [s.name for s in scenarios]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ConfigError(f"eval.scenarios: the name '{dup[0]}' is used twice")
+    return RunConfig(case=case, components=components, train=train, eval=ev, vehicle=vehicle, body=body,
+                     true_body=true_body, scenarios=scenarios, **top)
+
+
+def _table(data: dict[str, Any], key: str) -> dict[str, Any]:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise ConfigError(f"[{key}] must be a table of settings, got {value!r}")
+    return value
+
+
+def overlay_conditions(registry: Any, cfg: RunConfig, data: dict[str, Any], where: str = "--config") -> RunConfig:
+    """``cfg`` with a conditions file's ``[vehicle...]`` and ``[eval...]`` tables laid over it.
+
+    What ``landing eval RUN --config FILE`` uses: the run keeps its case, components and tables;
+    the file changes the conditions it is evaluated under (a ``body`` or ``true_body`` table
+    replaces the run's whole; other tables merge key by key).
+    """
+    extra = sorted(set(data) - {"vehicle", "eval"})
+    if extra:
+        raise ConfigError(f"{where}: key '{extra[0]}' cannot change an evaluation; a conditions file sets only "
+                          f"[vehicle...] and [eval...] tables")
+    merged = cfg.to_toml_dict()
+    for key in ("vehicle", "eval"):
+        table = _table(data, key)
+        base = merged.setdefault(key, {})
+        for k, v in table.items():
+            if k in ("body", "true_body", "scenarios") or not (isinstance(v, dict) and isinstance(base.get(k), dict)):
+                base[k] = v
+            else:
+                base[k] = _deep_merge(base[k], v)
+    return load_run_config(registry, merged, {}, {})
+
+
+def _deep_merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    out = dict(a)
+    for k, v in b.items():
+        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
