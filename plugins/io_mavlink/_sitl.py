@@ -204,7 +204,7 @@ class EmulatedAutopilot:
                 if not self.timed_out:  # ArduPilot: level attitude, zero climb rate, mode unchanged
                     self.timed_out = True
                     fc = self.veh.fc
-                    fc.v_z_pid.reset(integral=float(fc.thrust_cmd[0]) / fc.config.v_z.ki)
+                    fc.v_z_pid.reset(integral=float(fc.thrust_cmd[0]) / fc.v_z_pid.gains.ki)
                     self._text("attitude target timeout: level, zero climb")
                 return Setpoints(np.zeros(1), np.zeros(1), np.zeros(1), np.zeros(1), thrust_n=np.full(1, np.nan),
                                  yaw_rate_rad_s=np.zeros(1))
@@ -268,7 +268,7 @@ class EmulatedAutopilot:
             vs = self.veh.vehicle_state()
             self.hold_target = vs.position_m.copy()
             fc = self.veh.fc  # bumpless: the emulation's v_z PID takes over at the thrust flown now
-            fc.v_z_pid.reset(integral=float(fc.thrust_cmd[0]) / fc.config.v_z.ki)
+            fc.v_z_pid.reset(integral=float(fc.thrust_cmd[0]) / fc.v_z_pid.gains.ki)
         self._unfreeze()
         self.mode, self.custom_mode = mode, custom_mode
         self._text(f"{why}: {name}" if why else f"mode {name}")
