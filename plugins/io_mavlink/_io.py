@@ -273,9 +273,14 @@ class MavlinkIO:
         self._control_since = self.now()
         give_up = self._deadline(cfg.state_timeout_s)
         while True:  # a refusal may be temporary (a stream gap restarted PX4's one-second count)
+            # lockstep: no answer may follow the request, or one already on its way when the SITL
+            # switches could pass for the answer to the first sample in the new mode (loopback UDP
+            # keeps the order, so every answer sent before the request arrives before the switch)
+            self._auto_answer = False
             result = self._command(self.vehicle_id, CMD_SET_MODE, *rules.set_mode_params(Mode.EXTERNAL), attempts=2)
             if result == ACCEPTED or time.monotonic() > give_up:
                 break
+            self._auto_answer = True
             end = self._deadline(0.3)
             while time.monotonic() < end:
                 self._serve(0.02)
@@ -285,8 +290,7 @@ class MavlinkIO:
             raise LinkError(f"the autopilot did not enter {rules.name(rules.custom_mode(Mode.EXTERNAL))} "
                             f"({_RESULTS.get(result, 'no answer')}){said}; check that the mode is enabled and "
                             f"that nothing (RC, geofence, estimator) blocks it")
-        self._in_control = True
-        self._auto_answer = False  # from here on the loop answers every sample itself (write)
+        self._in_control = True  # from here on the loop answers every sample itself (write)
         self.mode, self.mode_name = Mode.EXTERNAL, rules.name(rules.custom_mode(Mode.EXTERNAL))  # the ACK says so
         self.state.drop_before(self._ack_seq[(self.vehicle_id[0], CMD_SET_MODE)])  # start on the new mode's samples
         self._wait("no vehicle state after the mode switch", lambda: bool(self.state.queue), cfg.state_timeout_s)

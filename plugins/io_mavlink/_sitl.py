@@ -92,6 +92,7 @@ class EmulatedAutopilot:
         self.landed_since: float | None = None
         self.on_ground = False
         self.timed_out = False
+        self.lockstep_from = 0
         plat_msg = "LANDING_TARGET" if config.platform_stream.value == "landing_target" else "LOCAL_POSITION_NED"
         self.telemetry = Telemetry(self, config.default_rate_hz, MSG[plat_msg], config.odometry)
         self.protocol = GroundProtocol(self)
@@ -109,7 +110,9 @@ class EmulatedAutopilot:
 
     def lockstepping(self) -> bool:
         """True while ticks wait for the client's set-points (lockstep, flying in the external mode)."""
-        return bool(self.cfg.lockstep) and self.mode is Mode.EXTERNAL and self.armed and not self.frozen
+        # from the tick after the switch: its telemetry is the first sample a client answers
+        return (bool(self.cfg.lockstep) and self.mode is Mode.EXTERNAL and self.armed and not self.frozen
+                and self.ticks >= self.lockstep_from)
 
     def run(self, duration_s: float | None = None) -> None:
         """Serve until ``duration_s`` of emulated time (forever if None), :meth:`stop` or Ctrl-C."""
@@ -270,6 +273,8 @@ class EmulatedAutopilot:
             fc = self.veh.fc  # bumpless: the emulation's v_z PID takes over at the thrust flown now
             fc.v_z_pid.reset(integral=float(fc.thrust_cmd[0]) / fc.v_z_pid.gains.ki)
         self._unfreeze()
+        if mode is Mode.EXTERNAL and self.mode is not Mode.EXTERNAL:
+            self.lockstep_from = self.ticks + 1
         self.mode, self.custom_mode = mode, custom_mode
         self._text(f"{why}: {name}" if why else f"mode {name}")
 
