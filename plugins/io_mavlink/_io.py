@@ -134,8 +134,10 @@ class MavlinkIO:
         self._seq += 1  # arrival order, to tell which samples came before an acknowledgement
         if kind == "COMMAND_ACK" and src in (self.vehicle_id, self.platform_id):
             if getattr(msg, "target_system", 0) in (0, self.cfg.source_sysid):
-                self._acks[(src[0], msg.command)] = msg.result
-                self._ack_seq[(src[0], msg.command)] = self._seq
+                key = (src[0], msg.command)
+                if key not in self._acks:  # the first answer counts: a retry's late duplicate comes after it
+                    self._ack_seq[key] = self._seq
+                self._acks[key] = msg.result
         if self.cfg.lockstep and src in (self.vehicle_id, self.platform_id):
             self._lockstep_stamp(kind, msg)  # one emulated clock stamps both systems of a lockstep SITL
             now = self.now()

@@ -726,3 +726,25 @@ def test_ardupilot_guided_flies_attitude_targets_and_tracks_the_quaternion_yaw(r
         assert b.sitl.veh.vehicle_state().position_m[0, 2] > z0 + 0.3  # climbs at 1 m/s
     finally:
         b.close()
+
+
+def test_a_retried_commands_late_duplicate_ack_does_not_move_the_first_answer(registry):
+    """A slow autopilot answers a retried DO_SET_MODE twice; the samples between the two answers
+    are already in the new mode and must be kept (lockstep waits for the answer to the first)."""
+    from landing.plugins.io_mavlink._link import mavutil
+
+    io = registry.build("vehicle_io", "mavlink", MavlinkConfig(), case=landing.get_case("simulation-rpm1.6"),
+                        connect="udpout:127.0.0.1:9")
+    ml = mavutil().mavlink
+    vehicle = ml.MAVLink(None, srcSystem=1, srcComponent=1)
+
+    def feed(msg):
+        msg.pack(vehicle)
+        io._handle(msg, False)
+
+    feed(vehicle.command_ack_encode(176, 0, 0, 0, 255, 190))
+    first = io._ack_seq[(1, 176)]
+    feed(vehicle.local_position_ned_encode(10, 0, 0, -2, 0, 0, 0))
+    feed(vehicle.command_ack_encode(176, 0, 0, 0, 255, 190))  # the retry's duplicate
+    assert io._ack_seq[(1, 176)] == first and io._acks[(1, 176)] == 0
+    io.close()
