@@ -162,6 +162,8 @@ def _common_run_options(f: Callable[..., Any]) -> Callable[..., Any]:
                      help="Environments per seed sharing its tables (default 1: the paper's algorithm)."),
         click.option("--curriculum", type=click.Choice(["sequential", "no-transfer", "simultaneous"]), default=None,
                      help="Curriculum mode (the paper's ablation)."),
+        click.option("--method", type=click.Choice(["paper", "finetune"]), default=None, expose_value=False,
+                     callback=lambda ctx, _p, v: ctx.meta.__setitem__("landing.method", v), help="Training method: the paper's, or curriculum + gated 2D fine-tuning (landing.methods)."),
         click.option("--out", type=click.Path(file_okay=False), default=None, help="Run folder (default runs/<time>)."),
         click.option("--json", "as_json", is_flag=True, help="Print a JSON summary."),
     ]
@@ -178,6 +180,8 @@ def _run_config(ctx: click.Context, sim: str | None, agent: str | None, controll
         train["envs_per_seed"] = envs
     if curriculum is not None:
         train["curriculum"] = curriculum
+    if ctx.meta.get("landing.method") is not None:  # --method, stored by its callback
+        train["method"] = ctx.meta["landing.method"]
     return _resolve(ctx, config, {"sim": sim, "agent": agent, "controller": controller, "platform": platform},
                     {"case": case_name, "seed": seed, "seeds": seeds, "train": train, "eval": eval_over or {}})
 

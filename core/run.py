@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import methods
 from .artifacts import RUN_FORMAT_VERSION, EpisodeLog, RunDir, atomic_write_text, read_json, write_json
 from .case import Scenario, TrainingCase
 from .config import RunConfig, dump_toml, load_run_config, load_toml
@@ -167,12 +168,29 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     checkpoint()
     log.close()
     sim.close()
+    extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
     wall = wall_before + time.perf_counter() - t0
-    summary = {"wall_s": wall, "sim_time_s": sum(p.sim_time_s for p in trainer.progress), "seeds": [
+    summary = {"wall_s": wall, "sim_time_s": sum(p.sim_time_s for p in trainer.progress),
+               "method": cfg.train.method.value, "seeds": [
         {"seed": p.seed, "episodes": p.total_episodes, "episodes_per_step": p.episodes_per_step,
          "sim_time_per_step_s": p.sim_time_per_step_s, "wall_per_step_s": p.wall_per_step_s, "capped": p.capped,
-         "unvisited_pairs": a.unvisited_pairs()} for p, a in zip(trainer.progress, agents)]}
+         "unvisited_pairs": a.unvisited_pairs(), **extra.get(p.seed, {})} for p, a in zip(trainer.progress, agents)]}
     return summary
+
+
+def _method_hooks(registry: Any, cfg: RunConfig) -> dict[str, Any]:
+    """What a training method needs to fly more episodes: simulator, motions, vehicle."""
+    case = cfg.case
+    plat_name, plat_cfg = cfg.component("platform")
+    make_sim = simulator_factory(registry, cfg, case)
+
+    def make_vehicle(n: int) -> SimulatedVehicle:
+        motion = registry.build("platform_motion", plat_name, plat_cfg, n_envs=n, case=case)
+        return SimulatedVehicle(make_sim(n), motion, vehicle=VEHICLE, platform=PlatformGeometry(
+            size_xy_m=case.platform_size_m), agent_rate_hz=case.f_ag_hz, config=cfg.vehicle, seed=cfg.seed * 1000 + 77)
+
+    return {"make_vehicle": make_vehicle, "make_simulator": make_sim, "make_motion": motion_factory(registry, case),
+            "vehicle_params": VEHICLE, "validation_seed": cfg.seed + VALIDATION_SEED_OFFSET}
 
 
 def load_agent(registry: Any, run_dir: Path, seed: int | None = None) -> tuple[RunConfig, Any, Any, int]:

@@ -22,6 +22,7 @@ import numpy as np
 from .case import TrainingCase
 from .env import SimulatedVehicle
 from .errors import ConfigError
+from .methods import Method, MethodConfig
 from .reward import End, Reward, basis_end, basis_success
 from .types import Setpoints
 
@@ -48,6 +49,8 @@ class TrainConfig:
         success_window, success_needed: a step ends at 96 successes in the last 100 episodes.
         max_episodes_per_step: hard cap per step (50,000).
         envs_per_seed: environments sharing one agent's tables (batch training).
+        method: ``paper`` (this curriculum, nothing else) or an improved method of
+            :mod:`landing.methods`, whose settings are ``finetune``.
     """
 
     curriculum: CurriculumMode = CurriculumMode.SEQUENTIAL
@@ -59,6 +62,8 @@ class TrainConfig:
     success_needed: int = 96
     max_episodes_per_step: int = 50_000
     envs_per_seed: int = 1
+    method: Method = Method.PAPER
+    finetune: MethodConfig = field(default_factory=MethodConfig)
 
     def __post_init__(self) -> None:
         if not 0 <= self.eps_hold_episodes <= self.eps_end_episode:

@@ -147,6 +147,24 @@ class DoubleQAgent:
                        np.ascontiguousarray(rewards, dtype=float), next_states, cut, coin,
                        np.ascontiguousarray(mask, dtype=np.bool_), c.gamma, c.omega, c.alpha_min)
 
+    @classmethod
+    def ensemble(cls, agents: list[DoubleQAgent]) -> DoubleQAgent:
+        """One agent greedy on the mean of ``agents``' Q values (their tables averaged; the
+        visit counts summed). The members must share shape and curriculum scaling."""
+        if not agents:
+            raise ConfigError("an ensemble needs at least one agent")
+        first = agents[0]
+        for a in agents[1:]:
+            if a.q_a.shape != first.q_a.shape or not np.array_equal(a.q_scaling, first.q_scaling):
+                raise ConfigError(f"ensemble members differ in table shape ({a.q_a.shape} vs {first.q_a.shape}) "
+                                  f"or curriculum scaling; train them with one case and discretizer")
+        meta = {**first.meta, "ensemble_members": len(agents)}
+        out = cls(first.config, first.q_a.shape[:-1], first.q_a.shape[-1], first.q_scaling, meta)
+        out.q_a = np.mean([a.q_a for a in agents], axis=0)
+        out.q_b = np.mean([a.q_b for a in agents], axis=0)
+        out.visits = np.sum([a.visits for a in agents], axis=0)
+        return out
+
     def unvisited_pairs(self, up_to_step: int | None = None) -> int:
         v = self.visits if up_to_step is None else self.visits[: up_to_step + 1]
         return int((v == 0).sum())
@@ -219,6 +237,7 @@ def make_dq(config: DQConfig, *, case: landing.TrainingCase, discretizer: Any, *
 
 
 make_dq.load = DoubleQAgent.load  # type: ignore[attr-defined]
+make_dq.ensemble = DoubleQAgent.ensemble  # type: ignore[attr-defined]
 
 
 @landing.hookimpl

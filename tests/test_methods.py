@@ -1,0 +1,95 @@
+"""Training methods: the paper's stays exactly today's; fine-tuning, gating, ensembles, seed banks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from landing import run as runlib
+from landing.config import load_run_config
+from landing.errors import ConfigError
+from landing.methods import Method, SeedBank
+
+TINY = {"success_needed": 3, "success_window": 5, "max_episodes_per_step": 40, "eps_hold_episodes": 5,
+        "eps_end_episode": 20, "envs_per_seed": 2}
+# Recorded with main at 4f08110 (before methods existed): seeds 0-3 of the tiny budget above.
+PAPER_EPISODES_PER_STEP = [[12, 26, 17, 40, 12], [9, 11, 6, 40, 40], [11, 23, 35, 40, 11], [5, 12, 40, 40, 40]]
+
+
+def _cfg(registry, seeds=4, **train):
+    return load_run_config(registry, {}, {}, {"seeds": seeds, "validation_trials": 3,
+                                              "train": {**TINY, **train}, "eval": {"trials": 3, "batch": 3}})
+
+
+def test_paper_method_reproduces_todays_training(registry, tmp_path):
+    cfg = _cfg(registry, method="paper")
+    assert cfg.train.method is Method.PAPER
+    summary = runlib.run(registry, cfg, tmp_path)
+    assert [s["episodes_per_step"] for s in summary["train"]["seeds"]] == PAPER_EPISODES_PER_STEP
+    assert [s["validation_success"] for s in summary["train"]["seeds"]] == [0.0] * 4  # tiny budget: none lands
+    assert summary["selected_seed"] == 0 and summary["train"]["method"] == "paper"
+    assert not (tmp_path / "finetune.json").exists()
+
+
+def test_finetune_method_changes_the_tables_after_the_same_curriculum(registry, tmp_path):
+    paper = runlib.train(registry, _cfg(registry, seeds=2, method="paper"), tmp_path / "paper")
+    cfg = _cfg(registry, seeds=2, method="finetune",
+               finetune={"episodes": 3, "gate_trials": 2, "gate_rounds": 1, "gate_success": 1.0})
+    tuned = runlib.train(registry, cfg, tmp_path / "ft")
+    for p, t in zip(paper["seeds"], tuned["seeds"]):
+        assert p["episodes_per_step"] == t["episodes_per_step"]  # the curriculum is the paper's
+        # gate_success 1.0 cannot be met by a tiny agent: the budget (1 + gate_rounds rounds) is used up
+        assert t["finetune_rounds"] == 2 and len(t["gate"]) == 2 and t["gate_passed"] is False
+        assert t["finetune_episodes"] >= 2 * 3
+        a = np.load(tmp_path / "paper" / f"seed_{p['seed']}.npz")
+        b = np.load(tmp_path / "ft" / f"seed_{p['seed']}.npz")
+        assert b["visits"].sum() > a["visits"].sum()  # fine-tuning transitions updated the tables
+    record = json.loads((tmp_path / "ft" / "finetune.json").read_text())
+    assert record["method"] == "finetune" and record["config"]["episodes"] == 3
+    # a resumed run whose fine-tuning finished does not fine-tune twice
+    again = runlib.train(registry, cfg, tmp_path / "ft", resume=True)
+    assert [s["finetune_episodes"] for s in again["seeds"]] == [s["finetune_episodes"] for s in tuned["seeds"]]
+
+
+def test_bad_method_settings_are_one_line_errors(registry):
+    with pytest.raises(ConfigError, match="train.method = 'bogus' is invalid"):
+        _cfg(registry, method="bogus")
+    with pytest.raises(ConfigError, match="unknown key 'train.finetune.episode'"):
+        _cfg(registry, finetune={"episode": 3})
+    with pytest.raises(ConfigError, match="gate_success"):
+        _cfg(registry, finetune={"gate_success": 1.5})
+
+
+class _Fixed:
+    def __init__(self, action):
+        self.action = action
+
+    def greedy(self, states):
+        return np.full(len(states), self.action)
+
+
+def test_seed_bank_gives_each_block_of_environments_its_own_agent():
+    bank = SeedBank([_Fixed(0), _Fixed(2), _Fixed(1)], trials_each=4)
+    assert bank.greedy(np.zeros((12, 5), dtype=int)).tolist() == [0] * 4 + [2] * 4 + [1] * 4
+
+
+def test_dq_ensemble_is_greedy_on_the_mean_q(registry):
+    from landing.plugins.agent_dq import DQConfig, DoubleQAgent
+
+    rng = np.random.default_rng(0)
+    agents = []
+    for _ in range(3):
+        a = DoubleQAgent(DQConfig(), (2, 3, 3, 3, 7), 3, np.ones(1))
+        a.q_a, a.q_b = rng.normal(size=a.q_a.shape), rng.normal(size=a.q_a.shape)
+        a.visits[:] = 1
+        agents.append(a)
+    ens = DoubleQAgent.ensemble(agents)
+    states = np.stack([rng.integers(0, m, 50) for m in (2, 3, 3, 3, 7)], axis=1)
+    mean_q = np.mean([a.q_mean(states) for a in agents], axis=0)
+    assert (ens.greedy(states) == mean_q.argmax(axis=1)).all()
+    assert ens.visits.sum() == 3 * agents[0].visits.sum()
+    other = DoubleQAgent(DQConfig(), (2, 3, 3, 3, 5), 3, np.ones(1))
+    with pytest.raises(ConfigError, match="table shape"):
+        DoubleQAgent.ensemble([agents[0], other])
