@@ -162,8 +162,8 @@ def _common_run_options(f: Callable[..., Any]) -> Callable[..., Any]:
                      help="Environments per seed sharing its tables (default 1: the paper's algorithm)."),
         click.option("--curriculum", type=click.Choice(["sequential", "no-transfer", "simultaneous"]), default=None,
                      help="Curriculum mode (the paper's ablation)."),
-        click.option("--method", type=click.Choice(["paper", "finetune"]), default=None, expose_value=False,
-                     callback=lambda ctx, _p, v: ctx.meta.__setitem__("landing.method", v), help="Training method: the paper's, or curriculum + gated 2D fine-tuning (landing.methods)."),
+        click.option("--method", type=click.Choice(["paper", "ensemble", "finetune"]), default=None, expose_value=False,
+                     callback=lambda ctx, _p, v: ctx.meta.__setitem__("landing.method", v), help="paper: METHOD.md; ensemble: the validated seeds' mean Q; finetune: + 2D fine-tuning (landing.methods)."),
         click.option("--out", type=click.Path(file_okay=False), default=None, help="Run folder (default runs/<time>)."),
         click.option("--json", "as_json", is_flag=True, help="Print a JSON summary."),
     ]
@@ -174,7 +174,7 @@ def _common_run_options(f: Callable[..., Any]) -> Callable[..., Any]:
 
 def _run_config(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
                 case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
-                curriculum: str | None, eval_over: dict[str, Any] | None = None) -> Any:
+                curriculum: str | None, eval_over: dict[str, Any] | None = None, run_defaults: bool = False) -> Any:
     train = {}
     if envs is not None:
         train["envs_per_seed"] = envs
@@ -182,6 +182,11 @@ def _run_config(ctx: click.Context, sim: str | None, agent: str | None, controll
         train["curriculum"] = curriculum
     if ctx.meta.get("landing.method") is not None:  # --method, stored by its callback
         train["method"] = ctx.meta["landing.method"]
+    if run_defaults:  # landing run's own defaults: the improved method (landing.methods.RUN_DEFAULTS)
+        from .config import load_toml
+        from .methods import run_train_defaults
+
+        train = run_train_defaults((load_toml(config) if config else {}).get("train", {}), train)
     return _resolve(ctx, config, {"sim": sim, "agent": agent, "controller": controller, "platform": platform},
                     {"case": case_name, "seed": seed, "seeds": seeds, "train": train, "eval": eval_over or {}})
 
@@ -201,7 +206,8 @@ def _default_out(prefix: str) -> Path:
 def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
             case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
             curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None, trials: int | None) -> None:
-    """Train K seeds, keep the best on validation trials, evaluate it: the paper's pipeline."""
+    """Train K seeds, validate them, evaluate the run's agent (default method: ensemble of the
+    validated seeds, 16 environments per seed; --method paper: the paper's pipeline)."""
     from . import run as runlib
     from .progress import Progress
 
@@ -212,7 +218,7 @@ def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: 
         out_dir = Path(resume_dir)
     else:
         cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum,
-                          eval_over)
+                          eval_over, run_defaults=True)
         out_dir = Path(out) if out else _default_out("run")
     with Progress(enabled=not as_json) as prog:
         summary = runlib.run(reg, cfg, out_dir, resume=bool(resume_dir), on_progress=prog.training,

@@ -34,22 +34,31 @@ from .evaluation import AgentController, NOISE_LEVELS, run_trials, trial_seed
 from .reward import End, Reward
 from .types import PlatformGeometry, Setpoints
 
-__all__ = ["Method", "MethodConfig", "FineTuner", "SeedBank", "evaluate_seeds"]
+__all__ = ["Method", "MethodConfig", "FineTuner", "SeedBank", "evaluate_seeds", "ensemble_members", "final_agent"]
 
 
 class Method(enum.Enum):
-    """How agents are trained: ``paper`` (METHOD.md exactly) or ``finetune`` (curriculum, then
-    the validation-gated 2D fine-tuning phase)."""
+    """How a run trains and picks its agent.
+
+    ``paper``: METHOD.md exactly; the best seed on validation is the run's agent.
+    ``ensemble``: the same curriculum per seed; the run's agent is greedy on the mean of the Q
+    values of the seeds that pass validation (``member_min_validation``; the best always does).
+    ``finetune``: the curriculum, then the validation-gated 2D fine-tuning phase (measured
+    worse than ``paper``: bench/results/methods_ft320_s8.json; kept for the ablation).
+    """
 
     PAPER = "paper"
+    ENSEMBLE = "ensemble"
     FINETUNE = "finetune"
 
 
 @dataclass(frozen=True, kw_only=True)
 class MethodConfig:
-    """Settings of the methods beyond the paper's (``[train.finetune]``).
+    """Settings of the methods beyond the paper's (``[train.method_options]``).
 
     Attributes:
+        member_min_validation: ``ensemble``: seeds whose mean validation success is below this
+            are left out of the ensemble (the best seed is always in).
         episodes: 2D fine-tuning episodes per seed in one round (counted over its envs).
         epsilon: exploration rate of the fine-tuning episodes.
         gate_success: a seed whose mean 2D validation success is below this keeps fine-tuning.
@@ -57,6 +66,7 @@ class MethodConfig:
         gate_rounds: further fine-tuning rounds a seed may get from the gate (the budget).
     """
 
+    member_min_validation: float = 0.9
     episodes: int = 320
     epsilon: float = 0.05
     gate_success: float = 0.97
@@ -64,16 +74,19 @@ class MethodConfig:
     gate_rounds: int = 2
 
     def __post_init__(self) -> None:
+        if not 0.0 <= self.member_min_validation <= 1.0:
+            raise ConfigError(f"train.method_options: member_min_validation = {self.member_min_validation} must be "
+                              f"in [0, 1]")
         if not (isinstance(self.episodes, int) and self.episodes >= 1):
-            raise ConfigError(f"train.finetune: episodes = {self.episodes!r} must be an integer >= 1")
+            raise ConfigError(f"train.method_options: episodes = {self.episodes!r} must be an integer >= 1")
         if not 0.0 <= self.epsilon <= 1.0:
-            raise ConfigError(f"train.finetune: epsilon = {self.epsilon} must be in [0, 1]")
+            raise ConfigError(f"train.method_options: epsilon = {self.epsilon} must be in [0, 1]")
         if not 0.0 <= self.gate_success <= 1.0:
-            raise ConfigError(f"train.finetune: gate_success = {self.gate_success} must be in [0, 1]")
+            raise ConfigError(f"train.method_options: gate_success = {self.gate_success} must be in [0, 1]")
         if not (isinstance(self.gate_trials, int) and self.gate_trials >= 1):
-            raise ConfigError(f"train.finetune: gate_trials = {self.gate_trials!r} must be an integer >= 1")
+            raise ConfigError(f"train.method_options: gate_trials = {self.gate_trials!r} must be an integer >= 1")
         if not (isinstance(self.gate_rounds, int) and self.gate_rounds >= 0):
-            raise ConfigError(f"train.finetune: gate_rounds = {self.gate_rounds!r} must be an integer >= 0")
+            raise ConfigError(f"train.method_options: gate_rounds = {self.gate_rounds!r} must be an integer >= 0")
 
 
 class SeedBank:
@@ -283,16 +296,85 @@ def after_curriculum(registry: Any, cfg: Any, rd: Any, disc: Any, agents: list[A
     from .artifacts import read_json, write_json
 
     tc = cfg.train
-    if tc.method is Method.PAPER:
+    if tc.method is not Method.FINETUNE:
         return {}
     path = rd.path / "finetune.json"
     if path.exists():
         return {int(r["seed"]): {k: v for k, v in r.items() if k != "seed"}
                 for r in read_json(path, "fine-tuning record")["seeds"]}
     records = finetune_and_gate(hooks["make_vehicle"], hooks["make_simulator"], hooks["make_motion"], cfg.case, disc,
-                                agents, seeds, tc.envs_per_seed, tc.finetune, cfg.vehicle, hooks["vehicle_params"],
+                                agents, seeds, tc.envs_per_seed, tc.method_options, cfg.vehicle, hooks["vehicle_params"],
                                 hooks["validation_seed"])
     for s, a in zip(seeds, agents):
         a.save(rd.tables(s))
-    write_json(path, {"method": tc.method.value, "config": dataclasses.asdict(tc.finetune), "seeds": records})
+    write_json(path, {"method": tc.method.value, "config": dataclasses.asdict(tc.method_options), "seeds": records})
     return {r["seed"]: {k: v for k, v in r.items() if k != "seed"} for r in records}
+
+
+RUN_DEFAULTS = {"method": Method.ENSEMBLE.value, "envs_per_seed": 16}
+
+
+def run_train_defaults(file_train: dict[str, Any], cli_train: dict[str, Any]) -> dict[str, Any]:
+    """``landing run``'s [train] defaults: the ensemble method with 16 environments per seed,
+    where neither the CLI nor the run file chose; ``--method paper`` keeps the paper's one
+    environment per seed unless ``--envs`` says otherwise."""
+    out = dict(cli_train)
+    method = out.get("method", file_train.get("method", RUN_DEFAULTS["method"]))
+    out.setdefault("method", method)
+    if method != Method.PAPER.value and "envs_per_seed" not in out and "envs_per_seed" not in file_train:
+        out["envs_per_seed"] = RUN_DEFAULTS["envs_per_seed"]
+    return out
+
+
+def ensemble_members(validation: dict[str, Any], min_validation: float) -> list[int]:
+    """Seeds of the ensemble: validation mean >= ``min_validation``, and always the best one."""
+    means = {int(s): v["mean"] for s, v in validation["seeds"].items()}
+    keep = sorted(s for s, m in means.items() if m >= min_validation)
+    return keep or [int(validation["selected_seed"])]
+
+
+def final_agent(registry: Any, cfg: Any, out: Any, validation: dict[str, Any],
+                load_agent: Callable[..., tuple[Any, Any, Any, int]]) -> tuple[int | str, Any, Any, dict[str, Any]]:
+    """The run's agent: the selected seed (``paper``, ``finetune``) or the validated seeds'
+    ensemble, saved as ``seed_ensemble.npz`` beside the seeds' tables. Returns
+    (label, discretizer, agent, record)."""
+    from .artifacts import RunDir
+    from .errors import ConfigError as _CE
+
+    tc = cfg.train
+    if tc.method is not Method.ENSEMBLE:
+        seed = int(validation["selected_seed"])
+        _, disc, agent, _ = load_agent(registry, out, seed)
+        return seed, disc, agent, {}
+    members = ensemble_members(validation, tc.method_options.member_min_validation)
+    loaded = [load_agent(registry, out, s) for s in members]
+    name, _ = cfg.component("agent")
+    factory = registry.get("agent", name).factory
+    if not hasattr(factory, "ensemble"):
+        raise _CE(f"agent {name!r} cannot form an ensemble (its factory has no 'ensemble'); use --method paper")
+    agent = factory.ensemble([x[2] for x in loaded])
+    agent.meta["ensemble_of"] = members
+    agent.save(RunDir(out).tables("ensemble"))
+    return "ensemble", loaded[0][1], agent, {"ensemble_of": members}
+
+
+def seed_statistics(validation: dict[str, Any], evaluation: np.ndarray | None = None,
+                    scenarios: list[str] | None = None, levels: list[str] | None = None) -> dict[str, Any]:
+    """Min, mean and max over a run's seeds: of the validation success (per cell and the
+    seeds' means) and, when ``evaluation`` [seed, scenario, level] is given, of the
+    evaluation success per cell."""
+    seeds = validation["seeds"]
+    means = np.array([v["mean"] for v in seeds.values()])
+    out: dict[str, Any] = {"seeds": [int(s) for s in seeds], "validation_mean": _mmm(means), "validation": {}}
+    first = next(iter(seeds.values()))["success_rate"]
+    for scen, lv in first.items():
+        out["validation"][scen] = {level: _mmm(np.array([v["success_rate"][scen][level] for v in seeds.values()]))
+                                   for level in lv}
+    if evaluation is not None:
+        out["evaluation"] = {scen: {level: _mmm(evaluation[:, si, li]) for li, level in enumerate(levels or [])}
+                             for si, scen in enumerate(scenarios or [])}
+    return out
+
+
+def _mmm(x: np.ndarray) -> dict[str, float]:
+    return {"min": float(np.min(x)), "mean": float(np.mean(x)), "max": float(np.max(x))}

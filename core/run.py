@@ -193,8 +193,9 @@ def _method_hooks(registry: Any, cfg: RunConfig) -> dict[str, Any]:
             "vehicle_params": VEHICLE, "validation_seed": cfg.seed + VALIDATION_SEED_OFFSET}
 
 
-def load_agent(registry: Any, run_dir: Path, seed: int | None = None) -> tuple[RunConfig, Any, Any, int]:
-    """Load a run's config, discretizer and one seed's agent (default: the selected one)."""
+def load_agent(registry: Any, run_dir: Path, seed: int | str | None = None) -> tuple[RunConfig, Any, Any, int | str]:
+    """Load a run's config, discretizer and one seed's agent (default: the selected one, which
+    is "ensemble" for a run of the ensemble method)."""
     rd = RunDir(run_dir)
     cfg = load_run_config(registry, load_toml(rd.config), {}, {})
     if seed is None:
@@ -261,13 +262,12 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     t0 = time.perf_counter()
     tr = train(registry, cfg, out, resume=resume, on_progress=on_progress)
     val = validate(registry, cfg, out, on_batch=on_batch)
-    selected = val["selected_seed"]
-    _, disc, agent, _ = load_agent(registry, out, selected)
+    selected, disc, agent, final_rec = methods.final_agent(registry, cfg, out, val, load_agent)
     scenarios = [s.name for s in cfg.case.scenarios]
     ev = evaluate_agent(registry, cfg, disc, agent, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
                         on_batch=on_batch)
     rd = RunDir(out)
-    ev_out = {"seed": selected, "seeds": [cfg.seed + k for k in range(cfg.seeds)],
+    ev_out = {"seed": selected, **final_rec, "seeds": [cfg.seed + k for k in range(cfg.seeds)],
               "eval_seed": cfg.seed + EVAL_SEED_OFFSET, "simulator": cfg.component("sim")[0], "case": cfg.case.name,
               **ev, **provenance()}
     write_json(rd.evaluation, ev_out)
@@ -279,14 +279,28 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
                                    on_batch=on_batch)
         ev_out["controller"] = {"name": name, **ctrl}
         write_json(rd.evaluation, ev_out)
-    summary = {"train": tr, "selected_seed": selected, "eval": {"success_rate": ev["success_rate"],
-                                                                "trials": ev["trials"]},
+    summary = {"train": tr, "selected_seed": selected, **final_rec,
+               "eval": {"success_rate": ev["success_rate"], "trials": ev["trials"]},
+               "over_seeds": _over_seeds(registry, cfg, out, val, scenarios),
                "wall_s": time.perf_counter() - t0, "run_dir": str(out), **provenance()}
     if "controller" in ev_out:
         summary["controller"] = {"name": ev_out["controller"]["name"],
                                  "success_rate": ev_out["controller"]["success_rate"]}
     write_json(rd.summary, summary)
     return summary
+
+
+def _over_seeds(registry: Any, cfg: RunConfig, out: Path, val: dict[str, Any], scenarios: list[str]) -> dict[str, Any]:
+    """Every seed's success on the final evaluation's streams (``validation_trials`` landings
+    per cell and seed, all seeds in one batch), with the validation, as min / mean / max."""
+    seeds = [cfg.seed + k for k in range(cfg.seeds)]
+    loaded = [load_agent(registry, out, s) for s in seeds]
+    rates = methods.evaluate_seeds(simulator_factory(registry, cfg, cfg.case), motion_factory(registry, cfg.case),
+                                   cfg.case, loaded[0][1], [x[2] for x in loaded], scenarios, cfg.eval.levels,
+                                   cfg.vehicle, VEHICLE, cfg.validation_trials, cfg.seed + EVAL_SEED_OFFSET)
+    stats = methods.seed_statistics(val, rates, scenarios, cfg.eval.levels)
+    stats["evaluation_trials_per_seed"] = cfg.validation_trials
+    return stats
 
 
 def check_scenarios(case: TrainingCase, names: list[str] | None) -> list[str]:

@@ -50,7 +50,7 @@ class TrainConfig:
         max_episodes_per_step: hard cap per step (50,000).
         envs_per_seed: environments sharing one agent's tables (batch training).
         method: ``paper`` (this curriculum, nothing else) or an improved method of
-            :mod:`landing.methods`, whose settings are ``finetune``.
+            :mod:`landing.methods`, whose settings are ``method_options``.
     """
 
     curriculum: CurriculumMode = CurriculumMode.SEQUENTIAL
@@ -63,7 +63,7 @@ class TrainConfig:
     max_episodes_per_step: int = 50_000
     envs_per_seed: int = 1
     method: Method = Method.PAPER
-    finetune: MethodConfig = field(default_factory=MethodConfig)
+    method_options: MethodConfig = field(default_factory=MethodConfig)
 
     def __post_init__(self) -> None:
         if not 0 <= self.eps_hold_episodes <= self.eps_end_episode:

@@ -36,7 +36,7 @@ def test_paper_method_reproduces_todays_training(registry, tmp_path):
 def test_finetune_method_changes_the_tables_after_the_same_curriculum(registry, tmp_path):
     paper = runlib.train(registry, _cfg(registry, seeds=2, method="paper"), tmp_path / "paper")
     cfg = _cfg(registry, seeds=2, method="finetune",
-               finetune={"episodes": 3, "gate_trials": 2, "gate_rounds": 1, "gate_success": 1.0})
+               method_options={"episodes": 3, "gate_trials": 2, "gate_rounds": 1, "gate_success": 1.0})
     tuned = runlib.train(registry, cfg, tmp_path / "ft")
     for p, t in zip(paper["seeds"], tuned["seeds"]):
         assert p["episodes_per_step"] == t["episodes_per_step"]  # the curriculum is the paper's
@@ -56,10 +56,10 @@ def test_finetune_method_changes_the_tables_after_the_same_curriculum(registry, 
 def test_bad_method_settings_are_one_line_errors(registry):
     with pytest.raises(ConfigError, match="train.method = 'bogus' is invalid"):
         _cfg(registry, method="bogus")
-    with pytest.raises(ConfigError, match="unknown key 'train.finetune.episode'"):
-        _cfg(registry, finetune={"episode": 3})
+    with pytest.raises(ConfigError, match="unknown key 'train.method_options.episode'"):
+        _cfg(registry, method_options={"episode": 3})
     with pytest.raises(ConfigError, match="gate_success"):
-        _cfg(registry, finetune={"gate_success": 1.5})
+        _cfg(registry, method_options={"gate_success": 1.5})
 
 
 class _Fixed:
