@@ -61,11 +61,13 @@ class RunData:
     evaluation: dict[str, Any] | None
 
     @property
-    def selected_seed(self) -> int:
-        """The seed validation selected; before validation, the first trained seed."""
+    def selected_seed(self) -> int | str:
+        """The run's agent: the seed validation selected, or "ensemble" (the ensemble method);
+        before validation, the first trained seed."""
         for src in (self.summary, self.validation):
             if src and src.get("selected_seed") is not None:
-                return int(src["selected_seed"])
+                v = src["selected_seed"]
+                return v if isinstance(v, str) else int(v)
         return min(self.episodes) if self.episodes else self.config.seed
 
     @property
@@ -136,8 +138,7 @@ def success_table(runs: list[RunData]) -> list[dict[str, Any]]:
         if r.evaluation:
             for scen, levels in r.evaluation["success_rate"].items():
                 for level, rate in levels.items():
-                    samples.setdefault((g, "evaluation", level, scen), []).append((int(r.evaluation["seed"]),
-                                                                                    rate))
+                    samples.setdefault((g, "evaluation", level, scen), []).append((r.evaluation["seed"], rate))
         if r.validation:
             for seed, res in r.validation["seeds"].items():
                 for scen, levels in res["success_rate"].items():
@@ -242,6 +243,28 @@ def _md_success(numbers: dict[str, Any]) -> list[str]:
     return _md_table(["group", "source", "noise", "n"] + scen, rows)
 
 
+def _md_over_seeds(runs: list[dict[str, Any]]) -> list[str]:
+    """Every seed, not only the run's agent: min / mean / max success over the seeds [%]."""
+    lines: list[str] = []
+    for r in runs:
+        st = r.get("over_seeds")
+        if not st:
+            continue
+        n = st.get("evaluation_trials_per_seed")
+        lines += [f"## Every seed of {r['label']} (method {r['method']})", "",
+                  f"Success over the {len(st['seeds'])} seeds, min / mean / max in %: validation, and the final "
+                  f"evaluation's streams ({n} landings per cell and seed). Validation mean over cells: "
+                  + " / ".join(f"{100 * st['validation_mean'][k]:.1f}" for k in ("min", "mean", "max")) + ".", ""]
+        rows = []
+        for scen, levels in st["validation"].items():
+            for level, v in levels.items():
+                e = st.get("evaluation", {}).get(scen, {}).get(level)
+                rows.append([scen, level, " / ".join(f"{100 * v[k]:.0f}" for k in ("min", "mean", "max")),
+                             " / ".join(f"{100 * e[k]:.0f}" for k in ("min", "mean", "max")) if e else ""])
+        lines += _md_table(["scenario", "noise", "validation", "evaluation"], rows)
+    return lines
+
+
 def markdown(title: str, numbers: dict[str, Any], plots: dict[str, Plot], out: Path) -> str:
     """The report page: numbers as tables, plots embedded by path relative to the page."""
     def img(key: str, alt: str) -> list[str]:
@@ -250,9 +273,11 @@ def markdown(title: str, numbers: dict[str, Any], plots: dict[str, Plot], out: P
     prov, runs = numbers["provenance"], numbers["runs"]
     lines = [f"# {title}", "", f"Written by landing {prov['landing_version']} (git {prov['git'] or 'unknown'}) on "
              f"{prov['machine']}, Python {prov['python']}.", "", "## Runs", ""]
-    lines += _md_table(["run", "case", "curriculum", "simulator", "selected seed", "trained with"],
-                       [[r["label"], r["case"], r["curriculum"], r["simulator"], r["selected_seed"],
+    lines += _md_table(["run", "case", "method", "curriculum", "simulator", "agent (seed)", "trained with"],
+                       [[r["label"], r["case"], r.get("method", "paper"), r["curriculum"], r["simulator"],
+                         r["selected_seed"],
                          f"landing {r['provenance']['landing_version']} git {r['provenance']['git']}"] for r in runs])
+    lines += _md_over_seeds(runs)
     lines += ["## Training: episodes per curriculum step", "", "Red lines in the reward plots mark the end of a "
               "curriculum step; the blue curve is the mean over the end-of-step window.", ""]
     lines += _md_table(["run", "seed", "episodes per completed step", "total"],
@@ -297,6 +322,7 @@ def _run_numbers(r: RunData) -> dict[str, Any]:
     source = r.evaluation or r.summary or {}
     return {"label": r.label, "path": str(r.path), "case": r.group[0], "curriculum": r.group[1],
             "simulator": r.group[2], "selected_seed": r.selected_seed,
+            "method": r.config.train.method.value, "over_seeds": (r.summary or {}).get("over_seeds"),
             "episodes_per_step": {str(s): v for s, v in r.completed_steps.items()},
             "visits": {str(s): visit_stats(r, s) for s in sorted(r.episodes)},
             "provenance": {k: source.get(k) for k in ("landing_version", "git", "machine")}}

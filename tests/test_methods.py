@@ -49,8 +49,10 @@ def test_finetune_method_changes_the_tables_after_the_same_curriculum(registry, 
     record = json.loads((tmp_path / "ft" / "finetune.json").read_text())
     assert record["method"] == "finetune" and record["config"]["episodes"] == 3
     # a resumed run whose fine-tuning finished does not fine-tune twice
+    before = np.load(tmp_path / "ft" / "seed_0.npz")["visits"].sum()
     again = runlib.train(registry, cfg, tmp_path / "ft", resume=True)
     assert [s["finetune_episodes"] for s in again["seeds"]] == [s["finetune_episodes"] for s in tuned["seeds"]]
+    assert np.load(tmp_path / "ft" / "seed_0.npz")["visits"].sum() == before
 
 
 def test_bad_method_settings_are_one_line_errors(registry):
@@ -93,3 +95,39 @@ def test_dq_ensemble_is_greedy_on_the_mean_q(registry):
     other = DoubleQAgent(DQConfig(), (2, 3, 3, 3, 5), 3, np.ones(1))
     with pytest.raises(ConfigError, match="table shape"):
         DoubleQAgent.ensemble([agents[0], other])
+
+
+def test_ensemble_method_evaluates_the_validated_seeds_mean_q(registry, tmp_path):
+    cfg = _cfg(registry, seeds=2, method="ensemble", method_options={"member_min_validation": 0.0})
+    summary = runlib.run(registry, cfg, tmp_path)
+    assert summary["selected_seed"] == "ensemble" and summary["ensemble_of"] == [0, 1]
+    _, _, agent, label = runlib.load_agent(registry, tmp_path)  # what `landing eval RUN_DIR` flies
+    assert label == "ensemble"
+    members = [np.load(tmp_path / f"seed_{s}.npz") for s in (0, 1)]
+    assert np.allclose(agent.q_a, (members[0]["q_a"] + members[1]["q_a"]) / 2)
+    ev = json.loads((tmp_path / "evaluation.json").read_text())
+    assert ev["seed"] == "ensemble" and ev["ensemble_of"] == [0, 1]
+    # every-seed statistics: min <= mean <= max of the seeds' validation rates, per cell
+    val = json.loads((tmp_path / "validation.json").read_text())["seeds"]
+    st = summary["over_seeds"]
+    cell = st["validation"]["rpm1.6"]["noisy"]
+    rates = [v["success_rate"]["rpm1.6"]["noisy"] for v in val.values()]
+    assert (cell["min"], cell["max"]) == (min(rates), max(rates)) and cell["min"] <= cell["mean"] <= cell["max"]
+    assert set(st["evaluation"]) == set(ev["success_rate"]) and st["evaluation_trials_per_seed"] == 3
+
+
+def test_ensemble_members_keep_the_best_seed_when_none_passes():
+    from landing.methods import ensemble_members
+
+    val = {"selected_seed": 7, "seeds": {"5": {"mean": 0.5}, "6": {"mean": 0.95}, "7": {"mean": 0.97}}}
+    assert ensemble_members(val, 0.9) == [6, 7]
+    assert ensemble_members(val, 0.99) == [7]
+
+
+def test_landing_run_defaults_to_the_ensemble_method_with_batched_training():
+    from landing.methods import run_train_defaults
+
+    assert run_train_defaults({}, {}) == {"method": "ensemble", "envs_per_seed": 16}
+    assert run_train_defaults({}, {"method": "paper"}) == {"method": "paper"}  # the paper's one env per seed
+    assert run_train_defaults({"method": "paper"}, {}) == {"method": "paper"}
+    assert run_train_defaults({"envs_per_seed": 4}, {}) == {"method": "ensemble"}  # the file's envs stay
