@@ -13,6 +13,7 @@ per cell from the final evaluation's streams. Writes bench/results/ensembles_<ta
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -50,9 +51,11 @@ def main() -> None:
             seeds.append(f"{t}:{s}")
     case = cfg.case
     sim, motion = runlib.simulator_factory(reg, cfg, case), runlib.motion_factory(reg, case)
+    scen = runlib.scenarios_of(reg, cfg, SCENARIOS)
+    ev, body = dataclasses.replace(cfg.eval, noise="both"), runlib.true_body_resolver(reg, cfg)
     t0 = time.perf_counter()
-    val = methods.evaluate_seeds(sim, motion, case, disc, agents, SCENARIOS, LEVELS, cfg.vehicle, runlib.VEHICLE,
-                                 args.val_trials, cfg.seed + runlib.VALIDATION_SEED_OFFSET)
+    val = methods.evaluate_seeds(sim, motion, case, disc, agents, scen, ev, cfg.body, args.val_trials,
+                                 cfg.seed + runlib.VALIDATION_SEED_OFFSET, body)
     vmean = val.mean(axis=(1, 2))
     dq = reg.get("agent", "dq").factory
     blocks = [list(range(b, min(b + args.members, len(agents)))) for b in range(0, len(agents), args.members)]
@@ -61,8 +64,8 @@ def main() -> None:
         keep = [i for i in blk if args.gate is None or vmean[i] >= args.gate] or [max(blk, key=lambda i: vmean[i])]
         members.append(keep)
     ens = [dq.ensemble([agents[i] for i in keep]) for keep in members]
-    rates = methods.evaluate_seeds(sim, motion, case, disc, ens, SCENARIOS, LEVELS, cfg.vehicle, runlib.VEHICLE,
-                                   args.trials, cfg.seed + runlib.EVAL_SEED_OFFSET)
+    rates = methods.evaluate_seeds(sim, motion, case, disc, ens, scen, ev, cfg.body, args.trials,
+                                   cfg.seed + runlib.EVAL_SEED_OFFSET, body)
     wall = time.perf_counter() - t0
     res = {"tag": args.tag, "tags": args.tags, "members": args.members, "gate": args.gate, "val_trials": args.val_trials,
            "trials": args.trials, "scenarios": SCENARIOS, "validation_mean": dict(zip(seeds, vmean.round(4).tolist())),

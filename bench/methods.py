@@ -27,58 +27,23 @@ import numpy as np
 
 from landing import run as runlib
 from landing.config import load_run_config, load_toml
-from landing.evaluation import AgentController
+from landing import methods
 from landing.registry import build_registry
 
 SCENARIOS = ["static", "rpm0.4", "rpm0.8", "rpm1.2", "rpm1.6", "eight"]
 PAPER_SELECTED = {"noiseless": [99, 99, 98, 99, 93, 93], "noisy": [97, 95, 98, 93, 85, 85]}
 
 
-class SeedBank:
-    """Greedy actions of K agents for K * T environments (env i flies agent i // T), or of the
-    ensemble (one table: the mean of the agents' Q means) when ``ensemble``."""
-
-    def __init__(self, agents: list[Any], trials_each: int, ensemble: bool = False) -> None:
-        q = np.stack([0.5 * (a.q_a + a.q_b) for a in agents])
-        self.q = q.mean(axis=0, keepdims=True) if ensemble else q
-        self.t = trials_each
-
-    def greedy(self, states: np.ndarray) -> np.ndarray:
-        idx = np.arange(len(states)) // self.t if self.q.shape[0] > 1 else np.zeros(len(states), dtype=int)
-        return np.argmax(self.q[(idx, *np.asarray(states).T)], axis=1)
-
-
-def per_agent_rates(reg: Any, cfg: Any, disc: Any, agents: list[Any], trials: int, seed: int,
-                    ensemble: bool) -> np.ndarray:
-    from landing import evaluation as evlib
-
-    k = 1 if ensemble else len(agents)
-    bank = SeedBank(agents, trials, ensemble)
-    case = cfg.case
-    rates = np.zeros((k, len(SCENARIOS), 2))
-    extra = {"touchdown_error_m": np.zeros((k, len(SCENARIOS), 2)), "touchdown_rel_speed_m_s": np.zeros((k, len(SCENARIOS), 2))}
-    from landing.types import PlatformGeometry
-
-    platform = PlatformGeometry(size_xy_m=case.platform_size_m)
-    for si, name in enumerate(SCENARIOS):
-        scen = case.scenario(name)
-        for li, level in enumerate(("noiseless", "noisy")):
-            obs = dataclasses.replace(cfg.vehicle.observer, **evlib.NOISE_LEVELS[level])
-            vconfig = dataclasses.replace(cfg.vehicle, observer=obs)
-            o = evlib.run_trials(lambda n: AgentController(bank, disc, case, n), runlib.simulator_factory(reg, cfg, case),
-                                 lambda m: runlib.motion_factory(reg, case)(scen, m), case, runlib.VEHICLE, platform,
-                                 vconfig, k * trials, evlib.trial_seed(seed, name, level, 0))
-            rates[:, si, li] = o["success"].reshape(k, trials).mean(axis=1)
-            for key in extra:
-                x = o[key].reshape(k, trials)
-                extra[key][:, si, li] = np.nanmean(np.where(np.isfinite(x), x, np.nan), axis=1)
-    return rates, extra
+def per_agent_rates(reg: Any, cfg: Any, disc: Any, agents: list[Any], trials: int, seed: int) -> np.ndarray:
+    """Success [agent, scenario, level] on the paper's six scenarios, noiseless and noisy."""
+    return methods.evaluate_seeds(runlib.simulator_factory(reg, cfg, cfg.case), runlib.motion_factory(reg, cfg.case),
+                                  cfg.case, disc, agents, runlib.scenarios_of(reg, cfg, SCENARIOS),
+                                  dataclasses.replace(cfg.eval, noise="both"), cfg.body, trials, seed,
+                                  runlib.true_body_resolver(reg, cfg))
 
 
 def finetune(reg: Any, cfg: Any, disc: Any, agents: list, seeds: list[int], envs: int, spec: str):
-    from landing.env import SimulatedVehicle
     from landing.methods import MethodConfig, finetune_and_gate
-    from landing.types import PlatformGeometry
 
     kw = {}
     for item in filter(None, spec.split(",")):
@@ -86,18 +51,11 @@ def finetune(reg: Any, cfg: Any, disc: Any, agents: list, seeds: list[int], envs
         kw[k] = float(v) if "." in v else int(v)
     mc = MethodConfig(**kw)
     case = cfg.case
-    plat_name, plat_cfg = cfg.component("platform")
-
-    def make_vehicle(n):
-        sim = runlib.simulator_factory(reg, cfg, case)(n)
-        motion = reg.build("platform_motion", plat_name, plat_cfg, n_envs=n, case=case)
-        return SimulatedVehicle(sim, motion, vehicle=runlib.VEHICLE, platform=PlatformGeometry(size_xy_m=case.platform_size_m),
-                                agent_rate_hz=case.f_ag_hz, config=cfg.vehicle, seed=cfg.seed * 1000 + 77)
-
+    hooks = runlib._method_hooks(reg, cfg)
     t = time.perf_counter()
-    rec = finetune_and_gate(make_vehicle, runlib.simulator_factory(reg, cfg, case), runlib.motion_factory(reg, case),
-                            case, disc, agents, seeds, envs, mc, cfg.vehicle, runlib.VEHICLE,
-                            cfg.seed + runlib.VALIDATION_SEED_OFFSET)
+    rec = finetune_and_gate(hooks["make_vehicle"], hooks["make_simulator"], hooks["make_motion"], case, disc, agents,
+                            seeds, envs, mc, cfg.eval, hooks["vehicle_params"], hooks["validation_seed"],
+                            runlib.scenarios_of(reg, cfg, SCENARIOS), hooks["true_body"])
     return {"config": dataclasses.asdict(mc), "seeds": rec}, time.perf_counter() - t
 
 
@@ -152,18 +110,15 @@ def main() -> None:
         print(f"finetune {ft_wall:.0f} s", ft)
     eval_seed = cfg.seed + runlib.EVAL_SEED_OFFSET
     t1 = time.perf_counter()
-    rates, extra = per_agent_rates(reg, cfg, disc, agents, args.trials, eval_seed, ensemble=False)
-    ens, ens_extra = per_agent_rates(reg, cfg, disc, agents, args.trials, eval_seed, ensemble=True)
+    rates = per_agent_rates(reg, cfg, disc, agents, args.trials, eval_seed)
+    ens = per_agent_rates(reg, cfg, disc, [reg.get("agent", "dq").factory.ensemble(agents)], args.trials, eval_seed)
     eval_wall = time.perf_counter() - t1
     res = {"tag": args.tag, "method": args.method, "config": data, "seeds": seeds, "envs_per_seed": args.envs,
            "trials": args.trials, "eval_seed": eval_seed, "scenarios": SCENARIOS,
            "per_seed": {str(s): {"noiseless": (100 * rates[i, :, 0]).round(2).tolist(),
                                  "noisy": (100 * rates[i, :, 1]).round(2).tolist()} for i, s in enumerate(seeds)},
            "summary": summarize(rates),
-           "ensemble": {"noiseless": (100 * ens[0, :, 0]).round(2).tolist(), "noisy": (100 * ens[0, :, 1]).round(2).tolist(),
-                        "touchdown_error_m": ens_extra["touchdown_error_m"][0].round(3).tolist(),
-                        "touchdown_rel_speed_m_s": ens_extra["touchdown_rel_speed_m_s"][0].round(3).tolist()},
-           "touchdown_error_m_mean": np.nanmean(extra["touchdown_error_m"], axis=0).round(3).tolist(),
+           "ensemble": {"noiseless": (100 * ens[0, :, 0]).round(2).tolist(), "noisy": (100 * ens[0, :, 1]).round(2).tolist()},
            "train": tr, "train_wall_s": train_wall, "from": args.from_tag, "finetune": ft,
            "finetune_wall_s": ft_wall if ft is not None else None, "eval_wall_s": eval_wall, **runlib.provenance()}
     dest = Path(__file__).parent / "results" / f"methods_{args.tag}.json"

@@ -105,23 +105,29 @@ class SeedBank:
         return out
 
 
-def evaluate_seeds(make_simulator: Callable[[int], Any], make_motion: Callable[[Any, int], Any], case: TrainingCase,
-                   disc: Any, agents: list[Any], scenarios: list[str], levels: list[str], vehicle_config: Any,
-                   vehicle_params: Any, trials: int, seed: int) -> np.ndarray:
+def evaluate_seeds(make_simulator: Callable[..., Any], make_motion: Callable[[Any, int], Any], case: TrainingCase,
+                   disc: Any, agents: list[Any], scenarios: list[Any], eval_config: Any, vehicle_params: Any,
+                   trials: int, seed: int, true_body: Callable[[Any], Any] | None = None,
+                   levels: list[str] | None = None) -> np.ndarray:
     """Success rate [agent, scenario, level] of every agent, ``trials`` landings each, all
-    agents in one simulator batch per cell (each agent on its own draws of the protocol)."""
+    agents in one simulator batch per cell (each agent on its own draws of the protocol).
+    ``scenarios`` are :class:`~landing.case.Scenario` objects; the conditions are applied
+    as :func:`landing.evaluation.evaluate` applies them."""
+    from .scenarios import apply_vehicle_tables
+
     k = len(agents)
     bank = SeedBank(agents, trials)
     platform = PlatformGeometry(size_xy_m=case.platform_size_m)
+    levels = levels or eval_config.levels
     rates = np.zeros((k, len(scenarios), len(levels)))
-    for si, name in enumerate(scenarios):
-        scen = case.scenario(name)
+    for si, scen in enumerate(scenarios):
+        base = apply_vehicle_tables(eval_config.vehicle, scen.vehicle, f"scenario '{scen.name}'")
+        body = true_body(base) if true_body is not None else vehicle_params
         for li, level in enumerate(levels):
-            obs = dataclasses.replace(vehicle_config.observer, **NOISE_LEVELS[level])
-            vconfig = dataclasses.replace(vehicle_config, observer=obs)
-            o = run_trials(lambda n: AgentController(bank, disc, case, n), make_simulator,
+            vconfig = dataclasses.replace(base, observer=dataclasses.replace(base.observer, **NOISE_LEVELS[level]))
+            o = run_trials(lambda n: AgentController(bank, disc, case, n), lambda m: make_simulator(m, body),
                            lambda m: make_motion(scen, m), case, vehicle_params, platform, vconfig, k * trials,
-                           trial_seed(seed, name, level, 0))
+                           trial_seed(seed, scen.name, level, 0), true_vehicle=body)
             rates[:, si, li] = o["success"].reshape(k, trials).mean(axis=1)
     return rates
 
@@ -257,21 +263,21 @@ class FineTuner:
         return ended
 
 
-def finetune_and_gate(make_vehicle: Callable[[int], SimulatedVehicle], make_simulator: Callable[[int], Any],
+def finetune_and_gate(make_vehicle: Callable[[int], SimulatedVehicle], make_simulator: Callable[..., Any],
                       make_motion: Callable[[Any, int], Any], case: TrainingCase, disc: Any, agents: list[Any],
-                      seeds: list[int], envs_per_seed: int, config: MethodConfig, vehicle_config: Any,
-                      vehicle_params: Any, validation_seed: int) -> list[dict[str, Any]]:
+                      seeds: list[int], envs_per_seed: int, config: MethodConfig, eval_config: Any,
+                      vehicle_params: Any, validation_seed: int, scenarios: list[Any],
+                      true_body: Callable[[Any], Any] | None = None) -> list[dict[str, Any]]:
     """The fine-tuning phase, then the validation gate with its budget; per-seed records."""
     vehicle = make_vehicle(len(agents) * envs_per_seed)
     rngs = [np.random.default_rng([s, 5]) for s in seeds]
     tuner = FineTuner(case, vehicle, agents, disc, envs_per_seed, rngs, config.epsilon)
-    scenarios = [s.name for s in case.scenarios]
     records = [{"seed": s, "finetune_rounds": 1, "gate": []} for s in seeds]
     todo = np.ones(len(agents), dtype=bool)
     for round_ in range(config.gate_rounds + 1):
         tuner.run(np.where(todo, config.episodes, 0))
-        rates = evaluate_seeds(make_simulator, make_motion, case, disc, agents, scenarios, ["noiseless"],
-                               vehicle_config, vehicle_params, config.gate_trials, validation_seed + round_)
+        rates = evaluate_seeds(make_simulator, make_motion, case, disc, agents, scenarios, eval_config,
+                               vehicle_params, config.gate_trials, validation_seed + round_, true_body, ["noiseless"])
         means = rates.mean(axis=(1, 2))
         for k in np.flatnonzero(todo):
             records[k]["gate"].append(float(means[k]))
@@ -303,8 +309,8 @@ def after_curriculum(registry: Any, cfg: Any, rd: Any, disc: Any, agents: list[A
         return {int(r["seed"]): {k: v for k, v in r.items() if k != "seed"}
                 for r in read_json(path, "fine-tuning record")["seeds"]}
     records = finetune_and_gate(hooks["make_vehicle"], hooks["make_simulator"], hooks["make_motion"], cfg.case, disc,
-                                agents, seeds, tc.envs_per_seed, tc.method_options, cfg.vehicle, hooks["vehicle_params"],
-                                hooks["validation_seed"])
+                                agents, seeds, tc.envs_per_seed, tc.method_options, cfg.eval, hooks["vehicle_params"],
+                                hooks["validation_seed"], hooks["scenarios"], hooks["true_body"])
     for s, a in zip(seeds, agents):
         a.save(rd.tables(s))
     write_json(path, {"method": tc.method.value, "config": dataclasses.asdict(tc.method_options), "seeds": records})

@@ -22,6 +22,8 @@ KIND_LABELS = {
     "agent": "agent",
     "controller": "controller",
     "vehicle_io": "vehicle I/O",
+    "vehicle": "vehicle",
+    "flight_controller": "flight controller",
 }
 
 

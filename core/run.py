@@ -25,12 +25,14 @@ from .env import SimulatedVehicle
 from .errors import ArtifactError
 from .evaluation import AgentController, EvalConfig, evaluate
 from .training import EPISODE_FIELDS, SeedProgress, Trainer
-from .types import PlatformGeometry, VehicleParams
+from .body import resolve_body
+from .scenarios import motion_config, resolve_scenario
+from .types import HUMMINGBIRD, PlatformGeometry, VehicleParams
 
 __all__ = ["train", "validate", "evaluate_agent", "evaluate_controller", "run", "load_agent", "provenance",
            "simulator_factory", "motion_factory"]
 
-VEHICLE = VehicleParams()
+VEHICLE = HUMMINGBIRD  # the default body (a run's own is RunConfig.body / true_body)
 VALIDATION_SEED_OFFSET = 10_007  # validation trials use seed streams disjoint from the evaluation's
 EVAL_SEED_OFFSET = 20_011
 
@@ -51,26 +53,43 @@ def provenance() -> dict[str, Any]:
 
 
 def simulator_factory(registry: Any, cfg: RunConfig, case: TrainingCase,
-                      sim: tuple[str, Any] | None = None) -> Callable[[int], Any]:
+                      sim: tuple[str, Any] | None = None) -> Callable[..., Any]:
+    """``make(n, body=None)``: n environments of the physics' body (default the run's true body)."""
     name, sim_cfg = sim or cfg.component("sim")
     comp = registry.get("simulator", name)
     geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
 
-    def make(n: int) -> Any:
-        return comp.build(sim_cfg, n_envs=n, vehicle=VEHICLE, platform=geometry, timestep_s=cfg.vehicle.timestep_s,
-                          gravity_m_s2=cfg.vehicle.gravity_m_s2, seed=cfg.seed)
+    def make(n: int, body: VehicleParams | None = None) -> Any:
+        return comp.build(sim_cfg, n_envs=n, vehicle=body or cfg.true_body, platform=geometry,
+                          timestep_s=cfg.vehicle.timestep_s, gravity_m_s2=cfg.vehicle.gravity_m_s2, seed=cfg.seed)
 
     return make
 
 
 def motion_factory(registry: Any, case: TrainingCase) -> Callable[[Scenario, int], Any]:
     def make(scen: Scenario, n: int) -> Any:
-        comp = registry.get("platform_motion", scen.motion)
-        fields = {f.name for f in dataclasses.fields(comp.config_type)}
-        kw = {k: v for k, v in (("speed_m_s", scen.speed_m_s), ("radius_m", scen.radius_m)) if k in fields}
-        return comp.build(comp.config_type(**kw), n_envs=n, case=case)
+        config = motion_config(registry, scen.motion, scen.motion_config, f"scenario '{scen.name}'")
+        return registry.build("platform_motion", scen.motion, config, n_envs=n, case=case)
 
     return make
+
+
+def true_body_resolver(registry: Any, cfg: RunConfig) -> Callable[[Any], VehicleParams]:
+    """Maps a (scenario's) vehicle config to the body the physics flies."""
+    def resolve(vconfig: Any) -> VehicleParams:
+        if vconfig.true_body is None:
+            return cfg.body
+        return resolve_body(registry, vconfig.true_body, cfg.body, "vehicle.true_body")
+
+    return resolve
+
+
+def scenarios_of(registry: Any, cfg: RunConfig, names: list[str] | list[Scenario] | None) -> list[Scenario]:
+    """Scenario objects from names (the run's ``[[eval.scenarios]]``, the case's, or motions)."""
+    if names is None:
+        return cfg.eval_scenarios
+    defined = {s.name: s for s in cfg.scenarios or ()}
+    return [n if isinstance(n, Scenario) else resolve_scenario(registry, cfg.case, n, defined) for n in names]
 
 
 def _agent_meta(cfg: RunConfig, disc: Any) -> dict[str, Any]:
@@ -100,9 +119,13 @@ class _Interrupt:
 
 def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
           on_progress: Callable[[list[SeedProgress], float], None] | None = None,
-          checkpoint_every_s: float = 0.5) -> dict[str, Any]:
-    """Train ``cfg.seeds`` agents side by side; write tables, episode log and checkpoints to ``out``."""
+          checkpoint_every_s: float = 0.5, on_phase: Callable[..., None] | None = None) -> dict[str, Any]:
+    """Train ``cfg.seeds`` agents side by side; write tables, episode log and checkpoints to ``out``.
+
+    Resuming a training whose seeds have all finished writes nothing and returns its summary."""
     rd = RunDir(out, create=True)
+    if on_phase is not None:
+        on_phase("training", steps=1 if cfg.train.curriculum.value == "simultaneous" else cfg.case.n_steps)
     case = cfg.case
     seeds = [cfg.seed + k for k in range(cfg.seeds)]
     disc_name, disc_cfg = cfg.component("discretizer")
@@ -112,14 +135,19 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     progress: list[SeedProgress] | None = None
     if resume:
         state = read_json(rd.progress, "checkpoint")
+        if not isinstance(state, dict):
+            raise ArtifactError(f"{rd.progress}: the checkpoint is damaged (not a JSON object); start a new run")
         if state.get("format_version") != RUN_FORMAT_VERSION:
             raise ArtifactError(f"{rd.progress}: format version {state.get('format_version')!r}, expected "
                                 f"{RUN_FORMAT_VERSION}; start a new run")
         if state.get("seeds") != seeds:
             raise ArtifactError(f"{rd.progress}: checkpoint has seeds {state.get('seeds')}, config asks {seeds}")
-        progress = [SeedProgress.from_json(p) for p in state["progress"]]
+        progress = _checkpoint_progress(rd, state)
         agents = [agent_comp.factory.load(rd.tables(s), expect={"case": case.name}) for s in seeds]
-        log = EpisodeLog(rd.episodes, EPISODE_FIELDS, keep_rows=state["episodes_logged"])
+        if all(p.finished for p in progress):  # finished work is never rewritten
+            extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
+            return _train_summary(float(state.get("wall_s", 0.0)), progress, agents, cfg, extra)
+        log = EpisodeLog(rd.episodes, EPISODE_FIELDS, keep_rows=_logged_rows(rd, state))
         wall_before = float(state.get("wall_s", 0.0))
     else:
         atomic_write_text(rd.config, dump_toml(cfg.to_toml_dict()))
@@ -133,9 +161,10 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     plat_name, plat_cfg = cfg.component("platform")
     sim = simulator_factory(registry, cfg, case)(n)
     motion = registry.build("platform_motion", plat_name, plat_cfg, n_envs=n, case=case)
-    vehicle = SimulatedVehicle(sim, motion, vehicle=VEHICLE, platform=PlatformGeometry(size_xy_m=case.platform_size_m),
+    vehicle = SimulatedVehicle(sim, motion, vehicle=cfg.body, platform=PlatformGeometry(size_xy_m=case.platform_size_m),
                                agent_rate_hz=case.f_ag_hz, config=cfg.vehicle,
-                               seed=cfg.seed * 1000 + len(progress[0].episodes_per_step if progress else []))
+                               seed=cfg.seed * 1000 + len(progress[0].episodes_per_step if progress else []),
+                               true_vehicle=cfg.true_body)
     t0 = time.perf_counter()
     last_ckpt = [t0]
 
@@ -169,13 +198,17 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     log.close()
     sim.close()
     extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
-    wall = wall_before + time.perf_counter() - t0
-    summary = {"wall_s": wall, "sim_time_s": sum(p.sim_time_s for p in trainer.progress),
-               "method": cfg.train.method.value, "seeds": [
-        {"seed": p.seed, "episodes": p.total_episodes, "episodes_per_step": p.episodes_per_step,
-         "sim_time_per_step_s": p.sim_time_per_step_s, "wall_per_step_s": p.wall_per_step_s, "capped": p.capped,
-         "unvisited_pairs": a.unvisited_pairs(), **extra.get(p.seed, {})} for p, a in zip(trainer.progress, agents)]}
-    return summary
+    return _train_summary(wall_before + time.perf_counter() - t0, trainer.progress, agents, cfg, extra)
+
+
+def _train_summary(wall: float, progress: list[SeedProgress], agents: list[Any], cfg: RunConfig,
+                   extra: dict[int, dict[str, Any]] | None = None) -> dict[str, Any]:
+    extra = extra or {}
+    return {"wall_s": wall, "sim_time_s": sum(p.sim_time_s for p in progress), "method": cfg.train.method.value,
+            "seeds": [{"seed": p.seed, "episodes": p.total_episodes, "episodes_per_step": p.episodes_per_step,
+                       "sim_time_per_step_s": p.sim_time_per_step_s, "wall_per_step_s": p.wall_per_step_s,
+                       "capped": p.capped, "unvisited_pairs": a.unvisited_pairs(), **extra.get(p.seed, {})}
+                      for p, a in zip(progress, agents)]}
 
 
 def _method_hooks(registry: Any, cfg: RunConfig) -> dict[str, Any]:
@@ -186,15 +219,33 @@ def _method_hooks(registry: Any, cfg: RunConfig) -> dict[str, Any]:
 
     def make_vehicle(n: int) -> SimulatedVehicle:
         motion = registry.build("platform_motion", plat_name, plat_cfg, n_envs=n, case=case)
-        return SimulatedVehicle(make_sim(n), motion, vehicle=VEHICLE, platform=PlatformGeometry(
-            size_xy_m=case.platform_size_m), agent_rate_hz=case.f_ag_hz, config=cfg.vehicle, seed=cfg.seed * 1000 + 77)
+        return SimulatedVehicle(make_sim(n), motion, vehicle=cfg.body, platform=PlatformGeometry(
+            size_xy_m=case.platform_size_m), agent_rate_hz=case.f_ag_hz, config=cfg.vehicle, seed=cfg.seed * 1000 + 77,
+            true_vehicle=cfg.true_body)
 
     return {"make_vehicle": make_vehicle, "make_simulator": make_sim, "make_motion": motion_factory(registry, case),
-            "vehicle_params": VEHICLE, "validation_seed": cfg.seed + VALIDATION_SEED_OFFSET}
+            "vehicle_params": cfg.body, "true_body": true_body_resolver(registry, cfg),
+            "validation_seed": cfg.seed + VALIDATION_SEED_OFFSET, "scenarios": cfg.eval_scenarios}
+
+
+def _logged_rows(rd: RunDir, state: dict[str, Any]) -> int:
+    rows = state.get("episodes_logged")
+    if isinstance(rows, bool) or not isinstance(rows, int) or rows < 0:
+        raise ArtifactError(f"{rd.progress}: episodes_logged = {rows!r} must be an integer >= 0; "
+                            f"the checkpoint is damaged, start a new run")
+    return rows
+
+
+def _checkpoint_progress(rd: RunDir, state: Any) -> list[SeedProgress]:
+    try:
+        return [SeedProgress.from_json(p) for p in state["progress"]]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ArtifactError(f"{rd.progress}: the checkpoint is damaged ({type(exc).__name__}: {exc}); "
+                            f"start a new run") from None
 
 
 def load_agent(registry: Any, run_dir: Path, seed: int | str | None = None) -> tuple[RunConfig, Any, Any, int | str]:
-    """Load a run's config, discretizer and one seed's agent (default: the selected one, which
+    """Load a run's config, discretizer and one seed's agent (default: the run's agent, which
     is "ensemble" for a run of the ensemble method)."""
     rd = RunDir(run_dir)
     cfg = load_run_config(registry, load_toml(rd.config), {}, {})
@@ -215,21 +266,36 @@ def load_agent(registry: Any, run_dir: Path, seed: int | str | None = None) -> t
     return cfg, disc, agent, seed
 
 
-def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenarios: list[str], ev: EvalConfig,
-                   seed: int, sim: tuple[str, Any] | None = None,
+def conditions_json(cfg: RunConfig) -> dict[str, Any]:
+    """What an evaluation flew besides its scenarios: the bodies and the vehicle tables."""
+    from .body import body_table
+    from .config import to_dict
+
+    vehicle = {k: v for k, v in to_dict(cfg.vehicle).items() if k not in ("body", "true_body")}
+    return {"body": body_table(cfg.body), "true_body": body_table(cfg.true_body), "vehicle": vehicle}
+
+
+def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenarios: list[str] | list[Scenario] | None,
+                   ev: EvalConfig, seed: int, sim: tuple[str, Any] | None = None,
                    on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
-    return evaluate(lambda n: AgentController(agent, disc, case, n), simulator_factory(registry, cfg, case, sim),
-                    motion_factory(registry, case), case, scenarios, ev, seed, VEHICLE, on_batch)
+    res = evaluate(lambda n: AgentController(agent, disc, case, n), simulator_factory(registry, cfg, case, sim),
+                   motion_factory(registry, case), case, scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body,
+                   on_batch, true_body_resolver(registry, cfg))
+    return {**res, "conditions": conditions_json(cfg)}
 
 
-def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg: Any, scenarios: list[str],
-                        ev: EvalConfig, seed: int, sim: tuple[str, Any] | None = None,
+def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg: Any,
+                        scenarios: list[str] | list[Scenario] | None, ev: EvalConfig, seed: int,
+                        sim: tuple[str, Any] | None = None,
                         on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
     comp = registry.get("controller", name)
-    return evaluate(lambda n: comp.build(controller_cfg, case=case, n_envs=n), simulator_factory(registry, cfg, case, sim),
-                    motion_factory(registry, case), case, scenarios, ev, seed, VEHICLE, on_batch)
+    res = evaluate(lambda n: comp.build(controller_cfg, case=case, n_envs=n, vehicle=cfg.body),
+                   simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
+                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch,
+                   true_body_resolver(registry, cfg))
+    return {**res, "conditions": conditions_json(cfg)}
 
 
 def validate(registry: Any, cfg: RunConfig, out: Path,
@@ -238,7 +304,7 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
     draws disjoint from the final evaluation's); the best mean success is selected."""
     rd = RunDir(out)
     ev = dataclasses.replace(cfg.eval, trials=cfg.validation_trials, batch=min(cfg.eval.batch, cfg.validation_trials))
-    scenarios = [s.name for s in cfg.case.scenarios]
+    scenarios = cfg.eval_scenarios
     results = {}
     for k in range(cfg.seeds):
         seed = cfg.seed + k
@@ -257,13 +323,25 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
 
 def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         on_progress: Callable[[list[SeedProgress], float], None] | None = None,
-        on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
-    """Train, validate, select and evaluate: the main job. Returns the JSON summary."""
+        on_batch: Callable[[str, str, int], None] | None = None,
+        on_phase: Callable[..., None] | None = None) -> dict[str, Any]:
+    """Train, validate, select and evaluate: the main job. Returns the JSON summary.
+
+    Resuming a finished run (its ``summary.json`` exists) touches nothing and returns that
+    summary with ``"already_finished": True``.
+    ``on_phase(name, total=trials, steps=curriculum steps)`` is called when a phase starts."""
     t0 = time.perf_counter()
-    tr = train(registry, cfg, out, resume=resume, on_progress=on_progress)
+    if resume and RunDir(out).summary.exists():
+        return {**read_json(RunDir(out).summary, "run summary"), "already_finished": True}
+    phase = on_phase or (lambda *a, **k: None)
+    tr = train(registry, cfg, out, resume=resume, on_progress=on_progress, on_phase=on_phase)
+    levels = len(cfg.eval.levels)
+    n_scen = len(cfg.eval_scenarios)
+    phase("validation", total=cfg.seeds * n_scen * levels * cfg.validation_trials)
     val = validate(registry, cfg, out, on_batch=on_batch)
     selected, disc, agent, final_rec = methods.final_agent(registry, cfg, out, val, load_agent)
-    scenarios = [s.name for s in cfg.case.scenarios]
+    scenarios = cfg.eval_scenarios
+    phase("evaluation", total=n_scen * levels * cfg.eval.trials)
     ev = evaluate_agent(registry, cfg, disc, agent, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
                         on_batch=on_batch)
     rd = RunDir(out)
@@ -275,10 +353,12 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         s["validation_success"] = val["seeds"][str(s["seed"])]["mean"]
     if "controller" in cfg.components:  # a baseline to compare against, same trials and protocol
         name, ctrl_cfg = cfg.component("controller")
+        phase(f"evaluation of {name}", total=n_scen * levels * cfg.eval.trials)
         ctrl = evaluate_controller(registry, cfg, name, ctrl_cfg, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
                                    on_batch=on_batch)
         ev_out["controller"] = {"name": name, **ctrl}
         write_json(rd.evaluation, ev_out)
+    phase("every seed", total=cfg.seeds * n_scen * levels * cfg.validation_trials)
     summary = {"train": tr, "selected_seed": selected, **final_rec,
                "eval": {"success_rate": ev["success_rate"], "trials": ev["trials"]},
                "over_seeds": _over_seeds(registry, cfg, out, val, scenarios),
@@ -290,22 +370,24 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     return summary
 
 
-def _over_seeds(registry: Any, cfg: RunConfig, out: Path, val: dict[str, Any], scenarios: list[str]) -> dict[str, Any]:
+def _over_seeds(registry: Any, cfg: RunConfig, out: Path, val: dict[str, Any], scenarios: list[Scenario]) -> dict[str, Any]:
     """Every seed's success on the final evaluation's streams (``validation_trials`` landings
     per cell and seed, all seeds in one batch), with the validation, as min / mean / max."""
     seeds = [cfg.seed + k for k in range(cfg.seeds)]
     loaded = [load_agent(registry, out, s) for s in seeds]
     rates = methods.evaluate_seeds(simulator_factory(registry, cfg, cfg.case), motion_factory(registry, cfg.case),
-                                   cfg.case, loaded[0][1], [x[2] for x in loaded], scenarios, cfg.eval.levels,
-                                   cfg.vehicle, VEHICLE, cfg.validation_trials, cfg.seed + EVAL_SEED_OFFSET)
-    stats = methods.seed_statistics(val, rates, scenarios, cfg.eval.levels)
+                                   cfg.case, loaded[0][1], [x[2] for x in loaded], scenarios, cfg.eval,
+                                   cfg.body, cfg.validation_trials, cfg.seed + EVAL_SEED_OFFSET,
+                                   true_body_resolver(registry, cfg))
+    names = [s.name for s in scenarios]
+    stats = methods.seed_statistics(val, rates, names, cfg.eval.levels)
     stats["evaluation_trials_per_seed"] = cfg.validation_trials
     return stats
 
 
-def check_scenarios(case: TrainingCase, names: list[str] | None) -> list[str]:
-    if not names:
-        return [s.name for s in case.scenarios]
-    for n in names:
-        case.scenario(n)  # raises with the valid names
-    return list(names)
+def check_scenarios(registry: Any, cfg: RunConfig, text: str | None) -> list[Scenario]:
+    """The scenarios of a ``--scenarios`` value (None: the run's), validated before any work."""
+    from .scenarios import parse_scenario_list
+
+    parsed = parse_scenario_list(registry, cfg.case, text, {s.name: s for s in cfg.scenarios or ()})
+    return parsed if parsed is not None else cfg.eval_scenarios
