@@ -33,7 +33,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tags", required=True, help="comma-separated trained tags (their seeds are pooled in order)")
     ap.add_argument("--members", type=int, default=4)
-    ap.add_argument("--gate", type=float, default=None, help="keep members with validation mean >= this")
+    ap.add_argument("--gates", default="none,0.9", help="comma-separated: keep members with validation mean >= "
+                    "each (none: all members); one validation serves them all")
     ap.add_argument("--val-trials", type=int, default=30)
     ap.add_argument("--trials", type=int, default=50)
     ap.add_argument("--tag", required=True)
@@ -59,17 +60,21 @@ def main() -> None:
     vmean = val.mean(axis=(1, 2))
     dq = reg.get("agent", "dq").factory
     blocks = [list(range(b, min(b + args.members, len(agents)))) for b in range(0, len(agents), args.members)]
-    members = []
-    for blk in blocks:
-        keep = [i for i in blk if args.gate is None or vmean[i] >= args.gate] or [max(blk, key=lambda i: vmean[i])]
-        members.append(keep)
+    members, gate_of = [], []
+    for g in args.gates.split(","):
+        gate = None if g == "none" else float(g)
+        for blk in blocks:
+            keep = [i for i in blk if gate is None or vmean[i] >= gate] or [max(blk, key=lambda i: vmean[i])]
+            if keep not in members:
+                members.append(keep)
+                gate_of.append(g)
     ens = [dq.ensemble([agents[i] for i in keep]) for keep in members]
     rates = methods.evaluate_seeds(sim, motion, case, disc, ens, scen, ev, cfg.body, args.trials,
                                    cfg.seed + runlib.EVAL_SEED_OFFSET, body)
     wall = time.perf_counter() - t0
-    res = {"tag": args.tag, "tags": args.tags, "members": args.members, "gate": args.gate, "val_trials": args.val_trials,
+    res = {"tag": args.tag, "tags": args.tags, "members": args.members, "gates": args.gates, "val_trials": args.val_trials,
            "trials": args.trials, "scenarios": SCENARIOS, "validation_mean": dict(zip(seeds, vmean.round(4).tolist())),
-           "ensembles": [{"members": [seeds[i] for i in keep],
+           "ensembles": [{"members": [seeds[i] for i in keep], "gate": gate_of[e],
                           **{lv: (100 * rates[e, :, li]).round(2).tolist() for li, lv in enumerate(LEVELS)}}
                          for e, keep in enumerate(members)],
            "summary": {lv: {"mean": (100 * rates[:, :, li].mean(0)).round(2).tolist(),
