@@ -188,7 +188,8 @@ def _run_config(ctx: click.Context, sim: str | None, agent: str | None, controll
         from .config import load_toml
         from .methods import run_train_defaults
 
-        train = run_train_defaults((load_toml(config) if config else {}).get("train", {}), train)
+        file_train = (load_toml(config) if config else {}).get("train", {})
+        train = run_train_defaults(file_train if isinstance(file_train, dict) else {}, train)
     return _resolve(ctx, config, {"sim": sim, "agent": agent, "controller": controller, "platform": platform},
                     {"case": case_name, "seed": seed, "seeds": seeds, "train": train, "eval": eval_over or {}})
 

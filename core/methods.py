@@ -326,6 +326,8 @@ def run_train_defaults(file_train: dict[str, Any], cli_train: dict[str, Any]) ->
     environment per seed unless ``--envs`` says otherwise."""
     out = dict(cli_train)
     method = out.get("method", file_train.get("method", RUN_DEFAULTS["method"]))
+    if not isinstance(method, str):  # not ours to judge: the config loader says what is wrong
+        return out
     out.setdefault("method", method)
     if method != Method.PAPER.value and "envs_per_seed" not in out and "envs_per_seed" not in file_train:
         out["envs_per_seed"] = RUN_DEFAULTS["envs_per_seed"]
