@@ -14,7 +14,7 @@ PAPER = {"noiseless": [99, 99, 98, 99, 93, 93], "noisy": [97, 95, 98, 93, 85, 85
 
 
 def row(label: str, values: list[float]) -> str:
-    return f"| {label} | " + " | ".join(f"{v:.0f}" for v in values) + " |"
+    return f"| {label} | " + " | ".join(f"{v:.1f}" for v in values) + " |"
 
 
 def main() -> None:
@@ -34,13 +34,15 @@ def main() -> None:
             for e in d["ensembles"]:
                 out.append(row(f"{d['tag']}: ensemble of {', '.join(e['members'])} (member gate {e.get('gate')}, "
                                f"{d['trials']} trials)", e[level]))
-        for p in sorted(RES.glob("run_*.json")):
+        runs = sorted(RES.glob("run_*.json")) + [RES.parent.parent / "docs" / "data" / "default_run.json"]
+        for p in runs:
             try:
                 d = json.loads(p.read_text())
             except ValueError:
                 continue
             rates = [100 * d["eval"]["success_rate"][s][level] for s in SCEN]
-            label = f"`landing run` {p.stem[4:]}: agent {d['selected_seed']}"
+            label = f"`landing run` {p.stem[4:] if p.stem.startswith('run_') else 'paper (docs/data, 4 seeds)'}: " \
+                    f"agent {d['selected_seed']}"
             if "ensemble_of" in d:
                 label += f" of {d['ensemble_of']}"
             out.append(row(f"{label}, {d['eval']['trials']} trials, {d['wall_s']:.0f} s", rates))
