@@ -74,12 +74,13 @@ def motion_factory(registry: Any, case: TrainingCase) -> Callable[[Scenario, int
     return make
 
 
-def true_body_resolver(registry: Any, cfg: RunConfig) -> Callable[[Any], VehicleParams]:
-    """Maps a (scenario's) vehicle config to the body the physics flies."""
-    def resolve(vconfig: Any) -> VehicleParams:
+def body_resolver(registry: Any, cfg: RunConfig) -> Callable[[Any], tuple[VehicleParams, VehicleParams]]:
+    """Maps a (scenario's) vehicle config to the bodies (believed, flown)."""
+    def resolve(vconfig: Any) -> tuple[VehicleParams, VehicleParams]:
+        body = resolve_body(registry, vconfig.body, HUMMINGBIRD, "vehicle.body")
         if vconfig.true_body is None:
-            return cfg.body
-        return resolve_body(registry, vconfig.true_body, cfg.body, "vehicle.true_body")
+            return body, body
+        return body, resolve_body(registry, vconfig.true_body, body, "vehicle.true_body")
 
     return resolve
 
@@ -90,6 +91,11 @@ def scenarios_of(registry: Any, cfg: RunConfig, names: list[str] | list[Scenario
         return cfg.eval_scenarios
     defined = {s.name: s for s in cfg.scenarios or ()}
     return [n if isinstance(n, Scenario) else resolve_scenario(registry, cfg.case, n, defined) for n in names]
+
+
+def episode_fields(cfg: RunConfig) -> tuple[str, ...]:
+    """The episode log's columns: the paper's, plus one per randomized condition (its draw)."""
+    return EPISODE_FIELDS + tuple(f"rand.{g}.{k}" for g, k, _ in cfg.train.randomize.items())
 
 
 def _agent_meta(cfg: RunConfig, disc: Any) -> dict[str, Any]:
@@ -147,14 +153,14 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         if all(p.finished for p in progress):  # finished work is never rewritten
             extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
             return _train_summary(float(state.get("wall_s", 0.0)), progress, agents, cfg, extra)
-        log = EpisodeLog(rd.episodes, EPISODE_FIELDS, keep_rows=_logged_rows(rd, state))
+        log = EpisodeLog(rd.episodes, episode_fields(cfg), keep_rows=_logged_rows(rd, state))
         wall_before = float(state.get("wall_s", 0.0))
     else:
         atomic_write_text(rd.config, dump_toml(cfg.to_toml_dict()))
         agents = [agent_comp.build(agent_cfg, case=case, discretizer=disc, seed=s) for s in seeds]
         for a in agents:
             a.meta.update(_agent_meta(cfg, disc))
-        log = EpisodeLog(rd.episodes, EPISODE_FIELDS)
+        log = EpisodeLog(rd.episodes, episode_fields(cfg))
         wall_before = 0.0
     n = cfg.seeds * cfg.train.envs_per_seed
     sim_name, _ = cfg.component("sim")
@@ -279,9 +285,9 @@ def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenari
                    ev: EvalConfig, seed: int, sim: tuple[str, Any] | None = None,
                    on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
-    res = evaluate(lambda n: AgentController(agent, disc, case, n), simulator_factory(registry, cfg, case, sim),
-                   motion_factory(registry, case), case, scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body,
-                   on_batch, true_body_resolver(registry, cfg))
+    res = evaluate(lambda n, body=None: AgentController(agent, disc, case, n),
+                   simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
+                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch, body_resolver(registry, cfg))
     return {**res, "conditions": conditions_json(cfg)}
 
 
@@ -291,10 +297,9 @@ def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg
                         on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
     comp = registry.get("controller", name)
-    res = evaluate(lambda n: comp.build(controller_cfg, case=case, n_envs=n, vehicle=cfg.body),
+    res = evaluate(lambda n, body=None: comp.build(controller_cfg, case=case, n_envs=n, vehicle=body or cfg.body),
                    simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
-                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch,
-                   true_body_resolver(registry, cfg))
+                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch, body_resolver(registry, cfg))
     return {**res, "conditions": conditions_json(cfg)}
 
 
