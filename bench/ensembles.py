@@ -53,7 +53,7 @@ def main() -> None:
     case = cfg.case
     sim, motion = runlib.simulator_factory(reg, cfg, case), runlib.motion_factory(reg, case)
     scen = runlib.scenarios_of(reg, cfg, SCENARIOS)
-    ev, body = dataclasses.replace(cfg.eval, noise="both"), runlib.true_body_resolver(reg, cfg)
+    ev, body = dataclasses.replace(cfg.eval, noise="both"), runlib.body_resolver(reg, cfg)
     t0 = time.perf_counter()
     val = methods.evaluate_seeds(sim, motion, case, disc, agents, scen, ev, cfg.body, args.val_trials,
                                  cfg.seed + runlib.VALIDATION_SEED_OFFSET, body)

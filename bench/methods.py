@@ -39,7 +39,7 @@ def per_agent_rates(reg: Any, cfg: Any, disc: Any, agents: list[Any], trials: in
     return methods.evaluate_seeds(runlib.simulator_factory(reg, cfg, cfg.case), runlib.motion_factory(reg, cfg.case),
                                   cfg.case, disc, agents, runlib.scenarios_of(reg, cfg, SCENARIOS),
                                   dataclasses.replace(cfg.eval, noise="both"), cfg.body, trials, seed,
-                                  runlib.true_body_resolver(reg, cfg))
+                                  runlib.body_resolver(reg, cfg))
 
 
 def finetune(reg: Any, cfg: Any, disc: Any, agents: list, seeds: list[int], envs: int, spec: str):
@@ -55,7 +55,7 @@ def finetune(reg: Any, cfg: Any, disc: Any, agents: list, seeds: list[int], envs
     t = time.perf_counter()
     rec = finetune_and_gate(hooks["make_vehicle"], hooks["make_simulator"], hooks["make_motion"], case, disc, agents,
                             seeds, envs, mc, cfg.eval, hooks["vehicle_params"], hooks["validation_seed"],
-                            runlib.scenarios_of(reg, cfg, SCENARIOS), hooks["true_body"])
+                            runlib.scenarios_of(reg, cfg, SCENARIOS), hooks["bodies"])
     return {"config": dataclasses.asdict(mc), "seeds": rec}, time.perf_counter() - t
 
 

@@ -107,12 +107,12 @@ class SeedBank:
 
 def evaluate_seeds(make_simulator: Callable[..., Any], make_motion: Callable[[Any, int], Any], case: TrainingCase,
                    disc: Any, agents: list[Any], scenarios: list[Any], eval_config: Any, vehicle_params: Any,
-                   trials: int, seed: int, true_body: Callable[[Any], Any] | None = None,
+                   trials: int, seed: int, bodies: Callable[[Any], tuple[Any, Any]] | None = None,
                    levels: list[str] | None = None) -> np.ndarray:
     """Success rate [agent, scenario, level] of every agent, ``trials`` landings each, all
     agents in one simulator batch per cell (each agent on its own draws of the protocol).
-    ``scenarios`` are :class:`~landing.case.Scenario` objects; the conditions are applied
-    as :func:`landing.evaluation.evaluate` applies them."""
+    ``scenarios`` are :class:`~landing.case.Scenario` objects; conditions (scenario vehicle
+    tables, bodies, randomization) are applied as :func:`landing.evaluation.evaluate` does."""
     from .scenarios import apply_vehicle_tables
 
     k = len(agents)
@@ -122,12 +122,13 @@ def evaluate_seeds(make_simulator: Callable[..., Any], make_motion: Callable[[An
     rates = np.zeros((k, len(scenarios), len(levels)))
     for si, scen in enumerate(scenarios):
         base = apply_vehicle_tables(eval_config.vehicle, scen.vehicle, f"scenario '{scen.name}'")
-        body = true_body(base) if true_body is not None else vehicle_params
+        believed, body = bodies(base) if bodies is not None else (vehicle_params, vehicle_params)
         for li, level in enumerate(levels):
             vconfig = dataclasses.replace(base, observer=dataclasses.replace(base.observer, **NOISE_LEVELS[level]))
             o = run_trials(lambda n: AgentController(bank, disc, case, n), lambda m: make_simulator(m, body),
-                           lambda m: make_motion(scen, m), case, vehicle_params, platform, vconfig, k * trials,
-                           trial_seed(seed, scen.name, level, 0), true_vehicle=body)
+                           lambda m: make_motion(scen, m), case, believed, platform, vconfig, k * trials,
+                           trial_seed(seed, scen.name, level, 0), true_vehicle=body,
+                           randomize=getattr(eval_config, "randomize", None))
             rates[:, si, li] = o["success"].reshape(k, trials).mean(axis=1)
     return rates
 
@@ -267,7 +268,7 @@ def finetune_and_gate(make_vehicle: Callable[[int], SimulatedVehicle], make_simu
                       make_motion: Callable[[Any, int], Any], case: TrainingCase, disc: Any, agents: list[Any],
                       seeds: list[int], envs_per_seed: int, config: MethodConfig, eval_config: Any,
                       vehicle_params: Any, validation_seed: int, scenarios: list[Any],
-                      true_body: Callable[[Any], Any] | None = None) -> list[dict[str, Any]]:
+                      bodies: Callable[[Any], tuple[Any, Any]] | None = None) -> list[dict[str, Any]]:
     """The fine-tuning phase, then the validation gate with its budget; per-seed records."""
     vehicle = make_vehicle(len(agents) * envs_per_seed)
     rngs = [np.random.default_rng([s, 5]) for s in seeds]
@@ -277,7 +278,7 @@ def finetune_and_gate(make_vehicle: Callable[[int], SimulatedVehicle], make_simu
     for round_ in range(config.gate_rounds + 1):
         tuner.run(np.where(todo, config.episodes, 0))
         rates = evaluate_seeds(make_simulator, make_motion, case, disc, agents, scenarios, eval_config,
-                               vehicle_params, config.gate_trials, validation_seed + round_, true_body, ["noiseless"])
+                               vehicle_params, config.gate_trials, validation_seed + round_, bodies, ["noiseless"])
         means = rates.mean(axis=(1, 2))
         for k in np.flatnonzero(todo):
             records[k]["gate"].append(float(means[k]))
@@ -310,7 +311,7 @@ def after_curriculum(registry: Any, cfg: Any, rd: Any, disc: Any, agents: list[A
                 for r in read_json(path, "fine-tuning record")["seeds"]}
     records = finetune_and_gate(hooks["make_vehicle"], hooks["make_simulator"], hooks["make_motion"], cfg.case, disc,
                                 agents, seeds, tc.envs_per_seed, tc.method_options, cfg.eval, hooks["vehicle_params"],
-                                hooks["validation_seed"], hooks["scenarios"], hooks["true_body"])
+                                hooks["validation_seed"], hooks["scenarios"], hooks["bodies"])
     for s, a in zip(seeds, agents):
         a.save(rd.tables(s))
     write_json(path, {"method": tc.method.value, "config": dataclasses.asdict(tc.method_options), "seeds": records})

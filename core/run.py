@@ -230,7 +230,7 @@ def _method_hooks(registry: Any, cfg: RunConfig) -> dict[str, Any]:
             true_vehicle=cfg.true_body)
 
     return {"make_vehicle": make_vehicle, "make_simulator": make_sim, "make_motion": motion_factory(registry, case),
-            "vehicle_params": cfg.body, "true_body": true_body_resolver(registry, cfg),
+            "vehicle_params": cfg.body, "bodies": body_resolver(registry, cfg),
             "validation_seed": cfg.seed + VALIDATION_SEED_OFFSET, "scenarios": cfg.eval_scenarios}
 
 
@@ -383,7 +383,7 @@ def _over_seeds(registry: Any, cfg: RunConfig, out: Path, val: dict[str, Any], s
     rates = methods.evaluate_seeds(simulator_factory(registry, cfg, cfg.case), motion_factory(registry, cfg.case),
                                    cfg.case, loaded[0][1], [x[2] for x in loaded], scenarios, cfg.eval,
                                    cfg.body, cfg.validation_trials, cfg.seed + EVAL_SEED_OFFSET,
-                                   true_body_resolver(registry, cfg))
+                                   body_resolver(registry, cfg))
     names = [s.name for s in scenarios]
     stats = methods.seed_statistics(val, rates, names, cfg.eval.levels)
     stats["evaluation_trials_per_seed"] = cfg.validation_trials
