@@ -44,7 +44,7 @@ class Method(enum.Enum):
     ``ensemble``: the same curriculum per seed; the run's agent is greedy on the mean of the Q
     values of the seeds that pass validation (``member_min_validation``; the best always does).
     ``finetune``: the curriculum, then the validation-gated 2D fine-tuning phase (measured
-    worse than ``paper``: bench/results/methods_ft320_s8.json; kept for the ablation).
+    worse than ``paper``: bench/results/finetune_ft320_s8_gate.json; kept for the ablation).
     """
 
     PAPER = "paper"
