@@ -24,8 +24,8 @@ import numpy as np
 
 from .errors import ConfigError
 from .rotation import rotation_into
-from .flight import FlightControllerConfig
-from .stack import FlightStack
+from .flight import FlightControllerConfig, RotorsConfig
+from .stack import FlightStack, build_flight_controller
 from .observer import Observer, ObserverConfig, relative_state
 from .body import BodySpec
 from .disturbance import DisturbanceConfig, Wind, add_disturbance
@@ -63,6 +63,13 @@ class VehicleConfig:
             overrides and scale factors; default the RotorS Hummingbird).
         true_body: the airframe the physics flies, relative to ``body`` (model mismatch);
             None: the same.
+        fc: the flight controller (a ``flight_controller`` component; ``rotors``: the RotorS
+            emulation, built by the core without a registry; any other name is built from the
+            installed plugins with its default config).
+        fc_dir: folder a flight controller keeps its files in (firmware settings), e.g. the run
+            folder; "": a temporary folder.
+        rotors: the RotorS emulation's gains and attitude rate (``[vehicle.rotors]``), used when
+            ``fc`` is ``rotors``.
         disturbance: wind with gusts, external force and torque (``[vehicle.disturbance]``),
             the same on every simulator: the core folds them into the wrench it hands over.
     """
@@ -77,8 +84,13 @@ class VehicleConfig:
     body: BodySpec = field(default_factory=BodySpec)
     true_body: BodySpec | None = None
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    fc: str = "rotors"
+    fc_dir: str = ""
+    rotors: RotorsConfig = field(default_factory=RotorsConfig)
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.fc, str) and self.fc):
+            raise ConfigError(f"fc = {self.fc!r} must be the name of a flight controller (e.g. rotors, betaflight)")
         if not (isinstance(self.timestep_s, (int, float)) and 1e-6 <= self.timestep_s <= 0.1):
             raise ConfigError(f"timestep_s = {self.timestep_s!r} must be in [1e-6, 0.1] s (paper: 0.002)")
         if not (isinstance(self.sensing_rate_hz, (int, float)) and 0.1 <= self.sensing_rate_hz <= 1e6):
@@ -177,8 +189,10 @@ class SimulatedVehicle:
         self.agent_dt = 1.0 / agent_rate_hz
         self.rng = np.random.default_rng(seed)
         self.env_rngs = [np.random.default_rng([seed, 7, i]) for i in range(n)]
+        if flight_controller is None and config.fc != "rotors":
+            flight_controller = build_flight_controller(config, n, vehicle, true_vehicle, seed)
         self.fc = FlightStack(vehicle, n, self.dt, config.flight, config.gravity_m_s2, flight_controller,
-                              true_vehicle=true_vehicle)
+                              true_vehicle=true_vehicle, rotors=config.rotors)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
         self.setpoints = Setpoints.hold(n)
         self.t_local = np.zeros(n)  # episode clock of each env (s)
@@ -203,6 +217,15 @@ class SimulatedVehicle:
         self._mean_rotor_m = self._rotor_pos.mean(axis=0)
         self.refresh_disturbance()
         self._state = simulator.vehicle_state()
+        self._fused = None  # the one-call-per-interval loop (landing.fastpath) where the simulator has it
+        compiled = getattr(simulator, "compiled_step", None)
+        if "compiled_step" in getattr(simulator, "features", ()) and callable(compiled):
+            from .fastpath import FusedLoop
+
+            self._fused = FusedLoop(self, compiled())
+        from .fastpath import CompiledSensing
+
+        self._fast_sense = CompiledSensing(self)  # the generic loop's tick in one compiled call
 
     def refresh_disturbance(self) -> None:
         """Re-derive whether any disturbance acts (after per-environment changes)."""
@@ -331,6 +354,12 @@ class SimulatedVehicle:
         ps = PlatformState(pos_k[0], vel_k[0], acc_k[0])
         state = self._state
         phase = self._global_steps % k_sense
+        if self._fused is not None and self._fused.applies():  # one compiled call (landing.fastpath)
+            self._fused.run(n_phys, phase, pos_k, vel_k, acc_k, times)
+            self._global_steps += n_phys
+            self.t_local += n_phys * self.dt
+            self._state = sim.vehicle_state()
+            return
         sim_step, read, control, sense = sim.step, sim.vehicle_state, fc.physics_step, self._sense
         if self.disturbed:
             air, drag_c, mean_r = self._air_v, self._drag_c, self._mean_rotor_m
@@ -368,6 +397,8 @@ class SimulatedVehicle:
 
     def _sense(self, state: VehicleState, plat: PlatformState, t_local: np.ndarray) -> None:
         """A sensing tick: observer sample, v_z and yaw PIDs, touchdown test, divergence."""
+        if self._fast_sense is not None and self.observer._plain and self._fast_sense(state, plat, t_local):
+            return  # (the observer's plain path: no noise, drops, delay or decimation in any env)
         p, v, yaw = relative_state(state, plat)
         if not (np.isfinite(p.sum()) and np.isfinite(v.sum())):
             finite = np.isfinite(state.position_m).all(axis=1) & np.isfinite(state.velocity_m_s).all(axis=1)
