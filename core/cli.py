@@ -170,6 +170,8 @@ def _common_run_options(f: Callable[..., Any]) -> Callable[..., Any]:
                      help="Environments per seed sharing its tables (default 1: the paper's algorithm)."),
         click.option("--curriculum", type=click.Choice(["sequential", "no-transfer", "simultaneous"]), default=None,
                      help="Curriculum mode (the paper's ablation)."),
+        click.option("--method", type=click.Choice(["paper", "ensemble", "finetune"]), default=None, expose_value=False,
+                     callback=lambda ctx, _p, v: ctx.meta.__setitem__("landing.method", v), help="paper: METHOD.md; ensemble: the validated seeds' mean Q; finetune: + 2D fine-tuning (landing.methods)."),
         click.option("--out", type=click.Path(file_okay=False), default=None, help="Run folder (default runs/<time>)."),
         click.option("--json", "as_json", is_flag=True, help="Print a JSON summary."),
     ]
@@ -180,12 +182,20 @@ def _common_run_options(f: Callable[..., Any]) -> Callable[..., Any]:
 
 def _run_config(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
                 case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
-                curriculum: str | None, eval_over: dict[str, Any] | None = None) -> Any:
+                curriculum: str | None, eval_over: dict[str, Any] | None = None, run_defaults: bool = False) -> Any:
     train = {}
     if envs is not None:
         train["envs_per_seed"] = envs
     if curriculum is not None:
         train["curriculum"] = curriculum
+    if ctx.meta.get("landing.method") is not None:  # --method, stored by its callback
+        train["method"] = ctx.meta["landing.method"]
+    if run_defaults:  # landing run's own defaults: the improved method (landing.methods.RUN_DEFAULTS)
+        from .config import load_toml
+        from .methods import run_train_defaults
+
+        file_train = (load_toml(config) if config else {}).get("train", {})
+        train = run_train_defaults(file_train if isinstance(file_train, dict) else {}, train)
     return _resolve(ctx, config, {"sim": sim, "agent": agent, "controller": controller, "platform": platform},
                     {"case": case_name, "seed": seed, "seeds": seeds, "train": train, "eval": eval_over or {}})
 
@@ -208,7 +218,8 @@ def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: 
             case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
             curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None, trials: int | None,
             dry_run: bool, quiet: bool, progress_every: float) -> None:
-    """Train K seeds, keep the best on validation trials, evaluate it: the paper's pipeline."""
+    """Train K seeds, validate them, evaluate the run's agent (default method: ensemble of the
+    validated seeds, 16 environments per seed; --method paper: the paper's pipeline)."""
     from . import run as runlib
 
     reg = _registry(ctx)
@@ -218,7 +229,7 @@ def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: 
         out_dir = Path(resume_dir)
     else:
         cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum,
-                          eval_over)
+                          eval_over, run_defaults=True)
         out_dir = Path(out) if out else _default_out("run")
     if dry_run:
         _dry_run(reg, cfg, as_json)

@@ -17,6 +17,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from . import methods
 from .artifacts import RUN_FORMAT_VERSION, EpisodeLog, RunDir, atomic_write_text, read_json, write_json
 from .case import Scenario, TrainingCase
 from .config import RunConfig, dump_toml, load_run_config, load_toml
@@ -150,7 +151,8 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         progress = _checkpoint_progress(rd, state)
         agents = [agent_comp.factory.load(rd.tables(s), expect={"case": case.name}) for s in seeds]
         if all(p.finished for p in progress):  # finished work is never rewritten
-            return _train_summary(float(state.get("wall_s", 0.0)), progress, agents)
+            extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
+            return _train_summary(float(state.get("wall_s", 0.0)), progress, agents, cfg, extra)
         log = EpisodeLog(rd.episodes, episode_fields(cfg), keep_rows=_logged_rows(rd, state))
         wall_before = float(state.get("wall_s", 0.0))
     else:
@@ -201,14 +203,35 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     checkpoint()
     log.close()
     sim.close()
-    return _train_summary(wall_before + time.perf_counter() - t0, trainer.progress, agents)
+    extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
+    return _train_summary(wall_before + time.perf_counter() - t0, trainer.progress, agents, cfg, extra)
 
 
-def _train_summary(wall: float, progress: list[SeedProgress], agents: list[Any]) -> dict[str, Any]:
-    return {"wall_s": wall, "sim_time_s": sum(p.sim_time_s for p in progress), "seeds": [
-        {"seed": p.seed, "episodes": p.total_episodes, "episodes_per_step": p.episodes_per_step,
-         "sim_time_per_step_s": p.sim_time_per_step_s, "wall_per_step_s": p.wall_per_step_s, "capped": p.capped,
-         "unvisited_pairs": a.unvisited_pairs()} for p, a in zip(progress, agents)]}
+def _train_summary(wall: float, progress: list[SeedProgress], agents: list[Any], cfg: RunConfig,
+                   extra: dict[int, dict[str, Any]] | None = None) -> dict[str, Any]:
+    extra = extra or {}
+    return {"wall_s": wall, "sim_time_s": sum(p.sim_time_s for p in progress), "method": cfg.train.method.value,
+            "seeds": [{"seed": p.seed, "episodes": p.total_episodes, "episodes_per_step": p.episodes_per_step,
+                       "sim_time_per_step_s": p.sim_time_per_step_s, "wall_per_step_s": p.wall_per_step_s,
+                       "capped": p.capped, "unvisited_pairs": a.unvisited_pairs(), **extra.get(p.seed, {})}
+                      for p, a in zip(progress, agents)]}
+
+
+def _method_hooks(registry: Any, cfg: RunConfig) -> dict[str, Any]:
+    """What a training method needs to fly more episodes: simulator, motions, vehicle."""
+    case = cfg.case
+    plat_name, plat_cfg = cfg.component("platform")
+    make_sim = simulator_factory(registry, cfg, case)
+
+    def make_vehicle(n: int) -> SimulatedVehicle:
+        motion = registry.build("platform_motion", plat_name, plat_cfg, n_envs=n, case=case)
+        return SimulatedVehicle(make_sim(n), motion, vehicle=cfg.body, platform=PlatformGeometry(
+            size_xy_m=case.platform_size_m), agent_rate_hz=case.f_ag_hz, config=cfg.vehicle, seed=cfg.seed * 1000 + 77,
+            true_vehicle=cfg.true_body)
+
+    return {"make_vehicle": make_vehicle, "make_simulator": make_sim, "make_motion": motion_factory(registry, case),
+            "vehicle_params": cfg.body, "bodies": body_resolver(registry, cfg),
+            "validation_seed": cfg.seed + VALIDATION_SEED_OFFSET, "scenarios": cfg.eval_scenarios}
 
 
 def _finished_summary(rd: RunDir) -> dict[str, Any]:
@@ -249,8 +272,9 @@ def _checkpoint_progress(rd: RunDir, state: Any) -> list[SeedProgress]:
                             f"start a new run") from None
 
 
-def load_agent(registry: Any, run_dir: Path, seed: int | None = None) -> tuple[RunConfig, Any, Any, int]:
-    """Load a run's config, discretizer and one seed's agent (default: the selected one)."""
+def load_agent(registry: Any, run_dir: Path, seed: int | str | None = None) -> tuple[RunConfig, Any, Any, int | str]:
+    """Load a run's config, discretizer and one seed's agent (default: the run's agent, which
+    is "ensemble" for a run of the ensemble method)."""
     rd = RunDir(run_dir)
     cfg = load_run_config(registry, load_toml(rd.config), {}, {})
     if seed is None:
@@ -342,14 +366,13 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     n_scen = len(cfg.eval_scenarios)
     phase("validation", total=cfg.seeds * n_scen * levels * cfg.validation_trials)
     val = validate(registry, cfg, out, on_batch=on_batch)
-    selected = val["selected_seed"]
-    _, disc, agent, _ = load_agent(registry, out, selected)
+    selected, disc, agent, final_rec = methods.final_agent(registry, cfg, out, val, load_agent)
     scenarios = cfg.eval_scenarios
     phase("evaluation", total=n_scen * levels * cfg.eval.trials)
     ev = evaluate_agent(registry, cfg, disc, agent, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
                         on_batch=on_batch)
     rd = RunDir(out)
-    ev_out = {"seed": selected, "seeds": [cfg.seed + k for k in range(cfg.seeds)],
+    ev_out = {"seed": selected, **final_rec, "seeds": [cfg.seed + k for k in range(cfg.seeds)],
               "eval_seed": cfg.seed + EVAL_SEED_OFFSET, "simulator": cfg.component("sim")[0], "case": cfg.case.name,
               **ev, **provenance()}
     write_json(rd.evaluation, ev_out)
@@ -362,14 +385,31 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
                                    on_batch=on_batch)
         ev_out["controller"] = {"name": name, **ctrl}
         write_json(rd.evaluation, ev_out)
-    summary = {"train": tr, "selected_seed": selected, "eval": {"success_rate": ev["success_rate"],
-                                                                "trials": ev["trials"]},
+    phase("every seed", total=cfg.seeds * n_scen * levels * cfg.validation_trials)
+    summary = {"train": tr, "selected_seed": selected, **final_rec,
+               "eval": {"success_rate": ev["success_rate"], "trials": ev["trials"]},
+               "over_seeds": _over_seeds(registry, cfg, out, val, scenarios),
                "wall_s": time.perf_counter() - t0, "run_dir": str(out), **provenance()}
     if "controller" in ev_out:
         summary["controller"] = {"name": ev_out["controller"]["name"],
                                  "success_rate": ev_out["controller"]["success_rate"]}
     write_json(rd.summary, summary)
     return summary
+
+
+def _over_seeds(registry: Any, cfg: RunConfig, out: Path, val: dict[str, Any], scenarios: list[Scenario]) -> dict[str, Any]:
+    """Every seed's success on the final evaluation's streams (``validation_trials`` landings
+    per cell and seed, all seeds in one batch), with the validation, as min / mean / max."""
+    seeds = [cfg.seed + k for k in range(cfg.seeds)]
+    loaded = [load_agent(registry, out, s) for s in seeds]
+    rates = methods.evaluate_seeds(simulator_factory(registry, cfg, cfg.case), motion_factory(registry, cfg.case),
+                                   cfg.case, loaded[0][1], [x[2] for x in loaded], scenarios, cfg.eval,
+                                   cfg.body, cfg.validation_trials, cfg.seed + EVAL_SEED_OFFSET,
+                                   body_resolver(registry, cfg))
+    names = [s.name for s in scenarios]
+    stats = methods.seed_statistics(val, rates, names, cfg.eval.levels)
+    stats["evaluation_trials_per_seed"] = cfg.validation_trials
+    return stats
 
 
 def check_scenarios(registry: Any, cfg: RunConfig, text: str | None) -> list[Scenario]:

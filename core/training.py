@@ -22,6 +22,7 @@ import numpy as np
 from .case import TrainingCase
 from .env import SimulatedVehicle
 from .errors import ConfigError
+from .methods import Method, MethodConfig
 from .randomize import RandomizeConfig, Randomizer
 from .reward import End, Reward, basis_end, basis_success
 from .types import Setpoints
@@ -49,6 +50,8 @@ class TrainConfig:
         success_window, success_needed: a step ends at 96 successes in the last 100 episodes.
         max_episodes_per_step: hard cap per step (50,000).
         envs_per_seed: environments sharing one agent's tables (batch training).
+        method: ``paper`` (this curriculum, nothing else) or an improved method of
+            :mod:`landing.methods`, whose settings are ``method_options``.
         randomize: per-episode draws of conditions (``[train.randomize]``, see
             :mod:`landing.randomize`); empty: off, the paper's training bit for bit.
     """
@@ -62,6 +65,8 @@ class TrainConfig:
     success_needed: int = 96
     max_episodes_per_step: int = 50_000
     envs_per_seed: int = 1
+    method: Method = Method.PAPER
+    method_options: MethodConfig = field(default_factory=MethodConfig)
     randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
 
     def __post_init__(self) -> None:
