@@ -243,7 +243,7 @@ def _finished_summary(rd: RunDir) -> dict[str, Any]:
 
     ev, tr = s.get("eval"), s.get("train")
     rates = ev.get("success_rate") if isinstance(ev, dict) else None
-    ok = (isinstance(s.get("selected_seed"), int) and number(s.get("wall_s")) and isinstance(tr, dict)
+    ok = ((isinstance(s.get("selected_seed"), int) or s.get("selected_seed") == "ensemble") and number(s.get("wall_s")) and isinstance(tr, dict)
           and number(tr.get("wall_s")) and isinstance(rates, dict) and rates and isinstance(ev.get("trials"), int)
           and all(isinstance(v, dict) and v and all(number(x) for x in v.values()) for v in rates.values()))
     ctrl = s.get("controller")

@@ -127,7 +127,9 @@ def scenario_from_table(registry: Any, case: TrainingCase, table: Any, index: in
     else:
         if not isinstance(motion, str):
             raise ConfigError(f"{where}: motion must be a platform-motion name, got {motion!r}")
-        _check_motion(registry, motion, name, case, None)
+        if motion not in registry.names("platform_motion"):
+            raise ConfigError(f"{where} ('{name}'): unknown platform motion '{motion}' "
+                              f"(platform motions: {', '.join(registry.names('platform_motion'))})")
         params = {k: v for k, v in table.items() if k not in ("name", "motion", "vehicle")}
         motion_config(registry, motion, params, f"{where} ('{name}')")
     if not isinstance(vehicle, dict):

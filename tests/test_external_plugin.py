@@ -109,4 +109,5 @@ def test_third_party_motion_in_a_toml_scenario_list(tmp_path):
     assert "unknown key 'circle.radius'" in bad.stderr and "radius_m, speed_m_s" in bad.stderr
     run_file.write_text('[[eval.scenarios]]\nname = "c"\nmotion = "cirle"\n')
     bad = _landing(["eval", "--controller", "pi", "--config", str(run_file)], tmp_path)
-    assert bad.returncode == 1 and "platform motions: circle, eight, rpm, static" in bad.stderr, bad.stderr
+    assert bad.returncode == 1 and "unknown platform motion 'cirle' (platform motions: circle, eight, orbit, rpm, " \
+        "static, stopgo, wander)" in bad.stderr, bad.stderr
