@@ -370,12 +370,13 @@ def overlay_conditions(registry: Any, cfg: RunConfig, data: dict[str, Any], wher
             if k in ("body", "true_body", "scenarios") or not (isinstance(v, dict) and isinstance(base.get(k), dict)):
                 base[k] = v
             else:
-                base[k] = _deep_merge(base[k], v)
+                base[k] = deep_merge(base[k], v)
     return load_run_config(registry, merged, {}, {})
 
 
-def _deep_merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+def deep_merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
+    """``a`` with ``b`` laid over it, tables merged key by key (neither is modified)."""
     out = dict(a)
     for k, v in b.items():
-        out[k] = _deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+        out[k] = deep_merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
     return out

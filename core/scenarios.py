@@ -31,7 +31,7 @@ from .case import Scenario, TrainingCase
 from .errors import ConfigError
 
 __all__ = ["parse_scenario_list", "resolve_scenario", "scenario_from_table", "motion_config",
-           "apply_vehicle_tables", "scenario_json"]
+           "apply_vehicle_tables"]
 
 
 def _scalar(text: str, where: str) -> Any:
@@ -141,7 +141,7 @@ def apply_vehicle_tables(vehicle: Any, tables: tuple[tuple[str, Any], ...], wher
     """A :class:`landing.env.VehicleConfig` with a scenario's ``[vehicle]`` tables merged over it."""
     if not tables:
         return vehicle
-    from .config import from_dict, to_dict
+    from .config import deep_merge, from_dict, to_dict
 
     base = to_dict(vehicle)
     for key, table in sorted(tables, key=lambda kv: kv[0] != "body"):  # the body before its true_body
@@ -150,27 +150,14 @@ def apply_vehicle_tables(vehicle: Any, tables: tuple[tuple[str, Any], ...], wher
             if key == "body":
                 base["true_body"] = None  # ... and the physics flies it too, unless the scenario says otherwise
         elif isinstance(table, dict) and isinstance(base.get(key), dict):
-            base[key] = _merge(base[key], table)
+            base[key] = deep_merge(base[key], table)
         else:
             base[key] = table
-    base = {k: v for k, v in base.items() if v is not None}
     base = _drop_none(base)
     return from_dict(type(vehicle), base, f"{where}.vehicle")
-
-
-def _merge(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
-    out = dict(a)
-    for k, v in b.items():
-        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
-    return out
 
 
 def _drop_none(d: Any) -> Any:
     if isinstance(d, dict):
         return {k: _drop_none(v) for k, v in d.items() if v is not None}
     return d
-
-
-def scenario_json(scenarios: list[Scenario]) -> dict[str, Any]:
-    return {s.name: s.to_json() for s in scenarios}
-
