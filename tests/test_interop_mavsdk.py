@@ -102,16 +102,18 @@ def test_mavsdk_connects_reads_telemetry_and_params_and_flies(autopilot, tmp_pat
         t = Telemetry(system)
         pos = wait_for("a position", lambda: (lambda p: p if math.isfinite(p.latitude_deg) else None)(t.position()))
         assert pos.relative_altitude_m == pytest.approx(START[2], abs=0.05)
-        pv = t.position_velocity_ned().position
+        # each telemetry value is the last message of its kind: wait for LOCAL_POSITION_NED too
+        pv = wait_for("a local position", lambda: (lambda v: v if math.isfinite(v.north_m) else None)(
+            t.position_velocity_ned().position))
         assert (pv.north_m, pv.east_m, pv.down_m) == pytest.approx((START[1], START[0], -START[2]), abs=0.02)
         q = wait_for("an attitude quaternion", lambda: (lambda a: a if math.isfinite(a.w) else None)(
             t.attitude_quaternion()))
         # level, facing east (ENU yaw 0 is NED yaw 90 deg): q = (cos 45, 0, 0, sin 45)
         assert (q.w, q.x, q.y, q.z) == pytest.approx((math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)), abs=1e-3)
-        assert wait_for("armed", t.armed) and t.in_air()
+        assert wait_for("armed", t.armed) and wait_for("in the air", t.in_air)
         assert wait_for("the landed state", lambda: t.landed_state() == LandedState.IN_AIR)
         assert t.flight_mode() == FlightMode.HOLD  # PX4 AUTO.LOITER / ArduPilot LOITER
-        home = t.home()
+        home = wait_for("a home position", lambda: (lambda h: h if math.isfinite(h.latitude_deg) else None)(t.home()))
         assert home.latitude_deg == pytest.approx(47.397742) and home.relative_altitude_m == pytest.approx(0.0)
 
         # the parameter protocol: the full list, reads, a set echoed with the new value
