@@ -107,6 +107,9 @@ class TrainingCase:
         k_a: acceleration margin of theta_max; k_man: manoeuvrability factor of f_ag.
         sigma: curriculum contraction; sigma_a: acceleration goal ratio; beta: final goal ratio.
         t_max_train_s, t_max_eval_s: episode lengths; z_init_train_m, z_init_eval_m: start heights.
+        extra_curriculum_steps: steps appended beyond the paper's n_cs (each contracts the limits
+            by sigma^2 in position and sigma in velocity again): a finer final step, so the agent
+            holds the vehicle closer to the platform centre (0 is the paper).
     """
 
     name: str = "custom"
@@ -131,6 +134,7 @@ class TrainingCase:
     v_z_ref_m_s: float = -0.1
     eval_yaw_rel_rad: float = math.pi / 4
     eval_speeds_m_s: tuple[float, ...] = (0.4, 0.8, 1.2, 1.6)
+    extra_curriculum_steps: int = 0
 
     def __post_init__(self) -> None:
         def bad(key: str, value: Any, rule: str) -> ConfigError:
@@ -142,6 +146,8 @@ class TrainingCase:
             raise bad("sigma_a", self.sigma_a, "in (0, 1)")
         if not (0.0 < self.beta < 1.0):
             raise bad("beta", self.beta, "in (0, 1)")
+        if not isinstance(self.extra_curriculum_steps, int) or not 0 <= self.extra_curriculum_steps <= 10:
+            raise bad("extra_curriculum_steps", self.extra_curriculum_steps, "an integer in 0..10")
         if not isinstance(self.n_theta, int) or not 1 <= self.n_theta <= MAX_N_THETA:
             raise bad("n_theta", self.n_theta, f"an integer in 1..{MAX_N_THETA}")
         for key in ("x_max_m", "platform_size_m", "r_mp_m", "v_mp_m_s", "k_a", "k_man",
@@ -231,7 +237,7 @@ class TrainingCase:
     # ---- curriculum (section 2)
     @cached_property
     def n_cs(self) -> int:
-        return n_curriculum_steps(self.platform_size_m, self.x_max_m, self.sigma)
+        return n_curriculum_steps(self.platform_size_m, self.x_max_m, self.sigma) + self.extra_curriculum_steps
 
     @property
     def n_steps(self) -> int:

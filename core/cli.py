@@ -170,8 +170,8 @@ def _common_run_options(f: Callable[..., Any]) -> Callable[..., Any]:
                      help="Environments per seed sharing its tables (default 1: the paper's algorithm)."),
         click.option("--curriculum", type=click.Choice(["sequential", "no-transfer", "simultaneous"]), default=None,
                      help="Curriculum mode (the paper's ablation)."),
-        click.option("--method", type=click.Choice(["paper", "ensemble", "finetune"]), default=None, expose_value=False,
-                     callback=lambda ctx, _p, v: ctx.meta.__setitem__("landing.method", v), help="paper: METHOD.md; ensemble: the validated seeds' mean Q; finetune: + 2D fine-tuning (landing.methods)."),
+        click.option("--method", type=click.Choice(["paper", "ensemble", "finetune", "robust"]), default=None, expose_value=False,
+                     callback=lambda ctx, _p, v: ctx.meta.__setitem__("landing.method", v), help="robust (landing run's default): ensemble of seeds trained with a finer final step and randomized latency, wind, mass; paper: METHOD.md; ensemble: the validated seeds' mean Q; finetune: + 2D fine-tuning (landing.methods)."),
         click.option("--out", type=click.Path(file_okay=False), default=None, help="Run folder (default runs/<time>)."),
         click.option("--json", "as_json", is_flag=True, help="Print a JSON summary."),
     ]
@@ -190,12 +190,11 @@ def _run_config(ctx: click.Context, sim: str | None, agent: str | None, controll
         train["curriculum"] = curriculum
     if ctx.meta.get("landing.method") is not None:  # --method, stored by its callback
         train["method"] = ctx.meta["landing.method"]
-    if run_defaults:  # landing run's own defaults: the improved method (landing.methods.RUN_DEFAULTS)
+    if run_defaults:  # landing run's own default: the improved method (landing.methods.RUN_DEFAULT_METHOD)
         from .config import load_toml
-        from .methods import run_train_defaults
+        from .methods import run_defaults as defaults
 
-        file_train = (load_toml(config) if config else {}).get("train", {})
-        train = run_train_defaults(file_train if isinstance(file_train, dict) else {}, train)
+        train = defaults(load_toml(config) if config else {}, train)
     return _resolve(ctx, config, {"sim": sim, "agent": agent, "controller": controller, "platform": platform},
                     {"case": case_name, "seed": seed, "seeds": seeds, "train": train, "eval": eval_over or {}})
 

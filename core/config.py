@@ -270,6 +270,14 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
     unknown = sorted(set(data) - TOP_KEYS)
     if unknown:
         raise ConfigError(f"unknown key '{unknown[0]}' in the config file (valid: {', '.join(sorted(TOP_KEYS))})")
+    from .methods import with_method_defaults
+
+    cli_train = overrides.get("train") or {}
+    sim_table = data.get("sim")
+    sim_name = choices.get("sim") or (next(iter(sim_table)) if isinstance(sim_table, dict) and sim_table else "mujoco")
+    features = registry.components.get("simulator", {}).get(sim_name)
+    data = with_method_defaults(data, cli_train if isinstance(cli_train, dict) else {},
+                                features.features if features is not None else frozenset())
     case_name = overrides.get("case") or data.get("case") or DEFAULT_CASE
     if not isinstance(case_name, str):
         raise ConfigError(f"case must be a string, got {case_name!r}")

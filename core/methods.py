@@ -20,6 +20,7 @@ run is evaluated at the cost of one larger batch; the run's statistics over seed
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import enum
 from dataclasses import dataclass
@@ -45,11 +46,58 @@ class Method(enum.Enum):
     values of the seeds that pass validation (``member_min_validation``; the best always does).
     ``finetune``: the curriculum, then the validation-gated 2D fine-tuning phase (measured
     worse than ``paper``: bench/results/finetune_ft320_s8_gate.json; kept for the ablation).
+    ``robust`` (``landing run``'s default): the ensemble of ``ensemble``, its seeds trained with
+    a finer final curriculum step and per-episode randomization of sensing latency, wind and
+    mass (:data:`METHOD_DEFAULTS`; docs/RESULTS.md has the ablation that chose it).
     """
 
     PAPER = "paper"
     ENSEMBLE = "ensemble"
     FINETUNE = "finetune"
+    ROBUST = "robust"
+
+    @property
+    def forms_ensemble(self) -> bool:
+        return self in (Method.ENSEMBLE, Method.ROBUST)
+
+
+# What a method sets where neither the run file nor the CLI did, as TOML paths. A randomize
+# table given in the file replaces the method's whole (no merge: the user's draws are theirs).
+_ROBUST_RANDOMIZE = {
+    "observer": {"delay_samples": {"integers": [0, 2]}},  # 0-20 ms of latency (the suite holds out 40 ms)
+    "wind": {"speed_m_s": {"uniform": [0.0, 2.0]}, "direction_deg": {"uniform": [0.0, 360.0]}},  # suite: 2-5 m/s + gusts
+    "body": {"mass_kg": {"scale": [0.9, 1.1]}},  # suite: +-20 %
+}
+METHOD_DEFAULTS: dict[str, dict[tuple[str, str], Any]] = {
+    "paper": {},
+    "finetune": {},
+    "ensemble": {("train", "envs_per_seed"): 16},
+    "robust": {("train", "envs_per_seed"): 16, ("case_overrides", "extra_curriculum_steps"): 1,
+               ("train", "randomize"): _ROBUST_RANDOMIZE},
+}
+
+
+def with_method_defaults(data: dict[str, Any], cli_train: dict[str, Any],
+                         sim_features: frozenset[str] = frozenset({"mass-properties"})) -> dict[str, Any]:
+    """``data`` (a parsed run file) with its method's defaults filled in where neither the
+    file nor the CLI (``cli_train``: the CLI's [train] values) set them. A simulator without
+    the ``mass-properties`` feature (JSBSim) trains without the default mass draws."""
+    file_train = data.get("train", {})
+    method = cli_train.get("method", file_train.get("method", Method.PAPER.value) if isinstance(file_train, dict)
+                           else Method.PAPER.value)
+    defaults = METHOD_DEFAULTS.get(method) if isinstance(method, str) else None
+    if not defaults:  # the paper, or not ours to judge (the config loader names a bad method)
+        return data
+    out = dict(data)
+    for (table, key), value in defaults.items():
+        current = out.get(table, {})
+        if not isinstance(current, dict) or key in current or (table == "train" and key in cli_train):
+            continue
+        value = copy.deepcopy(value)
+        if key == "randomize" and "mass-properties" not in sim_features:
+            value.pop("body", None)
+        out[table] = {**current, key: value}
+    return out
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -108,11 +156,14 @@ class SeedBank:
 def evaluate_seeds(make_simulator: Callable[..., Any], make_motion: Callable[[Any, int], Any], case: TrainingCase,
                    disc: Any, agents: list[Any], scenarios: list[Any], eval_config: Any, vehicle_params: Any,
                    trials: int, seed: int, bodies: Callable[[Any], tuple[Any, Any]] | None = None,
-                   levels: list[str] | None = None) -> np.ndarray:
+                   levels: list[str] | None = None, metrics: list | None = None) -> np.ndarray:
     """Success rate [agent, scenario, level] of every agent, ``trials`` landings each, all
     agents in one simulator batch per cell (each agent on its own draws of the protocol).
     ``scenarios`` are :class:`~landing.case.Scenario` objects; conditions (scenario vehicle
-    tables, bodies, randomization) are applied as :func:`landing.evaluation.evaluate` does."""
+    tables, bodies, randomization) are applied as :func:`landing.evaluation.evaluate` does.
+    A ``metrics`` list receives, per agent, ``{scenario: {level: summary}}`` (the
+    :func:`landing.evaluation.summarize` of its trials: touchdown error, speed, time)."""
+    from .evaluation import summarize
     from .scenarios import apply_vehicle_tables
 
     k = len(agents)
@@ -120,6 +171,8 @@ def evaluate_seeds(make_simulator: Callable[..., Any], make_motion: Callable[[An
     platform = PlatformGeometry(size_xy_m=case.platform_size_m)
     levels = levels or eval_config.levels
     rates = np.zeros((k, len(scenarios), len(levels)))
+    if metrics is not None:
+        metrics[:] = [{} for _ in range(k)]
     for si, scen in enumerate(scenarios):
         base = apply_vehicle_tables(eval_config.vehicle, scen.vehicle, f"scenario '{scen.name}'")
         believed, body = bodies(base) if bodies is not None else (vehicle_params, vehicle_params)
@@ -130,6 +183,11 @@ def evaluate_seeds(make_simulator: Callable[..., Any], make_motion: Callable[[An
                            trial_seed(seed, scen.name, level, 0), true_vehicle=body,
                            randomize=getattr(eval_config, "randomize", None))
             rates[:, si, li] = o["success"].reshape(k, trials).mean(axis=1)
+            if metrics is not None:
+                for a in range(k):
+                    rows = slice(a * trials, (a + 1) * trials)
+                    part = {key: v[rows] for key, v in o.items() if isinstance(v, np.ndarray) and len(v) == k * trials}
+                    metrics[a].setdefault(scen.name, {})[level] = summarize(part)
     return rates
 
 
@@ -318,21 +376,16 @@ def after_curriculum(registry: Any, cfg: Any, rd: Any, disc: Any, agents: list[A
     return {r["seed"]: {k: v for k, v in r.items() if k != "seed"} for r in records}
 
 
-RUN_DEFAULTS = {"method": Method.ENSEMBLE.value, "envs_per_seed": 16}
+RUN_DEFAULT_METHOD = Method.ROBUST.value
 
 
-def run_train_defaults(file_train: dict[str, Any], cli_train: dict[str, Any]) -> dict[str, Any]:
-    """``landing run``'s [train] defaults: the ensemble method with 16 environments per seed,
-    where neither the CLI nor the run file chose; ``--method paper`` keeps the paper's one
-    environment per seed unless ``--envs`` says otherwise."""
-    out = dict(cli_train)
-    method = out.get("method", file_train.get("method", RUN_DEFAULTS["method"]))
-    if not isinstance(method, str):  # not ours to judge: the config loader says what is wrong
-        return out
-    out.setdefault("method", method)
-    if method != Method.PAPER.value and "envs_per_seed" not in out and "envs_per_seed" not in file_train:
-        out["envs_per_seed"] = RUN_DEFAULTS["envs_per_seed"]
-    return out
+def run_defaults(file_data: dict[str, Any], cli_train: dict[str, Any]) -> dict[str, Any]:
+    """``landing run``'s [train] from the CLI, with the improved method chosen where neither
+    the CLI nor the run file chose one (its settings follow from :data:`METHOD_DEFAULTS`)."""
+    file_train = file_data.get("train", {})
+    if "method" in cli_train or (isinstance(file_train, dict) and "method" in file_train):
+        return dict(cli_train)
+    return {**cli_train, "method": RUN_DEFAULT_METHOD}
 
 
 def ensemble_members(validation: dict[str, Any], min_validation: float) -> list[int]:
@@ -351,7 +404,7 @@ def final_agent(registry: Any, cfg: Any, out: Any, validation: dict[str, Any],
     from .errors import ConfigError as _CE
 
     tc = cfg.train
-    if tc.method is not Method.ENSEMBLE:
+    if not tc.method.forms_ensemble:
         seed = int(validation["selected_seed"])
         _, disc, agent, _ = load_agent(registry, out, seed)
         return seed, disc, agent, {}

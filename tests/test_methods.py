@@ -124,10 +124,38 @@ def test_ensemble_members_keep_the_best_seed_when_none_passes():
     assert ensemble_members(val, 0.99) == [7]
 
 
-def test_landing_run_defaults_to_the_ensemble_method_with_batched_training():
-    from landing.methods import run_train_defaults
+def test_landing_run_defaults_to_the_robust_method_and_its_settings_yield_to_the_file_and_the_cli():
+    from landing.methods import run_defaults
+    from landing.registry import build_registry
 
-    assert run_train_defaults({}, {}) == {"method": "ensemble", "envs_per_seed": 16}
-    assert run_train_defaults({}, {"method": "paper"}) == {"method": "paper"}  # the paper's one env per seed
-    assert run_train_defaults({"method": "paper"}, {}) == {"method": "paper"}
-    assert run_train_defaults({"envs_per_seed": 4}, {}) == {"method": "ensemble"}  # the file's envs stay
+    assert run_defaults({}, {}) == {"method": "robust"}
+    assert run_defaults({}, {"method": "paper"}) == {"method": "paper"}
+    assert run_defaults({"train": {"method": "ensemble"}}, {}) == {}  # the file's method stays
+    reg = build_registry()
+    robust = load_run_config(reg, {}, {}, {"train": {"method": "robust"}})
+    assert robust.train.envs_per_seed == 16 and robust.case.extra_curriculum_steps == 1 and robust.seeds == 4
+    assert robust.train.randomize.observer and robust.train.randomize.wind and robust.train.randomize.body
+    # the paper's method is untouched by any of it
+    paper = load_run_config(reg, {}, {}, {"train": {"method": "paper"}})
+    assert paper.train.envs_per_seed == 1 and paper.case.extra_curriculum_steps == 0
+    assert not (paper.train.randomize.observer or paper.train.randomize.wind or paper.train.randomize.body)
+    # what the file or the CLI chose stays: a randomize table replaces the method's whole
+    mine = load_run_config(reg, {"train": {"method": "robust", "randomize": {"wind": {"speed_m_s": {"uniform": [0, 1]}}}},
+                                 "case_overrides": {"extra_curriculum_steps": 0}}, {}, {"train": {"envs_per_seed": 2}})
+    assert mine.train.envs_per_seed == 2 and mine.case.extra_curriculum_steps == 0
+    assert not mine.train.randomize.observer and mine.train.randomize.wind == {"speed_m_s": {"uniform": [0, 1]}}
+    # a simulator without per-environment mass properties trains without the mass draws
+    jsb = load_run_config(reg, {}, {"sim": "jsbsim"}, {"train": {"method": "robust"}})
+    assert not jsb.train.randomize.body and jsb.train.randomize.wind
+
+
+def test_the_finer_final_step_appends_curriculum_steps_and_the_paper_case_is_unchanged():
+    from landing.case import get_case
+
+    paper = get_case("simulation-rpm1.6")
+    finer = paper.replace(extra_curriculum_steps=1)
+    assert paper.n_cs == 4 and finer.n_cs == 5
+    assert finer.p_lim[:5].tolist() == paper.p_lim.tolist() and finer.p_lim[5] == pytest.approx(0.8 ** 10)
+    assert finer.goals(5)["p"][5] * finer.p_max_m == pytest.approx(0.8 ** 10 * 4.5 / 3)  # 0.161 m
+    with pytest.raises(ConfigError, match="extra_curriculum_steps"):
+        paper.replace(extra_curriculum_steps=-1)
