@@ -221,6 +221,11 @@ class Wind:
         return self._sigma.copy()
 
     @property
+    def gusty(self) -> bool:
+        """Dryden turbulence is on: every step draws (the wind is not steady between resets)."""
+        return self._gusty
+
+    @property
     def active(self) -> bool:
         """False when every environment has zero mean wind and zero turbulence."""
         return bool(np.any(self._speed != 0) or np.any(self._vertical != 0) or np.any(self._sigma > 0))

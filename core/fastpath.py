@@ -31,6 +31,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from .disturbance import _add_disturbance_kernel
 from .flight import _attitude_motor_kernel
 from .observer import _filter_kernel, _relative_kernel
 from .pid import _pid_kernel
@@ -205,7 +206,9 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                      veh_pos, rel_p, rel_v, rel_yaw, lt_p, lt_v, lt_a, lt_yaw, lt_t, obs_t, all_valid, prev_v,
                      prev_t, accel, zero_next, samples_taken,
                      td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f, box_half,
-                     td_rotor_pos, rotor_r):
+                     td_rotor_pos, rotor_r,
+                     disturbed, wind_before, wind_after, wind_ticked, air, drag_c, f_ext, tau_ext, mean_r,
+                     w_rotor_f, w_rotor_t, w_f_body, w_t_body, w_f_world, w_t_world):
     """Physics steps ``k_start .. n_phys - 1`` of one interval with their sensing ticks.
 
     Returns the step index k at which Python must take over the sensing tick (a tick with
@@ -215,11 +218,18 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
     fc_i: step counter, attitude decimation, newest tick sensed here. fc_f: pid dt, filter cutoff.
     sp columns: v_z ref, yaw ref, thrust override (NaN: none), yaw-rate override.
     td_f: platform half edge, top height, tolerance, reach.
+    ``disturbed``: a gust-free wind, body drag or external force/torque acts; the rotors see the
+    air-relative velocity (wind ``wind_before`` until this interval's first sensing tick, when the
+    generic loop steps the wind, ``wind_after`` from then on; ``wind_ticked[0]`` records it) and
+    the disturbance is folded into every form of the wrench (``w_*``, views of ``fc_out``) by the
+    generic path's own kernel.
     """
     n = qpos.shape[0]
     o = fc_out.shape[1] - 6
     R = np.empty((3, 3))
     for k in range(k_start, n_phys):
+        if phase == 0:
+            wind_ticked[0] = 1
         if phase == 0 and not (skip_first_sense and k == k_start):
             if not sense_here:
                 return k
@@ -249,8 +259,18 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
         # one physics step: attitude control + motors, platform rows, the engine's two phases
         run_att = (fc_i[0] % fc_i[1]) == 0
         fc_i[0] += 1
-        _attitude_motor_kernel(qpos[:, 3:7], qvel[:, 3:6], qvel[:, 0:3], cmd, rotor_speed, speed_cmd, run_att,
-                               params, gains, acc_to_speed2, directions, rotor_pos, fc_out)
+        if disturbed:
+            wind = wind_after if wind_ticked[0] else wind_before
+            for i in range(n):
+                for j in range(3):
+                    air[i, j] = qvel[i, j] - wind[i, j]
+            _attitude_motor_kernel(qpos[:, 3:7], qvel[:, 3:6], air, cmd, rotor_speed, speed_cmd, run_att,
+                                   params, gains, acc_to_speed2, directions, rotor_pos, fc_out)
+            _add_disturbance_kernel(qpos[:, 3:7], air, drag_c, f_ext, tau_ext, mean_r, w_rotor_f, w_rotor_t,
+                                    w_f_body, w_t_body, w_f_world, w_t_world)
+        else:
+            _attitude_motor_kernel(qpos[:, 3:7], qvel[:, 3:6], qvel[:, 0:3], cmd, rotor_speed, speed_cmd, run_att,
+                                   params, gains, acc_to_speed2, directions, rotor_pos, fc_out)
         for i in range(n):
             for j in range(3):
                 plat_q[i, j] = plat_pos_k[k, i, j]
@@ -282,14 +302,19 @@ class FusedLoop:
         self._td_f = np.array([veh.platform.size_xy_m / 2, veh.platform.top_height_m,
                                veh.config.touchdown_tolerance_m, veh._reach_m])
         self._rotor_r = float(veh.true_vehicle.rotor_radius_m)
+        self._wind_ticked = np.zeros(1, dtype=np.int64)
+        w = veh.fc.controller.rotors.wrench if hasattr(veh.fc.controller, "rotors") else None
+        self._w = None if w is None else (w.rotor_forces_body_n, w.rotor_torques_body_nm, w.force_body_n,
+                                          w.torque_body_nm, w.force_world_n, w.torque_world_nm)
 
     def applies(self) -> bool:
         """The kernel covers this configuration: the same simulator, the RotorS emulation as
-        the flight controller, no disturbance in the wrench (those take the generic loop)."""
+        the flight controller, and no turbulence (a steady wind, body drag and external
+        force/torque are folded in; Dryden gusts are stepped in Python: the generic loop)."""
         from .flight import RotorsEmulation
 
         veh = self.veh
-        return veh.sim is self.sim and type(veh.fc.controller) is RotorsEmulation and not veh.disturbed
+        return veh.sim is self.sim and type(veh.fc.controller) is RotorsEmulation and not veh.wind.gusty
 
     def compiled_sensing(self) -> bool:
         """Sensing runs in the kernel when the observer takes its plain path (no noise, drops,
@@ -315,6 +340,10 @@ class FusedLoop:
         pos, rel_p, rel_v = self._buf
         k, k_sense, skip, ready = 0, veh.config.physics_per_sensing, False, False
         ps = None
+        disturbed = bool(veh.disturbed)
+        wind_before = veh._wind_v
+        wind_after = veh.wind.step() if (disturbed and veh.wind.active) else wind_before  # steady: no draws
+        self._wind_ticked[0] = 0
         while True:
             k_stop = _interval_kernel(
                 c.step1, c.step2, c.model, c.data, k, n_phys, (phase + k) % k_sense, k_sense, skip,
@@ -328,7 +357,9 @@ class FusedLoop:
                 lt.yaw_rad, lt.time_s, self._obs_t, obs._all_valid, obs._prev_v, obs._prev_t, obs._accel,
                 obs._zero_next, obs.samples_taken, td.happened, td.time_s, td.vehicle_position_m,
                 td.platform_position_m, td.relative_velocity_m_s, td.engine_contact, self._td_f,
-                veh._box_half, veh._rotor_pos, self._rotor_r)
+                veh._box_half, veh._rotor_pos, self._rotor_r, disturbed, wind_before, wind_after,
+                self._wind_ticked, veh._air_v, veh._drag_c, veh.external_force_world_n, veh.external_torque_body_nm,
+                veh._mean_rotor_m, *self._w)
             if k_stop >= n_phys:
                 break
             if k_stop < 0:  # the engine's contacts for this tick, then the tick in the kernel
@@ -346,6 +377,8 @@ class FusedLoop:
             self._fc_i[2] = 0
             k, skip, ready = k_stop, True, False
         fc._step_count = int(self._fc_i[0])
+        if disturbed and veh.wind.active and self._wind_ticked[0]:
+            veh._wind_v = wind_after
         if self._fc_i[2]:
             veh.clean_rel = (rel_p.copy(), rel_v.copy(), self._yaw.copy())
 
@@ -365,6 +398,10 @@ class CompiledSensing:
         self._td_f = np.array([veh.platform.size_xy_m / 2, veh.platform.top_height_m,
                                veh.config.touchdown_tolerance_m, veh._reach_m])
         self._rotor_r = float(veh.true_vehicle.rotor_radius_m)
+        self._wind_ticked = np.zeros(1, dtype=np.int64)
+        w = veh.fc.controller.rotors.wrench if hasattr(veh.fc.controller, "rotors") else None
+        self._w = None if w is None else (w.rotor_forces_body_n, w.rotor_torques_body_nm, w.force_body_n,
+                                          w.torque_body_nm, w.force_world_n, w.torque_world_nm)
 
     def __call__(self, state: Any, plat: Any, t_local: np.ndarray) -> bool:
         veh = self.veh

@@ -159,3 +159,23 @@ def test_the_finer_final_step_appends_curriculum_steps_and_the_paper_case_is_unc
     assert finer.goals(5)["p"][5] * finer.p_max_m == pytest.approx(0.8 ** 10 * 4.5 / 3)  # 0.161 m
     with pytest.raises(ConfigError, match="extra_curriculum_steps"):
         paper.replace(extra_curriculum_steps=-1)
+
+
+def test_robust_method_trains_a_finer_curriculum_with_randomized_episodes_and_flies_the_ensemble(registry, tmp_path):
+    from landing.config import load_toml
+
+    cfg = load_run_config(registry, {}, {}, {"seeds": 2, "validation_trials": 2, "train": {
+        **TINY, "method": "robust", "method_options": {"member_min_validation": 0.0}},
+        "eval": {"trials": 2, "batch": 2, "noise": "none"}})
+    summary = runlib.run(registry, cfg, tmp_path)
+    assert summary["selected_seed"] == "ensemble" and summary["ensemble_of"] == [0, 1]
+    assert all(len(s["episodes_per_step"]) == 6 for s in summary["train"]["seeds"])  # the paper's five + one
+    _, _, agent, _ = runlib.load_agent(registry, tmp_path)
+    assert agent.q_a.shape[0] == 6
+    header = (tmp_path / "episodes.csv").read_text().splitlines()[0].split(",")
+    assert {"rand.observer.delay_samples", "rand.wind.speed_m_s", "rand.body.mass_kg"} <= set(header)
+    # the run folder's config is the whole method: resuming or re-reading it changes nothing
+    saved = load_toml(tmp_path / "config.toml")
+    assert saved["train"]["method"] == "robust" and saved["case_overrides"]["extra_curriculum_steps"] == 1
+    again = load_run_config(registry, saved, {}, {})
+    assert again.train == cfg.train and again.case == cfg.case

@@ -44,7 +44,8 @@ class _Generic:
         return getattr(self.inner, name)
 
 
-def _fly(registry, config, generic: bool, poison_at: int | None = None, rotors=None) -> dict[str, np.ndarray]:
+def _fly(registry, config, generic: bool, poison_at: int | None = None, rotors=None,
+         wind_change_at: int | None = None) -> dict[str, np.ndarray]:
     import landing
     from landing.case import get_case
     from landing.env import SimulatedVehicle
@@ -75,6 +76,9 @@ def _fly(registry, config, generic: bool, poison_at: int | None = None, rotors=N
             # handling parks it (a later step would see MuJoCo's own reset instead)
             sim.mj_data.qvel[0] = np.nan
             veh._state = sim.vehicle_state()
+        if k == wind_change_at:  # a randomizer's new mean wind for env 1, mid-episode, between ticks
+            veh.wind.set_mean(np.array([False, True]), 4.0, 200.0, -0.3)
+            veh.refresh_disturbance()
         veh.advance(sp)
         st, ob = veh.vehicle_state(), veh.observation
         out.append(np.concatenate([st.position_m.ravel(), st.quaternion_wxyz.ravel(), ob.position_m.ravel(),
@@ -84,32 +88,47 @@ def _fly(registry, config, generic: bool, poison_at: int | None = None, rotors=N
     return np.array(out)
 
 
-@pytest.mark.parametrize("variant", ["noisy-delayed-observer", "attitude-decimation", "divergence"])
+@pytest.mark.parametrize("variant", ["noisy-delayed-observer", "attitude-decimation", "divergence",
+                                     "steady-wind-force-torque", "wind-changed-mid-interval"])
 def test_fused_loop_equals_generic_loop(variant: str, tmp_path, monkeypatch) -> None:
-    """Sensing ticks handed back to Python (noisy, delayed observer; a diverged state) and a
-    decimated attitude controller give the generic loop's numbers exactly."""
+    """Sensing ticks handed back to Python (noisy, delayed observer; a diverged state), a
+    decimated attitude controller and steady disturbances (mean wind, external force and
+    torque; a mean wind changed between ticks, as training randomization does) give the
+    generic loop's numbers exactly."""
     monkeypatch.chdir(tmp_path)  # MuJoCo writes its instability warnings to MUJOCO_LOG.TXT here
+    from landing.disturbance import DisturbanceConfig, WindConfig
     from landing.env import VehicleConfig
     from landing.flight import RotorsConfig
     from landing.observer import ObserverConfig
 
-    config, poison, rotors = VehicleConfig(), None, None
+    config, poison, rotors, change = VehicleConfig(), None, None, None
+    steady = DisturbanceConfig(wind=WindConfig(speed_m_s=3.0, direction_deg=30.0, vertical_m_s=0.2),
+                               external_force_world_n=(0.3, -0.1, 0.0), external_torque_body_nm=(0.0, 0.0, 0.004))
     if variant == "noisy-delayed-observer":
         config = VehicleConfig(observer=ObserverConfig(noise_position_m=0.1, noise_velocity_m_s=0.25,
                                                        delay_samples=2, drop_probability=0.3))
     elif variant == "attitude-decimation":
         rotors = RotorsConfig(attitude_decimation=3)
-    else:
+    elif variant == "divergence":
         poison = 12
+    elif variant == "steady-wind-force-torque":
+        config = VehicleConfig(disturbance=steady, observer=ObserverConfig(delay_samples=1))
+    else:
+        change = 15
     reg = build_registry()
-    fused, generic = _fly(reg, config, False, poison, rotors), _fly(reg, config, True, poison, rotors)
+    fused = _fly(reg, config, False, poison, rotors, change)
+    generic = _fly(reg, config, True, poison, rotors, change)
     np.testing.assert_array_equal(fused, generic)
+    if variant in ("steady-wind-force-torque", "wind-changed-mid-interval"):  # the wind moved the vehicles
+        calm = _fly(reg, VehicleConfig(observer=config.observer), False)
+        assert np.abs(fused[-1, :6] - calm[-1, :6]).max() > 1e-3
     if variant == "divergence":
         assert fused[-1, -6] == 1.0  # env 0 diverged and was parked, in both loops
 
 
-def test_disturbances_take_the_generic_loop() -> None:
-    """A wrench disturbance is not in the kernel: the vehicle flies the generic loop while it is on."""
+def test_steady_disturbances_stay_in_the_kernel_and_gusts_take_the_generic_loop() -> None:
+    """Steady disturbances are folded in the kernel; Dryden gusts (drawn per tick in Python)
+    send the vehicle to the generic loop."""
     import landing
     from landing.case import get_case
     from landing.env import SimulatedVehicle
@@ -124,7 +143,15 @@ def test_disturbances_take_the_generic_loop() -> None:
     veh = SimulatedVehicle(sim, motion, vehicle=landing.HUMMINGBIRD, platform=geometry, agent_rate_hz=case.f_ag_hz)
     assert veh._fused.applies()
     veh.set_disturbance(np.array([True, False]), force_world_n=np.array([0.5, 0.0, 0.0]))
+    assert veh._fused.applies() and veh.disturbed
+    sim.close()
+    from landing.disturbance import DisturbanceConfig, GustModel, WindConfig
+    from landing.env import VehicleConfig
+
+    gusty = VehicleConfig(disturbance=DisturbanceConfig(wind=WindConfig(speed_m_s=2.0, gusts=GustModel.DRYDEN)))
+    sim = reg.build("simulator", "mujoco", None, n_envs=2, vehicle=landing.HUMMINGBIRD, platform=geometry,
+                    timestep_s=0.002, gravity_m_s2=9.8, seed=0)
+    veh = SimulatedVehicle(sim, motion, vehicle=landing.HUMMINGBIRD, platform=geometry, agent_rate_hz=case.f_ag_hz,
+                           config=gusty)
     assert not veh._fused.applies()
-    veh.set_disturbance(np.array([True, False]), force_world_n=np.zeros(3))
-    assert veh._fused.applies()
     sim.close()
