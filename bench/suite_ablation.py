@@ -55,16 +55,22 @@ def pooled(reg: Any, folders: list[str]) -> tuple[Any, Any, list[Any], list[str]
 
 
 def variant_agents(reg: Any, cfg: Any, disc: Any, agents: list[Any], labels: list[str], members: int,
-                   gate: float, val_trials: int) -> tuple[list[Any], list[Any]]:
+                   gate: float, val_trials: int, members_from: str | None = None) -> tuple[list[Any], list[Any]]:
     """The variant's agents and a record of each (its seeds, their validation means)."""
     if members == 1:
         return agents, [{"members": [lab]} for lab in labels]
+    dq = reg.get("agent", "dq").factory
+    if members_from:  # the ensembles bench/ensembles.py formed (and validated) from the same pool
+        data = json.loads(Path(members_from).read_text())
+        index = {lab: i for i, lab in enumerate(labels)}
+        chosen = [e for e in data["ensembles"] if e["gate"] == str(gate) or e["gate"] == gate]
+        return ([dq.ensemble([agents[index[m]] for m in e["members"]]) for e in chosen],
+                [{"members": e["members"], "from": members_from} for e in chosen])
     ev = dataclasses.replace(cfg.eval, noise="both")
     val = methods.evaluate_seeds(runlib.simulator_factory(reg, cfg, cfg.case), runlib.motion_factory(reg, cfg.case),
                                  cfg.case, disc, agents, runlib.scenarios_of(reg, cfg, PAPER_SIX), ev, cfg.body,
                                  val_trials, cfg.seed + runlib.VALIDATION_SEED_OFFSET, runlib.body_resolver(reg, cfg))
     vmean = val.mean(axis=(1, 2))
-    dq = reg.get("agent", "dq").factory
     out, rec = [], []
     for b in range(0, len(agents) - members + 1, members):
         blk = list(range(b, b + members))
@@ -85,6 +91,9 @@ def main() -> None:
     ap.add_argument("--gate", type=float, default=0.9)
     ap.add_argument("--val-trials", type=int, default=30)
     ap.add_argument("--controller", default="pi")
+    ap.add_argument("--agents", type=int, default=None, help="use the first N seeds of each pool")
+    ap.add_argument("--members-from", default=None,
+                    help="bench/results/ensembles_*.json: its ensembles (gate --gate) instead of validating here")
     ap.add_argument("--tag", required=True)
     args = ap.parse_args()
     reg = build_registry()
@@ -97,7 +106,10 @@ def main() -> None:
         name, rest = spec.split("=", 1)
         folders, members = rest.rsplit(":", 1)
         cfg, disc, agents, labels = pooled(reg, folders.split(","))
-        agents, rec = variant_agents(reg, cfg, disc, agents, labels, int(members), args.gate, args.val_trials)
+        if args.agents and int(members) == 1:
+            agents, labels = agents[:args.agents], labels[:args.agents]
+        agents, rec = variant_agents(reg, cfg, disc, agents, labels, int(members), args.gate, args.val_trials,
+                                     args.members_from if int(members) > 1 else None)
         scfg = overlay_conditions(reg, cfg, suite, f"--suite {args.suite}")
         scen = scfg.eval_scenarios
         metrics: list = []
