@@ -159,6 +159,7 @@ class Trainer:
         n = self.n
         self.reward = Reward(case, n)
         self.settle = np.zeros(n, dtype=np.int64)
+        self.parked = np.zeros(n, dtype=bool)  # envs of finished seeds, hovering out of the way
         self.n_step = np.zeros(n, dtype=np.int64)
         self.counter = np.zeros(n, dtype=np.int64)
         self.state = np.zeros((n, 5), dtype=np.int64)
@@ -228,6 +229,7 @@ class Trainer:
                 for key, values in self.randomizer.apply(self.vehicle, rows, self.rand_rngs[g]).items():
                     self.rand_values[f"rand.{key}"][rows] = values
         pos = np.stack([x0, np.zeros(n), np.full(n, c.z_init_train_m)], axis=1)
+        self.parked[mask] = False
         self.vehicle.reset(mask, pos, 0.0, Setpoints.hold(n, c.v_z_ref_m_s, 0.0))
         self.pitch_idx[mask] = c.n_theta
         self.settle[mask] = self.vehicle.settle_intervals
@@ -259,6 +261,18 @@ class Trainer:
             p.step += 1
             self._begin_step(g)
 
+    def _park(self, mask: np.ndarray) -> None:
+        """Envs of finished seeds hover at the start height, level and at rest, away from
+        the ground and the platform: a vehicle left to sink onto the ground would keep the
+        engine solving its contacts until the last seed finishes (the costly part of a step)."""
+        if not mask.any():
+            return
+        c, n = self.case, self.n
+        pos = np.stack([np.zeros(n), np.zeros(n), np.full(n, c.z_init_train_m)], axis=1)
+        self.vehicle.reset(mask, pos, 0.0, Setpoints.hold(n, 0.0, 0.0))
+        self.pitch_idx[mask] = c.n_theta
+        self.parked |= mask
+
     # ------------------------------------------------------------------ main loop
     def run(self, stop: Callable[[], bool] | None = None) -> list[SeedProgress]:
         """Train until every seed has finished its curriculum (or ``stop()`` returns True)."""
@@ -267,6 +281,7 @@ class Trainer:
             if p.step == 0 and p.episodes_started == 0 and not p.finished:
                 self._begin_step(g)
         live = np.array([not self.progress[g].finished for g in self.group])
+        self._park(~live)
         self._start_episodes(live)
         setpoints = Setpoints.hold(self.n, c.v_z_ref_m_s, 0.0)
         dt_ag = c.agent_dt_s
@@ -283,6 +298,7 @@ class Trainer:
             delta = np.where(actions == 0, 1, np.where(actions == 1, -1, 0))
             self.pitch_idx = np.where(ready, np.clip(self.pitch_idx + delta, 0, 2 * c.n_theta), self.pitch_idx)
             setpoints.pitch_rad[:] = self.grid[self.pitch_idx]
+            setpoints.v_z_m_s[:] = np.where(self.parked, 0.0, c.v_z_ref_m_s)
             veh.advance(setpoints)
             for p in self.progress:
                 if not p.finished:
@@ -331,6 +347,7 @@ class Trainer:
             return
         self.counter[ended] = 0
         restart = np.zeros(self.n, dtype=bool)
+        park = np.zeros(self.n, dtype=bool)
         for i in np.flatnonzero(ended):
             g = self.group[i]
             p = self.progress[g]
@@ -357,8 +374,10 @@ class Trainer:
                 restart |= group_rows
                 if p.finished:
                     restart &= ~group_rows
+                    park |= group_rows
                     self.active[group_rows] = False
                     self.settle[group_rows] = 0
                 if self.on_checkpoint is not None:
                     self.on_checkpoint()
         self._start_episodes(restart)
+        self._park(park)
