@@ -5,6 +5,7 @@ per cell of the paper's table, the mean / worst / best seed, and how many seeds 
 all six noiseless scenarios (the robust-agent issue's bar for a single seed).
 
     python bench/seed_pool.py --tags extra1_rand_s8,rand_pool_8,rand_pool_32 --name "finer step + randomized"
+    python bench/seed_pool.py --ensembles --tags robust_m4_a,robust_m4_b   # ensembles as runs
 """
 
 from __future__ import annotations
@@ -35,11 +36,36 @@ def pool(tags: list[str]) -> tuple[dict[str, np.ndarray], int, list[int]]:
     return {lv: np.array(v) for lv, v in rates.items()}, trials, episodes
 
 
+def ensembles(tags: list[str], gate: str) -> None:
+    """The ensembles of bench/ensembles.py files (one per block of seeds) as runs of a method."""
+    rows = [e for t in tags for e in json.loads((RES / f"ensembles_{t}.json").read_text())["ensembles"]
+            if str(e["gate"]) == gate]
+    trials = {json.loads((RES / f"ensembles_{t}.json").read_text())["trials"] for t in tags}
+    print(f"| {len(rows)} ensembles (gate {gate}, {'/'.join(map(str, trials))} trials) | " + " | ".join(SCEN) + " |")
+    print("|---|" + "---|" * len(SCEN))
+    for lv in ("noiseless", "noisy"):
+        r = np.array([e[lv] for e in rows])
+        for what, f in (("mean", np.mean), ("worst", np.min), ("best", np.max)):
+            print(f"| {lv} {what} | " + " | ".join(f"{v:.1f}" for v in f(r, axis=0)) + " |")
+    noiseless = np.array([e["noiseless"] for e in rows])
+    both = np.concatenate([noiseless, np.array([e["noisy"] for e in rows])], axis=1)
+    print(f"\nensembles at >= 96 % on all six noiseless: {int((noiseless >= 96).all(axis=1).sum())} of {len(rows)}")
+    print(f"ensembles at >= 99 % on all twelve cells: {int((both >= 99).all(axis=1).sum())} of {len(rows)}")
+    print(f"cells below 99 % over all ensembles: {int((both < 99).sum())} of {both.size}; "
+          f"the lowest: {both.min():.1f}")
+    print(f"members per ensemble: {sorted(len(e['members']) for e in rows)}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tags", required=True)
     ap.add_argument("--name", default=None)
+    ap.add_argument("--ensembles", action="store_true", help="TAGS are bench/ensembles.py files: their ensembles")
+    ap.add_argument("--gate", default="0.9")
     args = ap.parse_args()
+    if args.ensembles:
+        ensembles(args.tags.split(","), args.gate)
+        return
     rates, trials, episodes = pool(args.tags.split(","))
     n = len(rates["noiseless"])
     name = args.name or args.tags

@@ -61,9 +61,9 @@ def variant_agents(reg: Any, cfg: Any, disc: Any, agents: list[Any], labels: lis
         return agents, [{"members": [lab]} for lab in labels]
     dq = reg.get("agent", "dq").factory
     if members_from:  # the ensembles bench/ensembles.py formed (and validated) from the same pool
-        data = json.loads(Path(members_from).read_text())
+        ens = [e for f in members_from.split(",") for e in json.loads(Path(f).read_text())["ensembles"]]
         index = {lab: i for i, lab in enumerate(labels)}
-        chosen = [e for e in data["ensembles"] if e["gate"] == str(gate) or e["gate"] == gate]
+        chosen = [e for e in ens if e["gate"] == str(gate) or e["gate"] == gate]
         return ([dq.ensemble([agents[index[m]] for m in e["members"]]) for e in chosen],
                 [{"members": e["members"], "from": members_from} for e in chosen])
     ev = dataclasses.replace(cfg.eval, noise="both")
@@ -93,7 +93,7 @@ def main() -> None:
     ap.add_argument("--controller", default="pi")
     ap.add_argument("--agents", type=int, default=None, help="use the first N seeds of each pool")
     ap.add_argument("--members-from", default=None,
-                    help="bench/results/ensembles_*.json: its ensembles (gate --gate) instead of validating here")
+                    help="bench/results/ensembles_*.json[,...]: their ensembles (gate --gate) instead of validating here")
     ap.add_argument("--tag", required=True)
     args = ap.parse_args()
     reg = build_registry()

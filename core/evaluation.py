@@ -16,7 +16,7 @@ from typing import Any, Callable
 import numpy as np
 
 from .case import Scenario, TrainingCase
-from .env import SimulatedVehicle, VehicleConfig
+from .env import SimulatedVehicle, Touchdown, VehicleConfig
 from .errors import ConfigError
 from .observer import PAPER_NOISE
 from .randomize import RandomizeConfig, Randomizer
@@ -26,6 +26,7 @@ from .types import PlatformGeometry, RelativeState, Setpoints, VehicleParams
 __all__ = ["AgentController", "EvalConfig", "evaluate", "NOISE_LEVELS", "trial_seed"]
 
 NOISE_LEVELS = {"noiseless": {"noise_position_m": 0.0, "noise_velocity_m_s": 0.0}, "noisy": PAPER_NOISE}
+PARK_AFTER_S = 0.5  # an ended trial's vehicle stays where it ended this long (its contacts register)
 
 
 class AgentController:
@@ -112,11 +113,14 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
                make_motion: Callable[[int], Any], case: TrainingCase, vehicle_params: VehicleParams,
                platform: PlatformGeometry, vconfig: VehicleConfig, n: int, seed_seq: list[int],
                record: bool = False, true_vehicle: VehicleParams | None = None,
-               randomize: RandomizeConfig | None = None) -> dict[str, Any]:
+               randomize: RandomizeConfig | None = None, park_after_s: float | None = PARK_AFTER_S) -> dict[str, Any]:
     """Run ``n`` landings side by side; per-trial outcome arrays (and trajectories if ``record``).
 
     ``vehicle_params`` is the body the flight controller believes, ``true_vehicle`` (default
-    the same) the one ``make_simulator`` built.
+    the same) the one ``make_simulator`` built. A trial that ended ``park_after_s`` ago (its
+    touchdown record and engine contact kept) is lifted to a hover out of reach of the ground
+    and the platform while the others fly on: a vehicle left sitting on its platform makes the
+    engine solve its contacts every step (None: keep every vehicle where it ended).
     """
     controller = make_controller(n)
     sim = make_simulator(n)
@@ -148,8 +152,17 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         traj: list[np.ndarray] = []
         traj_t: list[np.ndarray] = []
         steps = 0
+        ended_at = np.full(n, -1)
+        parked = np.zeros(n, dtype=bool)
+        park_steps = None if (park_after_s is None or record) else max(1, int(round(park_after_s * controller.rate_hz)))
+        td = veh.touchdown
+        kept = {k: getattr(td, k).copy() for k in ("happened", "time_s", "vehicle_position_m", "platform_position_m",
+                                                  "relative_velocity_m_s", "engine_contact")}
+        park_pos = np.tile([0.0, 0.0, case.z_init_eval_m + 2.0], (n, 1))
         while steps < max_steps and (end == End.NONE).any():
             sp = controller(veh.observation, sp)
+            if parked.any():  # parked vehicles hold a level hover
+                sp.pitch_rad[parked], sp.roll_rad[parked], sp.v_z_m_s[parked] = 0.0, 0.0, 0.0
             history[steps + 1, 0], history[steps + 1, 1] = sp.pitch_rad, sp.roll_rad
             veh.advance(sp)
             steps += 1
@@ -168,10 +181,21 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
             end_time[new] = veh.t_local[new]
             end_pos[new] = pos_now[new]
             end_plat[new] = plat.position_m[new]
+            ended_at[new] = steps
+            if park_steps is not None:
+                due = ~parked & (ended_at >= 0) & (steps - ended_at >= park_steps)
+                if due.any() and (end == End.NONE).any():
+                    for k, v in kept.items():
+                        v[due] = getattr(td, k)[due]
+                    veh.reset(due, park_pos, 0.0, Setpoints.hold(n, 0.0, case.eval_yaw_rel_rad))
+                    parked |= due
         timeout = end == End.NONE
         end[timeout] = End.TIMEOUT
         end_time[timeout] = veh.t_local[timeout]
-        td = veh.touchdown
+        for k, v in kept.items():  # the touchdown record: parked trials' as they were parked
+            v[~parked] = getattr(td, k)[~parked]
+        td = Touchdown(kept["happened"], kept["time_s"], kept["vehicle_position_m"], kept["platform_position_m"],
+                       kept["relative_velocity_m_s"], kept["engine_contact"])
         at_td = end == End.TOUCHDOWN
         err_xy = np.where(at_td[:, None], td.vehicle_position_m[:, :2] - td.platform_position_m[:, :2],
                           end_pos[:, :2] - end_plat[:, :2])

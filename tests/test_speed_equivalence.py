@@ -155,3 +155,27 @@ def test_steady_disturbances_stay_in_the_kernel_and_gusts_take_the_generic_loop(
                            config=gusty)
     assert not veh._fused.applies()
     sim.close()
+
+
+def test_parking_ended_trials_changes_no_outcome() -> None:
+    """Lifting ended trials off their platforms (so the engine stops solving their contacts)
+    leaves every trial's outcome as it was, touchdown record and engine contact included."""
+    from landing import run as runlib
+    from landing.config import load_run_config
+    from landing.evaluation import run_trials, trial_seed
+    from landing.types import PlatformGeometry
+
+    reg = build_registry()
+    cfg = load_run_config(reg, {}, {"controller": "pi"}, {})
+    case, comp = cfg.case, reg.get("controller", "pi")
+    sim, motion = runlib.simulator_factory(reg, cfg, case), runlib.motion_factory(reg, case)
+    out = {}
+    for park in (None, 0.5):
+        out[park] = run_trials(
+            lambda m: comp.build(cfg.component("controller")[1], case=case, n_envs=m, vehicle=cfg.body),
+            lambda m: sim(m, cfg.body), lambda m: motion(case.scenario("eight"), m), case, cfg.body,
+            PlatformGeometry(size_xy_m=case.platform_size_m), cfg.eval.vehicle, 24,
+            trial_seed(5, "eight", "noiseless", 0), park_after_s=park)
+    assert out[0.5]["touchdown"].sum() >= 20  # most trials ended early enough to be parked
+    for key, ref in out[None].items():
+        np.testing.assert_array_equal(out[0.5][key], ref, err_msg=key)
