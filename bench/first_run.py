@@ -1,7 +1,7 @@
 """First run on a fresh machine: numba compilation of the first ``landing run`` against a second.
 
 A tiny ``landing run`` (one seed, a curriculum step ends after 2 successes in 3 episodes or 4
-episodes, 1 validation and 1 evaluation trial per scenario) is timed twice in fresh processes
+episodes, 2 validation and 2 evaluation trials per scenario) is timed twice in fresh processes
 with an empty numba cache (``NUMBA_CACHE_DIR`` set to a new folder), then twice with the cache
 the first run filled. The cold-minus-warm difference is the compilation a new user waits for
 once. With ``--install`` the fresh-venv install time (``pip install .``) is measured too.
@@ -26,16 +26,17 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = """seeds = 1
-validation_trials = 1
+validation_trials = 2
 [train]
 success_needed = 2
 success_window = 3
 max_episodes_per_step = 4
 [eval]
-trials = 1
-batch = 1
+trials = 2
+batch = 2
 noise = "none"
-"""
+"""  # 2 trials, not 1: with one environment numpy's views are contiguous, which compiles
+# kernel signatures no real run (N >= 2 everywhere) needs
 
 
 def timed_run(python: str, work: Path, cache: Path, tag: str, extra: list[str]) -> float:

@@ -208,7 +208,7 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                      td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f, box_half,
                      td_rotor_pos, rotor_r,
                      disturbed, wind_before, wind_after, wind_ticked, air, drag_c, f_ext, tau_ext, mean_r,
-                     w_rotor_f, w_rotor_t, w_f_body, w_t_body, w_f_world, w_t_world):
+                     w_rotor_f, w_rotor_t, w_f_body, w_t_body, w_f_world, w_t_world, quat_c, omega_c, vel_c):
     """Physics steps ``k_start .. n_phys - 1`` of one interval with their sensing ticks.
 
     Returns the step index k at which Python must take over the sensing tick (a tick with
@@ -237,7 +237,12 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
             for i in range(n):
                 for j in range(3):
                     veh_pos[i, j] = qpos[i, j] - offsets[i, j]
-            _relative_kernel(veh_pos, qpos[:, 3:7], qvel[:, 0:3], pp, plat_vel_k[k], rel_p, rel_v, rel_yaw)
+            for i in range(n):
+                for j in range(4):
+                    quat_c[i, j] = qpos[i, 3 + j]
+                for j in range(3):
+                    vel_c[i, j] = qvel[i, j]
+            _relative_kernel(veh_pos, quat_c, vel_c, pp, plat_vel_k[k], rel_p, rel_v, rel_yaw)
             s = 0.0
             for i in range(n):
                 s += rel_p[i, 0] + rel_p[i, 1] + rel_p[i, 2] + rel_v[i, 0] + rel_v[i, 1] + rel_v[i, 2]
@@ -259,18 +264,20 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
         # one physics step: attitude control + motors, platform rows, the engine's two phases
         run_att = (fc_i[0] % fc_i[1]) == 0
         fc_i[0] += 1
+        # the engine's state into C buffers: every kernel below then has the one signature the
+        # generic loop's (copied) state arrays give it, so a run compiles each once
+        wind = wind_after if wind_ticked[0] else wind_before
+        for i in range(n):
+            for j in range(4):
+                quat_c[i, j] = qpos[i, 3 + j]
+            for j in range(3):
+                omega_c[i, j] = qvel[i, 3 + j]
+                air[i, j] = qvel[i, j] - wind[i, j] if disturbed else qvel[i, j]
+        _attitude_motor_kernel(quat_c, omega_c, air, cmd, rotor_speed, speed_cmd, run_att,
+                               params, gains, acc_to_speed2, directions, rotor_pos, fc_out)
         if disturbed:
-            wind = wind_after if wind_ticked[0] else wind_before
-            for i in range(n):
-                for j in range(3):
-                    air[i, j] = qvel[i, j] - wind[i, j]
-            _attitude_motor_kernel(qpos[:, 3:7], qvel[:, 3:6], air, cmd, rotor_speed, speed_cmd, run_att,
-                                   params, gains, acc_to_speed2, directions, rotor_pos, fc_out)
-            _add_disturbance_kernel(qpos[:, 3:7], air, drag_c, f_ext, tau_ext, mean_r, w_rotor_f, w_rotor_t,
+            _add_disturbance_kernel(quat_c, air, drag_c, f_ext, tau_ext, mean_r, w_rotor_f, w_rotor_t,
                                     w_f_body, w_t_body, w_f_world, w_t_world)
-        else:
-            _attitude_motor_kernel(qpos[:, 3:7], qvel[:, 3:6], qvel[:, 0:3], cmd, rotor_speed, speed_cmd, run_att,
-                                   params, gains, acc_to_speed2, directions, rotor_pos, fc_out)
         for i in range(n):
             for j in range(3):
                 plat_q[i, j] = plat_pos_k[k, i, j]
@@ -303,6 +310,7 @@ class FusedLoop:
                                veh.config.touchdown_tolerance_m, veh._reach_m])
         self._rotor_r = float(veh.true_vehicle.rotor_radius_m)
         self._wind_ticked = np.zeros(1, dtype=np.int64)
+        self._quat_c, self._omega_c, self._vel_c = np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 3))
         w = veh.fc.controller.rotors.wrench if hasattr(veh.fc.controller, "rotors") else None
         self._w = None if w is None else (w.rotor_forces_body_n, w.rotor_torques_body_nm, w.force_body_n,
                                           w.torque_body_nm, w.force_world_n, w.torque_world_nm)
@@ -359,7 +367,7 @@ class FusedLoop:
                 td.platform_position_m, td.relative_velocity_m_s, td.engine_contact, self._td_f,
                 veh._box_half, veh._rotor_pos, self._rotor_r, disturbed, wind_before, wind_after,
                 self._wind_ticked, veh._air_v, veh._drag_c, veh.external_force_world_n, veh.external_torque_body_nm,
-                veh._mean_rotor_m, *self._w)
+                veh._mean_rotor_m, *self._w, self._quat_c, self._omega_c, self._vel_c)
             if k_stop >= n_phys:
                 break
             if k_stop < 0:  # the engine's contacts for this tick, then the tick in the kernel
@@ -399,6 +407,7 @@ class CompiledSensing:
                                veh.config.touchdown_tolerance_m, veh._reach_m])
         self._rotor_r = float(veh.true_vehicle.rotor_radius_m)
         self._wind_ticked = np.zeros(1, dtype=np.int64)
+        self._quat_c, self._omega_c, self._vel_c = np.zeros((n, 4)), np.zeros((n, 3)), np.zeros((n, 3))
         w = veh.fc.controller.rotors.wrench if hasattr(veh.fc.controller, "rotors") else None
         self._w = None if w is None else (w.rotor_forces_body_n, w.rotor_torques_body_nm, w.force_body_n,
                                           w.torque_body_nm, w.force_world_n, w.torque_world_nm)
