@@ -86,10 +86,12 @@ def report_cmd(ctx: click.Context, run_dirs: tuple[str, ...], out: str | None, t
 @click.option("--no-report", is_flag=True, help="Write the summary tables only.")
 @click.option("--out", type=click.Path(file_okay=False), default=None, help="Sweep folder (default runs/sweep-<time>).")
 @click.option("--json", "as_json", is_flag=True, help="Print sweep.json.")
+@click.option("-q", "--quiet", is_flag=True, help="No line per finished cell.")
 @click.pass_context
 def sweep_cmd(ctx: click.Context, seeds: str, cases: str | None, modes: str, sims: str, trials: int,
               validation_trials: int, envs: int, config: str | None, executor: str, workers: int | None,
-              address: str | None, report_trials: int, no_report: bool, out: str | None, as_json: bool) -> None:
+              address: str | None, report_trials: int, no_report: bool, out: str | None, as_json: bool,
+              quiet: bool) -> None:
     """Train and evaluate every cell of seeds x cases x modes x simulators, one run folder each.
 
     Re-running the same command skips finished cells and resumes interrupted ones. Writes
@@ -115,7 +117,7 @@ def sweep_cmd(ctx: click.Context, seeds: str, cases: str | None, modes: str, sim
 
     def on_cell(res: dict[str, Any]) -> None:
         seen[0] += 1
-        if not as_json:
+        if not (as_json or quiet):
             err = f": {res['error']}" if res.get("error") else ""
             click.echo(f"[{seen[0]}/{total}] {res['cell']} {res['status']} ({res['wall_s']:.1f} s){err}")
 
