@@ -229,6 +229,11 @@ class RunConfig:
                                "validation_trials": self.validation_trials}
         base = get_case(preset)
         over = {k: v for k, v in to_dict(self.case).items() if v != to_dict(getattr(base, k))}
+        from .methods import METHOD_DEFAULTS
+
+        for table, key in METHOD_DEFAULTS.get(self.train.method.value, {}):
+            if table == "case_overrides":  # explicit, or reloading would take the method's default
+                over[key] = to_dict(getattr(self.case, key))
         if over:
             out["case_overrides"] = over
         for slot, (name, cfg) in self.components.items():

@@ -179,3 +179,15 @@ def test_robust_method_trains_a_finer_curriculum_with_randomized_episodes_and_fl
     assert saved["train"]["method"] == "robust" and saved["case_overrides"]["extra_curriculum_steps"] == 1
     again = load_run_config(registry, saved, {}, {})
     assert again.train == cfg.train and again.case == cfg.case
+
+
+def test_a_method_default_overridden_by_the_file_survives_the_run_folders_config(registry):
+    """[case_overrides] extra_curriculum_steps = 0 equals the preset, but under the robust
+    method it differs from the method's default: the resolved config must say it, or reloading
+    the run folder (resume) would train another curriculum. (Found by the config fuzz test.)"""
+    cfg = load_run_config(registry, {"case_overrides": {"extra_curriculum_steps": 0}}, {},
+                          {"train": {"method": "robust"}})
+    saved = cfg.to_toml_dict()
+    assert saved["case_overrides"]["extra_curriculum_steps"] == 0
+    again = load_run_config(registry, saved, {}, {})
+    assert again.case == cfg.case and again.train == cfg.train

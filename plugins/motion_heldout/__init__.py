@@ -76,7 +76,7 @@ class StopGoConfig:
         _positive("stopgo", self, "half_length_m", "speed_m_s", "accel_m_s2")
         if not (isinstance(self.stop_s, (int, float)) and math.isfinite(self.stop_s) and self.stop_s >= 0):
             raise ConfigError(f"platform motion stopgo: stop_s = {self.stop_s!r} must be a finite number >= 0")
-        if self.speed_m_s ** 2 / self.accel_m_s2 > 2 * self.half_length_m:
+        if self.speed_m_s > math.sqrt(2 * self.half_length_m * self.accel_m_s2):  # speed^2 / accel: overflows
             raise ConfigError(f"platform motion stopgo: speed_m_s = {self.speed_m_s} cannot be reached within the "
                               f"leg of {2 * self.half_length_m:g} m at accel_m_s2 = {self.accel_m_s2} "
                               f"(need speed^2 / accel <= 2 half_length_m)")

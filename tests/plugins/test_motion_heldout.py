@@ -53,6 +53,8 @@ def test_stopgo_accelerates_cruises_brakes_and_stands():
     assert s.position_m[:, 0, 1].min() == pytest.approx(-2.0) and s.position_m[:, 0, 1].max() == pytest.approx(2.0)
     with pytest.raises(ConfigError, match="cannot be reached"):
         StopGoConfig(half_length_m=0.5, speed_m_s=2.0, accel_m_s2=1.0)
+    with pytest.raises(ConfigError, match="cannot be reached"):  # found by fuzzing: speed^2 overflowed
+        StopGoConfig(speed_m_s=1e300)
 
 
 def test_wander_draws_a_new_bounded_path_each_reset():
