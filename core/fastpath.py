@@ -58,6 +58,10 @@ class CompiledStep:
         wrench_world: (N, 6) world force (N) and torque (N m) at the body origin, held by the
             engine over the step.
         offsets_m: (N, 3) env offset inside the engine's world.
+        skip_contacts: optional ``f(skip: bool)``: skip the engine's collision detection in the
+            following steps (the simulator turns it back on in its own ``step``/``reset``); the
+            loop asks for it only over an interval in which no vehicle can come within
+            ``contact_margin_m`` (the engine's largest geom margin) of its platform or the ground.
 
     Engine contacts are still read through ``Simulator.contacts``, and only at the sensing
     ticks where they can matter: some vehicle reaches low enough to touch its platform and has
@@ -76,6 +80,8 @@ class CompiledStep:
     platform_velocity_m_s: np.ndarray
     wrench_world: np.ndarray
     offsets_m: np.ndarray
+    skip_contacts: Any = None
+    contact_margin_m: float = 0.0
 
 
 @numba.njit(cache=True)
@@ -290,6 +296,24 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
     return n_phys
 
 
+@numba.njit(cache=True)
+def _out_of_reach(qpos, qvel, offsets, plat_pos_k, top_z, reach, duration_s, fall_m_s2, margin):
+    """True when no vehicle can touch its platform or the ground in the next ``duration_s``:
+    its lowest point (``reach`` below its centre) stays above the highest platform top of the
+    interval (``plat_pos_k`` rows) and the ground by ``margin``, falling at its current speed
+    and accelerating downward at ``fall_m_s2`` throughout (a bound, not a prediction)."""
+    drop_a = 0.5 * fall_m_s2 * duration_s * duration_s
+    for i in range(qpos.shape[0]):
+        high = 0.0
+        for k in range(plat_pos_k.shape[0]):
+            high = max(high, plat_pos_k[k, i, 2] + top_z)
+        vz = qvel[i, 2]
+        drop = (-vz if vz < 0.0 else 0.0) * duration_s + drop_a
+        if not (qpos[i, 2] - offsets[i, 2] - reach - drop - margin > high):  # NaN: not out of reach
+            return False
+    return True
+
+
 class FusedLoop:
     """The fused loop bound to one :class:`landing.env.SimulatedVehicle` (built by it when its
     simulator offers ``compiled_step``; used while it flies the in-tree ``rotors`` flight
@@ -314,6 +338,12 @@ class FusedLoop:
         w = veh.fc.controller.rotors.wrench if hasattr(veh.fc.controller, "rotors") else None
         self._w = None if w is None else (w.rotor_forces_body_n, w.rotor_torques_body_nm, w.force_body_n,
                                           w.torque_body_nm, w.force_world_n, w.torque_world_nm)
+        # the fastest a vehicle can fall: gravity plus full thrust pointing down, doubled for
+        # drag and external forces (the contact skip only needs a bound)
+        body = veh.true_vehicle
+        self._fall_m_s2 = 2.0 * 9.81 * (1.0 + body.thrust_to_weight) + 2.0 * float(
+            np.abs(veh.external_force_world_n).max(initial=0.0)) / body.mass_kg
+        self._contact_margin = 0.05 + float(compiled.contact_margin_m)
 
     def applies(self) -> bool:
         """The kernel covers this configuration: the same simulator, the RotorS emulation as
@@ -352,6 +382,10 @@ class FusedLoop:
         wind_before = veh._wind_v
         wind_after = veh.wind.step() if (disturbed and veh.wind.active) else wind_before  # steady: no draws
         self._wind_ticked[0] = 0
+        if c.skip_contacts is not None:
+            c.skip_contacts(_out_of_reach(c.qpos_vehicle, c.qvel_vehicle, c.offsets_m, pos_k, veh.platform.top_height_m,
+                                          veh._reach_m, n_phys * self.sim.timestep_s, self._fall_m_s2,
+                                          self._contact_margin))
         while True:
             k_stop = _interval_kernel(
                 c.step1, c.step2, c.model, c.data, k, n_phys, (phase + k) % k_sense, k_sense, skip,

@@ -167,7 +167,8 @@ class Proxy(threading.Thread):
         return self.rng.random() >= self.drop
 
     def run(self) -> None:
-        next_garbage = next_crowd = time.monotonic()
+        next_garbage = time.monotonic()
+        next_crowd = 0.0  # vehicle time: the crowd's traffic follows the simulation, not the wall clock
         k = 0
         while not self.stopped:
             ready, _, _ = select.select([self.near, self.far], [], [], 0.005)
@@ -189,8 +190,8 @@ class Proxy(threading.Thread):
                     junk = b"\xfd" + junk  # looks like the start of a MAVLink 2 frame
                 self.near.sendto(junk, self.client)
                 self.far.sendto(junk, self.sitl)
-            if self.crowd_hz and self.client is not None and time.monotonic() >= next_crowd:
-                next_crowd += 1.0 / self.crowd_hz
+            while self.crowd_hz and self.client is not None and self.stamp >= next_crowd:
+                next_crowd = max(next_crowd + 1.0 / self.crowd_hz, self.stamp - 1.0)
                 self.near.sendto(self.crowd_down[k % len(self.crowd_down)], self.client)
                 self.far.sendto(self.crowd_up[k % len(self.crowd_up)], self.sitl)
                 k += 1
@@ -493,8 +494,8 @@ def test_mavlink_sitl_trajectory_in_lockstep_is_the_direct_simulation(registry, 
 
 
 def test_other_systems_and_components_on_the_link_change_nothing(registry, tmp_path):
-    """A second ground station, a second vehicle and a camera talk on the link (50 frames/s each
-    way, some of them acknowledgements and set-points that are not ours): in lockstep the
+    """A second ground station, a second vehicle and a camera talk on the link (50 frames per
+    simulated second each way, some of them acknowledgements and set-points that are not ours): in lockstep the
     manoeuvre is still the direct simulation's, and the strangers are counted, not obeyed."""
     sitl = Sitl("--start", ",".join(map(str, START)), "--seed", str(SEED), speed=1.0, lockstep=True)
     proxy = Proxy(sitl.port, crowd_hz=50.0)

@@ -179,3 +179,44 @@ def test_parking_ended_trials_changes_no_outcome() -> None:
     assert out[0.5]["touchdown"].sum() >= 20  # most trials ended early enough to be parked
     for key, ref in out[None].items():
         np.testing.assert_array_equal(out[0.5][key], ref, err_msg=key)
+
+
+def test_skipping_collision_detection_out_of_reach_changes_no_outcome(monkeypatch) -> None:
+    """The fused loop skips MuJoCo's collision detection over intervals in which no vehicle can
+    reach its platform or the ground; landings (engine contacts, touchdown records, parking)
+    come out exactly as with detection in every step, and the skip did engage, and stopped
+    before the touchdowns."""
+    import dataclasses
+
+    from landing import run as runlib
+    from landing.config import load_run_config
+    from landing.evaluation import run_trials, trial_seed
+    from landing.plugins.sim_mujoco import _simulator
+    from landing.types import PlatformGeometry
+
+    reg = build_registry()
+    cfg = load_run_config(reg, {}, {"controller": "pi"}, {})
+    case, comp = cfg.case, reg.get("controller", "pi")
+    sim, motion = runlib.simulator_factory(reg, cfg, case), runlib.motion_factory(reg, case)
+    original = _simulator.MujocoSimulator.compiled_step
+    calls: list[bool] = []
+
+    def counted(self):
+        c = original(self)
+        return dataclasses.replace(c, skip_contacts=lambda skip: (calls.append(bool(skip)), c.skip_contacts(skip)))
+
+    def without(self):
+        return dataclasses.replace(original(self), skip_contacts=None)
+
+    out = {}
+    for mode, patch in (("skip", counted), ("always", without)):
+        monkeypatch.setattr(_simulator.MujocoSimulator, "compiled_step", patch)
+        out[mode] = run_trials(
+            lambda m: comp.build(cfg.component("controller")[1], case=case, n_envs=m, vehicle=cfg.body),
+            lambda m: sim(m, cfg.body), lambda m: motion(case.scenario("rpm1.2"), m), case, cfg.body,
+            PlatformGeometry(size_xy_m=case.platform_size_m), cfg.eval.vehicle, 12,
+            trial_seed(7, "rpm1.2", "noiseless", 0))
+    assert out["always"]["touchdown"].all() and out["always"]["engine_contact"].sum() >= 6  # the engine saw landings
+    assert sum(calls) > len(calls) / 2 and not all(calls)  # skipped most of the descent, not the landings
+    for key, ref in out["always"].items():
+        np.testing.assert_array_equal(out["skip"][key], ref, err_msg=key)

@@ -74,6 +74,9 @@ class MujocoSimulator:
         self._step1 = mujoco.mj_step1
         self._step2 = mujoco.mj_step2
         self._c_steps = _c_step_functions(mujoco)
+        self._contact_bit = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        self._skipping = False
+        self.contact_margin_m = float(np.max(model.geom_margin)) if model.ngeom else 0.0
         if self._c_steps is None:
             self.features = frozenset({"contact", "mass-properties"})
         mujoco.mj_forward(self._m, self._d)
@@ -133,6 +136,8 @@ class MujocoSimulator:
             # environment's episode independent of its previous one.
             self._warm_veh[idx] = 0.0
             self._warm_plat[idx] = 0.0
+        if self._skipping:
+            self.skip_contacts(False)
         self._mj.mj_forward(self._m, self._d)
 
     def step(self, wrench: BodyWrench, platform: PlatformState) -> None:
@@ -148,6 +153,8 @@ class MujocoSimulator:
         """
         self._qpos_plat[...] = platform.position_m
         self._qvel_plat[...] = platform.velocity_m_s
+        if self._skipping:
+            self.skip_contacts(False)
         m, d = self._m, self._d
         self._step1(m, d)
         force_world = wrench.force_world_n
@@ -188,6 +195,21 @@ class MujocoSimulator:
             out[ve[hit_b, 1]] = True
         return out
 
+    def skip_contacts(self, skip: bool) -> None:
+        """Skip (True) or run (False) MuJoCo's collision detection in the following steps.
+
+        Only for steps in which no geom pair can come within its contact margin (the caller's
+        guarantee, e.g. the fused loop's bound on how far each vehicle can fall in one agent
+        interval): then the detection finds nothing, so skipping it changes no number, and it
+        is a third of the engine's step (broad phase over every body, box-plane tests).
+        :meth:`step` and :meth:`reset` turn detection back on.
+        """
+        skip = bool(skip)
+        if skip != self._skipping:
+            opt = self._m.opt
+            opt.disableflags = (opt.disableflags | self._contact_bit) if skip else (opt.disableflags & ~self._contact_bit)
+            self._skipping = skip
+
     def compiled_step(self) -> CompiledStep:
         """The step as MuJoCo's C entry points and views of mjData, for the core's fused loop
         (:mod:`landing.fastpath`): the same two-phase step as :meth:`step`."""
@@ -196,7 +218,7 @@ class MujocoSimulator:
                               "bindings, so there is no compiled step; use step()")
         return CompiledStep(self._c_steps[0], self._c_steps[1], self._m._address, self._d._address,
                             self._qpos_veh, self._qvel_veh, self._qpos_plat, self._qvel_plat,
-                            self._xfrc_veh, self.env_offsets_m)
+                            self._xfrc_veh, self.env_offsets_m, self.skip_contacts, self.contact_margin_m)
 
     def engine_step(self) -> Any:
         """A zero-argument callable doing one bare ``mj_step`` of the whole model (the engine's
