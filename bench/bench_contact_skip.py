@@ -5,7 +5,7 @@ can reach its platform or the ground (``landing.fastpath._out_of_reach``). This 
 same 150-trial batches of the cascaded PI on rpm1.2 both ways, alternating, checks that every
 outcome is identical, and prints CPU seconds of each way and their ratio:
 
-    python bench/bench_contact_skip.py [--trials 150] [--repeats 3]
+    python bench/bench_contact_skip.py [--trials 150] [--repeats 3] [--out bench/results/contact_skip.json]
 """
 import argparse
 import dataclasses
@@ -24,6 +24,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("--trials", type=int, default=150)
 ap.add_argument("--repeats", type=int, default=3)
 ap.add_argument("--scenario", default="rpm1.2")
+ap.add_argument("--out", default=None, help="also write the JSON here")
 args = ap.parse_args()
 reg = build_registry()
 cfg = load_run_config(reg, {}, {"controller": "pi"}, {})
@@ -56,3 +57,5 @@ out = {"scenario": args.scenario, "trials": args.trials, "cpu_s_with_skip": time
        "cpu_s_without_skip": times[False], "ratio": float(np.median(times[False]) / np.median(times[True])),
        "machine": landing.run.provenance().get("machine")}
 print(json.dumps(out, indent=1))
+if args.out:
+    open(args.out, "w").write(json.dumps(out, indent=1))
