@@ -256,7 +256,7 @@ def fly(io: DeployIO, controller: Any, case: TrainingCase, *, config: DeployConf
                     obs.episode_start(one)
                     first_tick = False
                 if not box.active:
-                    sp = controller(obs.latest, sp)
+                    sp = controller(obs.observed, sp)
                 next_tick += tick_dt
             p, v, yaw = relative_state(vs, ps)
             obs.sample(p, v, yaw, stamp - t0)
@@ -345,7 +345,7 @@ def _warm_up(vehicle: VehicleParams, geometry: PlatformGeometry, observer: Obser
     touchdown_test(vs, ps, vehicle, geometry)
     twin = copy.deepcopy(controller)
     twin.reset(np.ones(1, dtype=bool))
-    twin(obs.latest, Setpoints.hold(1, case.v_z_ref_m_s, case.eval_yaw_rel_rad))
+    twin(obs.observed, Setpoints.hold(1, case.v_z_ref_m_s, case.eval_yaw_rel_rad))
 
 
 def vehicle_max_thrust_n(vehicle: VehicleParams) -> float:

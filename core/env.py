@@ -294,6 +294,10 @@ class SimulatedVehicle:
         lt = self.observer.latest
         lt.position_m[mask], lt.velocity_m_s[mask], lt.acceleration_m_s2[mask] = p[mask], v[mask], 0.0
         lt.yaw_rad[mask], lt.time_s[mask] = yaw[mask], self.t_local[mask]
+        if self.observer.observed is not lt:
+            ob = self.observer.observed
+            ob.position_m[mask], ob.velocity_m_s[mask], ob.acceleration_m_s2[mask] = p[mask], v[mask], 0.0
+            ob.yaw_rad[mask], ob.time_s[mask] = yaw[mask], self.t_local[mask]
 
     def begin_episode(self, mask: np.ndarray) -> None:
         """The loop read the first observation s_0 of the masked environments (end of reset)."""
@@ -321,8 +325,9 @@ class SimulatedVehicle:
     # ------------------------------------------------------------------ stepping
     @property
     def observation(self) -> RelativeState:
-        """The newest delivered observation (noise, delay and drops applied)."""
-        return self.observer.latest
+        """What the controller reads: the newest delivered observation (noise, delay and
+        drops applied), or its moving average (``[vehicle.observer] average_samples``)."""
+        return self.observer.observed
 
     def vehicle_state(self) -> VehicleState:
         return self._state

@@ -60,6 +60,11 @@ class ObserverConfig:
             flights saw ~60 Hz of 100 Hz, i.e. 0.4).
         sample_every: deliver one sample every k sensing ticks (k = 2: 50 Hz sensing at the
             100 Hz tick; the v_z and yaw PIDs keep the tick rate).
+        average_samples: what the controller reads (:attr:`Observer.observed`) is the mean of
+            the last k delivered observations: velocity averaged, position averaged and advanced
+            by the mean velocity over the mean age (exact for a constant relative velocity, so
+            noise-free observations of smooth motion pass almost unchanged; i.i.d. noise shrinks
+            by sqrt(k), the velocity lags by (k - 1) / 2 ticks). 1: off (the paper).
     """
 
     accel_cutoff_hz: float = 0.3
@@ -70,8 +75,12 @@ class ObserverConfig:
     delay_samples: int = 0
     drop_probability: float = 0.0
     sample_every: int = 1
+    average_samples: int = 1
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.average_samples, int) and not isinstance(self.average_samples, bool)
+                and 1 <= self.average_samples <= 100):
+            raise ConfigError(f"observer: average_samples = {self.average_samples!r} must be an integer in [1, 100]")
         if not (isinstance(self.sample_every, int) and not isinstance(self.sample_every, bool)
                 and self.sample_every >= 1):
             raise ConfigError(f"observer: sample_every = {self.sample_every!r} must be an integer >= 1")
@@ -171,11 +180,17 @@ class Observer:
         self._params = {name: np.full(n_envs, getattr(config, name), dtype=float if name in _FLOAT else np.int64)
                         for name in PER_ENV}
         self._ticks = np.zeros(n_envs, dtype=np.int64)
+        k = config.average_samples
+        #: what a controller reads: ``latest``, or its moving average (``average_samples``)
+        self.observed = self.latest if k == 1 else RelativeState(
+            np.zeros((n_envs, 3)), np.zeros((n_envs, 3)), np.zeros((n_envs, 3)), np.zeros(n_envs), np.zeros(n_envs))
+        self._hist = (np.zeros((k, n_envs, 3)), np.zeros((k, n_envs, 3)), np.zeros((k, n_envs)))
+        self._hist_next, self._hist_n = 0, np.zeros(n_envs, dtype=np.int64)
         self._refresh()
 
     def _refresh(self) -> None:
         p = self._params
-        self._plain = not (p["noise_position_m"].any() or p["noise_velocity_m_s"].any() or p["drop_probability"].any()
+        self._plain = self.config.average_samples == 1 and not (p["noise_position_m"].any() or p["noise_velocity_m_s"].any() or p["drop_probability"].any()
                            or p["delay_samples"].any() or (p["sample_every"] != 1).any())
         self._max_delay = int(p["delay_samples"].max())
 
@@ -209,6 +224,7 @@ class Observer:
             sample.time_s[mask] = np.nan
         self.samples_taken[mask] = 0
         self._ticks[mask] = 0
+        self._hist_n[mask] = 0
 
     def episode_start(self, mask: np.ndarray) -> None:
         """The first observation s_0 of the masked environments was read: the end of the
@@ -270,4 +286,26 @@ class Observer:
                 getattr(lt, name)[keep] = getattr(out, name)[keep]
             lt.yaw_rad[keep] = out.yaw_rad[keep]
             lt.time_s[keep] = out.time_s[keep]
+        if cfg.average_samples > 1:
+            self._average()
         return lt
+
+    def _average(self) -> None:
+        """``observed`` from the last ``average_samples`` delivered observations (fewer right
+        after a reset): see :class:`ObserverConfig`."""
+        lt, k = self.latest, self.config.average_samples
+        hp, hv, ht = self._hist
+        j = self._hist_next
+        hp[j], hv[j], ht[j] = lt.position_m, lt.velocity_m_s, lt.time_s
+        self._hist_next = (j + 1) % k
+        self._hist_n = np.minimum(self._hist_n + 1, k)
+        age = (j - np.arange(k)) % k  # 0: the newest entry
+        w = (age[:, None] < self._hist_n[None, :]) / self._hist_n[None, :]  # (k, N) weights, each column sums to 1
+        v = np.einsum("kn,knc->nc", w, hv)
+        t = np.einsum("kn,kn->n", w, ht)
+        ob = self.observed
+        ob.position_m[:] = np.einsum("kn,knc->nc", w, hp) + v * (lt.time_s - t)[:, None]
+        ob.velocity_m_s[:] = v
+        ob.acceleration_m_s2[:] = lt.acceleration_m_s2
+        ob.yaw_rad[:] = lt.yaw_rad
+        ob.time_s[:] = lt.time_s

@@ -287,3 +287,39 @@ def test_paper_noise_values():
 def test_invalid_config(kwargs, key):
     with pytest.raises(landing.ConfigError, match=key):
         ObserverConfig(**kwargs)
+
+
+def test_averaged_observation_passes_a_constant_velocity_and_shrinks_noise_by_sqrt_k():
+    """average_samples = k: a noise-free constant relative velocity passes exactly (the mean
+    position advanced by the mean velocity over the mean age), i.i.d. noise shrinks by about
+    sqrt(k), a reset starts the average over, and the raw delivery (latest) is untouched."""
+    k, n, dt = 4, 2000, 0.01
+    v0 = np.array([0.7, -0.3, -0.1])
+    clean = Observer(ObserverConfig(average_samples=k), 1, np.random.default_rng(0))
+    for i in range(10):
+        t = i * dt
+        clean.sample((np.array([1.0, 2.0, -2.0]) + v0 * t)[None], v0[None], np.zeros(1), t)
+        np.testing.assert_allclose(clean.observed.position_m[0], clean.latest.position_m[0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(clean.observed.velocity_m_s[0], v0, rtol=0, atol=1e-12)
+    noisy = Observer(ObserverConfig(average_samples=k, noise_position_m=0.1, noise_velocity_m_s=0.25), n,
+                     np.random.default_rng(1))
+    for i in range(k):
+        noisy.sample(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), i * dt)
+    assert noisy.latest.position_m[:, 0].std() == pytest.approx(0.1, rel=0.1)
+    assert noisy.observed.position_m[:, 0].std() == pytest.approx(0.1 / math.sqrt(k), rel=0.1)
+    assert noisy.observed.velocity_m_s[:, 0].std() == pytest.approx(0.25 / math.sqrt(k), rel=0.1)
+    mask = np.zeros(n, dtype=bool)
+    mask[:10] = True
+    noisy.reset(mask)
+    noisy.sample(np.ones((n, 3)), np.zeros((n, 3)), np.zeros(n), k * dt)
+    # just reset: the average is the one new sample; the others still average k samples
+    np.testing.assert_allclose(noisy.observed.position_m[:10, 0], noisy.latest.position_m[:10, 0], atol=1e-12)
+    assert np.abs(noisy.observed.position_m[10:, 0] - noisy.latest.position_m[10:, 0]).max() > 0.05
+
+
+def test_average_samples_out_of_range_is_a_one_line_error():
+    from landing.errors import ConfigError
+
+    for bad in (0, 101, 2.5, True):
+        with pytest.raises(ConfigError, match="average_samples"):
+            ObserverConfig(average_samples=bad)
