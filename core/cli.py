@@ -210,19 +210,24 @@ def _default_out(prefix: str) -> Path:
 @click.option("--resume", "resume_dir", type=click.Path(file_okay=False), default=None,
               help="Continue a killed run in this folder (a finished run is left as it is).")
 @click.option("--trials", type=click.IntRange(min=1), default=None, help="Evaluation trials per scenario (150).")
+@click.option("--workers", type=click.IntRange(min=1, max=64), default=None,
+              help="Processes evaluating scenario x noise cells side by side ([eval] workers, default 1); "
+                   "results do not depend on it.")
 @click.option("--dry-run", is_flag=True, help="Resolve and check the config, print it as TOML, run nothing.")
 @progress_options
 @click.pass_context
 def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
             case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
             curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None, trials: int | None,
-            dry_run: bool, quiet: bool, progress_every: float) -> None:
+            workers: int | None, dry_run: bool, quiet: bool, progress_every: float) -> None:
     """Train K seeds, validate them, evaluate the run's agent (default method: ensemble of the
     validated seeds, 16 environments per seed; --method paper: the paper's pipeline)."""
     from . import run as runlib
 
     reg = _registry(ctx)
     eval_over = {"trials": trials, "batch": trials} if trials else {}
+    if workers is not None:
+        eval_over["workers"] = workers
     if resume_dir:
         cfg = _resume_config(ctx, resume_dir)
         out_dir = Path(resume_dir)
@@ -347,6 +352,9 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
               help="A scenario suite: a shipped one (robust) or a TOML file of [[eval.scenarios]].")
 @click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
 @click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="both", show_default=True)
+@click.option("--workers", type=click.IntRange(min=1, max=64), default=None,
+              help="Processes evaluating scenario x noise cells side by side ([eval] workers, default 1); "
+                   "results do not depend on it.")
 @click.option("--eval-seed", type=int, default=None, help="Seed of the trial draws (default: the final evaluation's).")
 @click.option("--wind", "wind_m_s", type=click.FloatRange(min=0), default=None,
               help="Mean wind speed (m/s), on every simulator ([vehicle.disturbance.wind] speed_m_s).")
@@ -364,7 +372,8 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
              sim: str | None, case_name: str | None, scenarios: str | None, conditions: str | None, suite: str | None,
              trials: int,
              noise: str, eval_seed: int | None, wind_m_s: float | None, wind_dir_deg: float | None, gusts: bool,
-             fc: str | None, out: str | None, force: bool, as_json: bool, quiet: bool, progress_every: float) -> None:
+             fc: str | None, out: str | None, force: bool, as_json: bool, quiet: bool, progress_every: float,
+             workers: int | None = None) -> None:
     """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
     from . import run as runlib
     from .artifacts import write_json
@@ -393,7 +402,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
                 cfg = overlay_conditions(reg, cfg, run_cond, conditions or "--wind/--fc")
             case = cfg.case
             names = runlib.check_scenarios(reg, cfg, scenarios)
-            ev = _eval_config(cfg, trials, noise)
+            ev = _eval_config(cfg, trials, noise, workers)
             sim_pair = _sim_pair(reg, sim) if sim else None
             prog.phase(f"evaluation of {Path(rd).name} (seed {s})", total=len(names) * len(ev.levels) * ev.trials)
             res = runlib.evaluate_agent(reg, cfg, disc, agent, names, ev,
@@ -410,7 +419,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
                 raise ConfigError("controllers and agents must be evaluated on the same case")
             case = cfg.case
             names = runlib.check_scenarios(reg, cfg, scenarios)
-            ev = _eval_config(cfg, trials, noise)
+            ev = _eval_config(cfg, trials, noise, workers)
             prog.phase(f"evaluation of {name}", total=len(names) * len(ev.levels) * ev.trials)
             res = runlib.evaluate_controller(reg, cfg, name, cfg.component("controller")[1], names, ev,
                                              eval_seed if eval_seed is not None else cfg.seed + runlib.EVAL_SEED_OFFSET,
@@ -457,10 +466,11 @@ def _conditions(path: str | None, wind_m_s: float | None, wind_dir_deg: float | 
     return data if (path or wind_m_s is not None or suite is not None) else None
 
 
-def _eval_config(cfg: Any, trials: int, noise: str) -> Any:
+def _eval_config(cfg: Any, trials: int, noise: str, workers: int | None = None) -> Any:
     import dataclasses
 
-    return dataclasses.replace(cfg.eval, trials=trials, batch=min(cfg.eval.batch, trials), noise=noise)
+    return dataclasses.replace(cfg.eval, trials=trials, batch=min(cfg.eval.batch, trials), noise=noise,
+                               workers=workers or cfg.eval.workers)
 
 
 def _print_eval_table(results: dict[str, Any], case: Any) -> None:

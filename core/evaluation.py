@@ -26,6 +26,7 @@ from .types import PlatformGeometry, RelativeState, Setpoints, VehicleParams
 __all__ = ["AgentController", "EvalConfig", "evaluate", "NOISE_LEVELS", "trial_seed"]
 
 NOISE_LEVELS = {"noiseless": {"noise_position_m": 0.0, "noise_velocity_m_s": 0.0}, "noisy": PAPER_NOISE}
+LEVEL_NOISE = {"noiseless": "none", "noisy": "paper"}  # EvalConfig.noise of one level
 PARK_AFTER_S = 0.5  # an ended trial's vehicle stays where it ended this long (its contacts register)
 
 
@@ -71,6 +72,9 @@ class EvalConfig:
         vehicle: timing and low-level stack of the simulated vehicle (noise is set per level).
         randomize: per-trial draws of conditions (``[eval.randomize]``, :mod:`landing.randomize`);
             every draw is recorded under ``randomization`` in the results.
+        workers: processes evaluating cells (scenario x noise level) side by side in
+            ``landing run`` / ``landing eval``; 1: all in this process. The results do not depend
+            on it (:mod:`landing.cells`).
     """
 
     trials: int = 150
@@ -78,8 +82,11 @@ class EvalConfig:
     noise: str = "both"
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
+    workers: int = 1
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.workers, int) and not isinstance(self.workers, bool) and 1 <= self.workers <= 64):
+            raise ConfigError(f"eval: workers = {self.workers!r} must be an integer in [1, 64]")
         if not (isinstance(self.trials, int) and self.trials >= 1):
             raise ConfigError(f"eval: trials = {self.trials!r} must be an integer >= 1")
         if not (isinstance(self.batch, int) and self.batch >= 1):

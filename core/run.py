@@ -17,13 +17,13 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import methods
+from . import cells, methods
 from .artifacts import RUN_FORMAT_VERSION, EpisodeLog, RunDir, atomic_write_text, read_json, write_json
 from .case import Scenario, TrainingCase
 from .config import RunConfig, dump_toml, load_run_config, load_toml
 from .env import SimulatedVehicle
 from .errors import ArtifactError
-from .evaluation import AgentController, EvalConfig, evaluate
+from .evaluation import LEVEL_NOISE, AgentController, EvalConfig, evaluate
 from .training import EPISODE_FIELDS, SeedProgress, Trainer
 from .body import resolve_body
 from .scenarios import motion_config, resolve_scenario
@@ -303,13 +303,35 @@ def conditions_json(cfg: RunConfig) -> dict[str, Any]:
     return {"body": body_table(cfg.body), "true_body": body_table(cfg.true_body), "vehicle": vehicle}
 
 
+def _cell_tasks(scens: list[Scenario], ev: EvalConfig, *head: Any, tail: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+    """One task per cell: ``(*head, [scenario], single-level EvalConfig, *tail)``."""
+    return [(*head, [s], dataclasses.replace(ev, noise=LEVEL_NOISE[level], workers=1), *tail)
+            for s in scens for level in ev.levels]
+
+
+def _progress(on_batch: Callable[[str, str, int], None] | None, ev: EvalConfig,
+              at: int) -> Callable[[tuple[Any, ...]], None] | None:
+    """A finished cell task (its scenario list at ``at``, its EvalConfig after it) as progress."""
+    if on_batch is None:
+        return None
+
+    def done(task: tuple[Any, ...]) -> None:
+        on_batch(task[at][0].name, task[at + 1].levels[0], ev.trials)
+
+    return done
+
+
 def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenarios: list[str] | list[Scenario] | None,
                    ev: EvalConfig, seed: int, sim: tuple[str, Any] | None = None,
                    on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
+    scens = scenarios_of(registry, cfg, scenarios)
+    if ev.workers > 1:
+        tasks = _cell_tasks(scens, ev, cfg, disc, agent, tail=(seed, sim))
+        return cells.merge_results(cells.map_cells(registry, ev.workers, evaluate_agent, tasks, _progress(on_batch, ev, 3)))
     res = evaluate(lambda n, body=None: AgentController(agent, disc, case, n),
                    simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
-                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch, body_resolver(registry, cfg))
+                   scens, ev, seed, cfg.body, on_batch, body_resolver(registry, cfg))
     return {**res, "conditions": conditions_json(cfg)}
 
 
@@ -318,10 +340,15 @@ def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg
                         sim: tuple[str, Any] | None = None,
                         on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, Any]:
     case = cfg.case
+    scens = scenarios_of(registry, cfg, scenarios)
+    if ev.workers > 1:
+        tasks = _cell_tasks(scens, ev, cfg, name, controller_cfg, tail=(seed, sim))
+        return cells.merge_results(cells.map_cells(registry, ev.workers, evaluate_controller, tasks,
+                                                   _progress(on_batch, ev, 3)))
     comp = registry.get("controller", name)
     res = evaluate(lambda n, body=None: comp.build(controller_cfg, case=case, n_envs=n, vehicle=body or cfg.body),
                    simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
-                   scenarios_of(registry, cfg, scenarios), ev, seed, cfg.body, on_batch, body_resolver(registry, cfg))
+                   scens, ev, seed, cfg.body, on_batch, body_resolver(registry, cfg))
     return {**res, "conditions": conditions_json(cfg)}
 
 
@@ -333,11 +360,18 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
     ev = dataclasses.replace(cfg.eval, trials=cfg.validation_trials, batch=min(cfg.eval.batch, cfg.validation_trials))
     scenarios = cfg.eval_scenarios
     results = {}
-    for k in range(cfg.seeds):
-        seed = cfg.seed + k
-        _, disc, agent, _ = load_agent(registry, out, seed)
-        res = evaluate_agent(registry, cfg, disc, agent, scenarios, ev, seed + VALIDATION_SEED_OFFSET,
-                             on_batch=on_batch)
+    seeds = [cfg.seed + k for k in range(cfg.seeds)]
+    loaded = [load_agent(registry, out, seed) for seed in seeds]
+    if ev.workers > 1:  # every seed's cells in one pool
+        tasks = [t for seed, (_, disc, agent, _) in zip(seeds, loaded)
+                 for t in _cell_tasks(scenarios, ev, cfg, disc, agent, tail=(seed + VALIDATION_SEED_OFFSET, None))]
+        parts = cells.map_cells(registry, ev.workers, evaluate_agent, tasks, _progress(on_batch, ev, 3))
+        per = len(parts) // len(seeds)
+        by_seed = [cells.merge_results(parts[i * per:(i + 1) * per]) for i in range(len(seeds))]
+    else:
+        by_seed = [evaluate_agent(registry, cfg, disc, agent, scenarios, ev, seed + VALIDATION_SEED_OFFSET,
+                                  on_batch=on_batch) for seed, (_, disc, agent, _) in zip(seeds, loaded)]
+    for seed, res in zip(seeds, by_seed):
         rates = res["success_rate"]
         mean = float(np.mean([x for levels in rates.values() for x in levels.values()]))
         results[str(seed)] = {"success_rate": rates, "mean": mean}
@@ -402,14 +436,28 @@ def _over_seeds(registry: Any, cfg: RunConfig, out: Path, val: dict[str, Any], s
     per cell and seed, all seeds in one batch), with the validation, as min / mean / max."""
     seeds = [cfg.seed + k for k in range(cfg.seeds)]
     loaded = [load_agent(registry, out, s) for s in seeds]
-    rates = methods.evaluate_seeds(simulator_factory(registry, cfg, cfg.case), motion_factory(registry, cfg.case),
-                                   cfg.case, loaded[0][1], [x[2] for x in loaded], scenarios, cfg.eval,
-                                   cfg.body, cfg.validation_trials, cfg.seed + EVAL_SEED_OFFSET,
-                                   body_resolver(registry, cfg))
+    agents, levels = [x[2] for x in loaded], cfg.eval.levels
+    if cfg.eval.workers > 1:
+        tasks = [(cfg, loaded[0][1], agents, [s], level) for s in scenarios for level in levels]
+        parts = cells.map_cells(registry, cfg.eval.workers, _seeds_cell, tasks)
+        rates = np.stack(parts, axis=0).reshape(len(scenarios), len(levels), len(agents)).transpose(2, 0, 1)
+    else:
+        rates = _seeds_cell(registry, cfg, loaded[0][1], agents, scenarios, None)
     names = [s.name for s in scenarios]
     stats = methods.seed_statistics(val, rates, names, cfg.eval.levels)
     stats["evaluation_trials_per_seed"] = cfg.validation_trials
     return stats
+
+
+def _seeds_cell(registry: Any, cfg: RunConfig, disc: Any, agents: list[Any], scenarios: list[Scenario],
+                level: str | None) -> np.ndarray:
+    """Success [agent, scenario, level] of every seed on the final evaluation's streams (one
+    level, or all of the run's with ``level`` None); with one cell, the (agents,) column."""
+    rates = methods.evaluate_seeds(simulator_factory(registry, cfg, cfg.case), motion_factory(registry, cfg.case),
+                                   cfg.case, disc, agents, scenarios, cfg.eval, cfg.body, cfg.validation_trials,
+                                   cfg.seed + EVAL_SEED_OFFSET, body_resolver(registry, cfg),
+                                   levels=None if level is None else [level])
+    return rates if level is None else rates[:, 0, 0]
 
 
 def check_scenarios(registry: Any, cfg: RunConfig, text: str | None) -> list[Scenario]:

@@ -1,0 +1,55 @@
+"""Evaluation cells in worker processes ([eval] workers): the same numbers as in one process."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from landing import run as runlib
+from landing.config import load_run_config
+from landing.errors import ConfigError
+from landing.evaluation import EvalConfig
+
+TINY = {"success_needed": 3, "success_window": 5, "max_episodes_per_step": 40, "eps_hold_episodes": 5,
+        "eps_end_episode": 20, "envs_per_seed": 2}
+
+
+def _strip(data: dict) -> dict:
+    """A result file without what legitimately differs between two runs (times, provenance)."""
+    drop = {"wall_s", "wall_per_step_s", "git", "landing_version", "python", "machine", "run_dir"}
+    if isinstance(data, dict):
+        return {k: _strip(v) for k, v in data.items() if k not in drop}
+    if isinstance(data, list):
+        return [_strip(v) for v in data]
+    return data
+
+
+def test_a_run_with_two_workers_writes_the_numbers_of_one_process(registry, tmp_path):
+    """Validation of every seed, the evaluation of the run's agent and of the PI beside it, and
+    every seed's evaluation: computed in two spawned workers, identical to the serial run."""
+    files = {}
+    for workers in (1, 2):
+        cfg = load_run_config(registry, {}, {"controller": "pi"}, {
+            "seeds": 2, "validation_trials": 3, "train": {**TINY, "method": "paper"},
+            "eval": {"trials": 4, "batch": 4, "workers": workers}})
+        assert cfg.eval.workers == workers
+        out = tmp_path / f"w{workers}"
+        calls: list[tuple] = []
+        runlib.run(registry, cfg, out, on_batch=lambda *a: calls.append(a))
+        files[workers] = {name: _strip(json.loads((out / name).read_text()))
+                          for name in ("validation.json", "evaluation.json", "summary.json")}
+        files[workers]["progress"] = sorted(calls)
+    ev = files[1]["evaluation.json"]
+    assert ev["controller"]["success_rate"]["static"]["noiseless"] == 1.0  # the PI lands: real numbers
+    assert {"static", "rpm1.6", "eight"} <= set(ev["metrics"])
+    for name in ("validation.json", "evaluation.json", "summary.json", "progress"):
+        assert files[2][name] == files[1][name], name
+
+
+def test_workers_out_of_range_is_a_one_line_error(registry):
+    for bad in (0, 65, 1.5, True):
+        with pytest.raises(ConfigError, match="workers"):
+            EvalConfig(workers=bad)
+    with pytest.raises(ConfigError, match="workers"):
+        load_run_config(registry, {"eval": {"workers": 0}}, {}, {})
