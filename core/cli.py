@@ -373,7 +373,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
              trials: int,
              noise: str, eval_seed: int | None, wind_m_s: float | None, wind_dir_deg: float | None, gusts: bool,
              fc: str | None, out: str | None, force: bool, as_json: bool, quiet: bool, progress_every: float,
-             workers: int | None = None) -> None:
+             workers: int | None) -> None:
     """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
     from . import run as runlib
     from .artifacts import write_json

@@ -190,8 +190,9 @@ class Observer:
 
     def _refresh(self) -> None:
         p = self._params
-        self._plain = self.config.average_samples == 1 and not (p["noise_position_m"].any() or p["noise_velocity_m_s"].any() or p["drop_probability"].any()
-                           or p["delay_samples"].any() or (p["sample_every"] != 1).any())
+        self._plain = self.config.average_samples == 1 and not (
+            p["noise_position_m"].any() or p["noise_velocity_m_s"].any() or p["drop_probability"].any()
+            or p["delay_samples"].any() or (p["sample_every"] != 1).any())
         self._max_delay = int(p["delay_samples"].max())
 
     def param(self, name: str) -> np.ndarray:

@@ -309,16 +309,12 @@ def _cell_tasks(scens: list[Scenario], ev: EvalConfig, *head: Any, tail: tuple[A
             for s in scens for level in ev.levels]
 
 
-def _progress(on_batch: Callable[[str, str, int], None] | None, ev: EvalConfig,
-              at: int) -> Callable[[tuple[Any, ...]], None] | None:
-    """A finished cell task (its scenario list at ``at``, its EvalConfig after it) as progress."""
+def _progress(on_batch: Callable[[str, str, int], None] | None,
+              ev: EvalConfig) -> Callable[[tuple[Any, ...]], None] | None:
+    """A finished task of :func:`_cell_tasks` (scenario list and EvalConfig at 3 and 4) as progress."""
     if on_batch is None:
         return None
-
-    def done(task: tuple[Any, ...]) -> None:
-        on_batch(task[at][0].name, task[at + 1].levels[0], ev.trials)
-
-    return done
+    return lambda task: on_batch(task[3][0].name, task[4].levels[0], ev.trials)
 
 
 def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenarios: list[str] | list[Scenario] | None,
@@ -328,7 +324,7 @@ def evaluate_agent(registry: Any, cfg: RunConfig, disc: Any, agent: Any, scenari
     scens = scenarios_of(registry, cfg, scenarios)
     if ev.workers > 1:
         tasks = _cell_tasks(scens, ev, cfg, disc, agent, tail=(seed, sim))
-        return cells.merge_results(cells.map_cells(registry, ev.workers, evaluate_agent, tasks, _progress(on_batch, ev, 3)))
+        return cells.merge_results(cells.map_cells(registry, ev.workers, evaluate_agent, tasks, _progress(on_batch, ev)))
     res = evaluate(lambda n, body=None: AgentController(agent, disc, case, n),
                    simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
                    scens, ev, seed, cfg.body, on_batch, body_resolver(registry, cfg))
@@ -344,7 +340,7 @@ def evaluate_controller(registry: Any, cfg: RunConfig, name: str, controller_cfg
     if ev.workers > 1:
         tasks = _cell_tasks(scens, ev, cfg, name, controller_cfg, tail=(seed, sim))
         return cells.merge_results(cells.map_cells(registry, ev.workers, evaluate_controller, tasks,
-                                                   _progress(on_batch, ev, 3)))
+                                                   _progress(on_batch, ev)))
     comp = registry.get("controller", name)
     res = evaluate(lambda n, body=None: comp.build(controller_cfg, case=case, n_envs=n, vehicle=body or cfg.body),
                    simulator_factory(registry, cfg, case, sim), motion_factory(registry, case), case,
@@ -365,7 +361,7 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
     if ev.workers > 1:  # every seed's cells in one pool
         tasks = [t for seed, (_, disc, agent, _) in zip(seeds, loaded)
                  for t in _cell_tasks(scenarios, ev, cfg, disc, agent, tail=(seed + VALIDATION_SEED_OFFSET, None))]
-        parts = cells.map_cells(registry, ev.workers, evaluate_agent, tasks, _progress(on_batch, ev, 3))
+        parts = cells.map_cells(registry, ev.workers, evaluate_agent, tasks, _progress(on_batch, ev))
         per = len(parts) // len(seeds)
         by_seed = [cells.merge_results(parts[i * per:(i + 1) * per]) for i in range(len(seeds))]
     else:

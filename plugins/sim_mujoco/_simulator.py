@@ -76,7 +76,7 @@ class MujocoSimulator:
         self._c_steps = _c_step_functions(mujoco)
         self._contact_bit = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         self._skipping = False
-        self.contact_margin_m = float(np.max(model.geom_margin)) if model.ngeom else 0.0
+        self._contact_margin_m = float(np.max(model.geom_margin)) if model.ngeom else 0.0
         if self._c_steps is None:
             self.features = frozenset({"contact", "mass-properties"})
         mujoco.mj_forward(self._m, self._d)
@@ -218,7 +218,7 @@ class MujocoSimulator:
                               "bindings, so there is no compiled step; use step()")
         return CompiledStep(self._c_steps[0], self._c_steps[1], self._m._address, self._d._address,
                             self._qpos_veh, self._qvel_veh, self._qpos_plat, self._qvel_plat,
-                            self._xfrc_veh, self.env_offsets_m, self.skip_contacts, self.contact_margin_m)
+                            self._xfrc_veh, self.env_offsets_m, self.skip_contacts, self._contact_margin_m)
 
     def engine_step(self) -> Any:
         """A zero-argument callable doing one bare ``mj_step`` of the whole model (the engine's
