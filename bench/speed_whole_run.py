@@ -4,7 +4,11 @@ Each command first flies a tiny warm-up run (bench/first_run.py's config) so num
 filled, then the timed run; wall and CPU time (children's resource usage) are recorded beside
 the run's own training wall time from its summary. Run it on an otherwise idle machine:
 
-    python bench/speed_whole_run.py --old-python ../venv_old/bin/python --workers 2 --out bench/results/speed_whole_run.json
+    python bench/speed_whole_run.py --old-python ../venv_old/bin/python --out bench/results/speed_whole_run.json
+
+Rows: the old commit's default; this checkout's ``--method paper`` and default (robust) run, each
+in one process (``--workers 1``) and as ``landing run`` starts them (``--workers auto``: the
+evaluation cells on every core of the machine).
 
 (the old interpreter has the old commit installed, e.g. ``git worktree add ../old 4f08110`` and
 ``python3 -m venv ../venv_old && ../venv_old/bin/pip install -e ../old``).
@@ -43,14 +47,13 @@ def main() -> None:
     ap.add_argument("--old-python", required=True, help="interpreter with the old commit installed")
     ap.add_argument("--old-label", default="4f08110")
     ap.add_argument("--out", required=True)
-    ap.add_argument("--workers", type=int, default=0, help="also time the default run with --workers N (0: not)")
     args = ap.parse_args()
     runs = [(f"landing run at {args.old_label} (its default)", args.old_python, []),
-            ("landing run --method paper (now)", sys.executable, ["--method", "paper"]),
-            ("landing run (now, the default: robust)", sys.executable, [])]
-    if args.workers:
-        runs.append((f"landing run --workers {args.workers} (now, the default with evaluation cells in "
-                     f"{args.workers} processes)", sys.executable, ["--workers", str(args.workers)]))
+            ("landing run --method paper --workers 1 (now, one process)", sys.executable,
+             ["--method", "paper", "--workers", "1"]),
+            ("landing run --method paper (now, workers auto)", sys.executable, ["--method", "paper"]),
+            ("landing run --workers 1 (now, the default method in one process)", sys.executable, ["--workers", "1"]),
+            ("landing run (now, its defaults: robust, workers auto)", sys.executable, [])]
     rows = []  # each run in a scratch folder: a checkout's own metadata on sys.path must not leak into another's
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)

@@ -3,21 +3,68 @@
 A cell is one scenario at one noise level. Its trials come from the streams of
 :func:`landing.evaluation.trial_seed` and the cell's own batches, so a cell computed in a worker
 is the same as in the parent, number for number: ``workers`` changes wall time, never a result
-(``tests/test_cells.py``). Workers are spawned (no forked simulator, numba or thread state), live
-for one call of :func:`map_cells`, and build the registry of the installed plugins (entry
-points); a component registered only in the parent process (an injected registry) needs
-``workers = 1``.
+(``tests/test_cells.py``). Workers are spawned (no forked simulator, numba or thread state) and
+build the registry of the installed plugins (entry points); a component registered only in the
+parent process (an injected registry) needs ``workers = 1``. They live for one call of
+:func:`map_cells`, or for a whole :func:`session` (``landing run`` opens one, so its validation,
+evaluations and every-seed phase start and warm up their workers once).
+
+``landing run`` and ``landing eval`` use :func:`auto_workers` unless ``--workers`` or
+``[eval] workers`` says otherwise: one process per usable core for evaluations of at least
+:data:`AUTO_MIN_TRIALS` landings per cell (below that, starting the workers costs more than
+they save).
 """
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import os
 from concurrent.futures import ProcessPoolExecutor
-from typing import Any, Callable
+from typing import Any, Callable, Iterator
 
-__all__ = ["map_cells", "merge_results"]
+__all__ = ["map_cells", "merge_results", "session", "auto_workers", "AUTO_MIN_TRIALS"]
 
+AUTO_MIN_TRIALS = 30  # landings per cell from which auto_workers uses more than one process
 _REGISTRY: Any = None
+_SESSION: list[ProcessPoolExecutor] = []  # the open session's pool, if any
+
+
+def usable_cores() -> int:
+    """CPUs this process may run on (its affinity mask where the OS has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # macOS, Windows
+        return max(1, os.cpu_count() or 1)
+
+
+def auto_workers(trials: int) -> int:
+    """Processes for an evaluation of ``trials`` landings per cell: one per usable core (at most
+    64), or 1 below :data:`AUTO_MIN_TRIALS` landings per cell."""
+    return min(usable_cores(), 64) if trials >= AUTO_MIN_TRIALS else 1
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+@contextlib.contextmanager
+def session(workers: int) -> Iterator[None]:
+    """Keep one pool of ``workers`` processes for every :func:`map_cells` call inside the block
+    (nothing is started with ``workers`` <= 1; a nested session reuses the open one). The
+    workers start at once and warm up while the parent goes on (``landing run``: while it trains)."""
+    if workers <= 1 or _SESSION:
+        yield
+        return
+    pool = _pool(workers)
+    for _ in range(workers):
+        pool.submit(_call, _warm, ())
+    _SESSION.append(pool)
+    try:
+        yield
+    finally:
+        _SESSION.remove(pool)
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _call(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
@@ -29,10 +76,17 @@ def _call(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
     return fn(_REGISTRY, *args)
 
 
+def _warm(registry: Any) -> None:
+    """A worker's start-up work done ahead: the registry built (the plugins imported), the
+    evaluation code imported."""
+    from . import run  # noqa: F401
+
+
 def map_cells(registry: Any, workers: int, fn: Callable[..., Any], tasks: list[tuple[Any, ...]],
               on_done: Callable[[tuple[Any, ...]], None] | None = None) -> list[Any]:
     """``[fn(registry, *task) for task in tasks]``, in ``workers`` processes when that is more
-    than one and there is more than one task (``fn`` a module-level function, tasks picklable).
+    than one and there is more than one task (``fn`` a module-level function, tasks picklable),
+    in the open :func:`session`'s pool if there is one.
     ``on_done(task)`` is called as each task finishes (progress); results keep the tasks' order."""
     if workers <= 1 or len(tasks) <= 1:
         out = []
@@ -41,7 +95,8 @@ def map_cells(registry: Any, workers: int, fn: Callable[..., Any], tasks: list[t
             if on_done is not None:
                 on_done(task)
         return out
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), mp_context=multiprocessing.get_context("spawn"))
+    shared = bool(_SESSION)
+    pool = _SESSION[0] if shared else _pool(min(workers, len(tasks)))
     try:
         futures = [pool.submit(_call, fn, task) for task in tasks]
         out = []
@@ -51,7 +106,8 @@ def map_cells(registry: Any, workers: int, fn: Callable[..., Any], tasks: list[t
                 on_done(task)
         return out
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        if not shared:
+            pool.shutdown(wait=True, cancel_futures=True)
 
 
 def merge_results(parts: list[dict[str, Any]]) -> dict[str, Any]:

@@ -33,6 +33,35 @@ class _Ctx:
         return self._registry
 
 
+class _Workers(click.ParamType):
+    """``--workers``: an integer 1-64 or ``auto`` (:func:`landing.cells.auto_workers`)."""
+
+    name = "N|auto"
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> int | str:
+        if isinstance(value, int) or value == "auto":
+            return value
+        try:
+            n = int(value)
+        except ValueError:
+            n = 0
+        if not 1 <= n <= 64:
+            self.fail(f"{value!r} is not an integer in 1-64 or 'auto'", param, ctx)
+        return n
+
+
+WORKERS = _Workers()
+
+
+def _workers(value: int | str | None, trials: int, configured: int | None = None) -> int:
+    """The number of worker processes: ``--workers``, else the run file's, else auto."""
+    from .cells import auto_workers
+
+    if value is None:
+        value = configured if configured is not None else "auto"
+    return auto_workers(trials) if value == "auto" else int(value)
+
+
 def _registry(ctx: click.Context) -> Any:
     return ctx.ensure_object(_Ctx).registry
 
@@ -210,31 +239,38 @@ def _default_out(prefix: str) -> Path:
 @click.option("--resume", "resume_dir", type=click.Path(file_okay=False), default=None,
               help="Continue a killed run in this folder (a finished run is left as it is).")
 @click.option("--trials", type=click.IntRange(min=1), default=None, help="Evaluation trials per scenario (150).")
-@click.option("--workers", type=click.IntRange(min=1, max=64), default=None,
-              help="Processes evaluating scenario x noise cells side by side ([eval] workers, default 1); "
-                   "results do not depend on it.")
+@click.option("--workers", type=WORKERS, default=None,
+              help="Processes evaluating scenario x noise cells side by side, 1-64 or auto (default: [eval] "
+                   "workers, else auto: one per core from 30 trials per cell); results do not depend on it.")
 @click.option("--dry-run", is_flag=True, help="Resolve and check the config, print it as TOML, run nothing.")
 @progress_options
 @click.pass_context
 def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
             case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
             curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None, trials: int | None,
-            workers: int | None, dry_run: bool, quiet: bool, progress_every: float) -> None:
+            workers: int | str | None, dry_run: bool, quiet: bool, progress_every: float) -> None:
     """Train K seeds, validate them, evaluate the run's agent (default method: ensemble of the
     validated seeds, 16 environments per seed; --method paper: the paper's pipeline)."""
     from . import run as runlib
 
+    import dataclasses
+
+    from .config import load_toml
+
     reg = _registry(ctx)
     eval_over = {"trials": trials, "batch": trials} if trials else {}
-    if workers is not None:
-        eval_over["workers"] = workers
     if resume_dir:
         cfg = _resume_config(ctx, resume_dir)
         out_dir = Path(resume_dir)
+        configured = cfg.eval.workers
     else:
         cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum,
                           eval_over, run_defaults=True)
         out_dir = Path(out) if out else _default_out("run")
+        file_eval = load_toml(config).get("eval", {}) if config else {}
+        configured = file_eval.get("workers") if isinstance(file_eval, dict) else None
+    cfg = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, workers=_workers(workers, cfg.eval.trials,
+                                                                                         configured)))
     if dry_run:
         _dry_run(reg, cfg, as_json)
         return
@@ -352,9 +388,9 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
               help="A scenario suite: a shipped one (robust) or a TOML file of [[eval.scenarios]].")
 @click.option("--trials", type=click.IntRange(min=1), default=150, show_default=True)
 @click.option("--noise", type=click.Choice(["none", "paper", "both"]), default="both", show_default=True)
-@click.option("--workers", type=click.IntRange(min=1, max=64), default=None,
-              help="Processes evaluating scenario x noise cells side by side ([eval] workers, default 1); "
-                   "results do not depend on it.")
+@click.option("--workers", type=WORKERS, default=None,
+              help="Processes evaluating scenario x noise cells side by side, 1-64 or auto (default: [eval] "
+                   "workers, else auto: one per core from 30 trials per cell); results do not depend on it.")
 @click.option("--eval-seed", type=int, default=None, help="Seed of the trial draws (default: the final evaluation's).")
 @click.option("--wind", "wind_m_s", type=click.FloatRange(min=0), default=None,
               help="Mean wind speed (m/s), on every simulator ([vehicle.disturbance.wind] speed_m_s).")
@@ -373,7 +409,7 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
              trials: int,
              noise: str, eval_seed: int | None, wind_m_s: float | None, wind_dir_deg: float | None, gusts: bool,
              fc: str | None, out: str | None, force: bool, as_json: bool, quiet: bool, progress_every: float,
-             workers: int | None) -> None:
+             workers: int | str | None) -> None:
     """Evaluate saved agents and/or controllers with the paper's protocol, side by side."""
     from . import run as runlib
     from .artifacts import write_json
@@ -466,11 +502,11 @@ def _conditions(path: str | None, wind_m_s: float | None, wind_dir_deg: float | 
     return data if (path or wind_m_s is not None or suite is not None) else None
 
 
-def _eval_config(cfg: Any, trials: int, noise: str, workers: int | None = None) -> Any:
+def _eval_config(cfg: Any, trials: int, noise: str, workers: int | str | None = None) -> Any:
     import dataclasses
 
     return dataclasses.replace(cfg.eval, trials=trials, batch=min(cfg.eval.batch, trials), noise=noise,
-                               workers=workers or cfg.eval.workers)
+                               workers=_workers(workers, trials))
 
 
 def _print_eval_table(results: dict[str, Any], case: Any) -> None:

@@ -390,6 +390,13 @@ def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     t0 = time.perf_counter()
     if resume and RunDir(out).summary.exists():
         return {**_finished_summary(RunDir(out)), "already_finished": True}
+    with cells.session(cfg.eval.workers):  # one pool for every evaluation phase, warmed up during training
+        return _run(registry, cfg, out, t0, resume, on_progress, on_batch, on_phase)
+
+
+def _run(registry: Any, cfg: RunConfig, out: Path, t0: float, resume: bool,
+         on_progress: Callable[[list[SeedProgress], float], None] | None,
+         on_batch: Callable[[str, str, int], None] | None, on_phase: Callable[..., None] | None) -> dict[str, Any]:
     phase = on_phase or (lambda *a, **k: None)
     tr = train(registry, cfg, out, resume=resume, on_progress=on_progress, on_phase=on_phase)
     levels = len(cfg.eval.levels)

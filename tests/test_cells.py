@@ -53,3 +53,41 @@ def test_workers_out_of_range_is_a_one_line_error(registry):
             EvalConfig(workers=bad)
     with pytest.raises(ConfigError, match="workers"):
         load_run_config(registry, {"eval": {"workers": 0}}, {}, {})
+
+
+def _pid(registry, _x):
+    import os
+
+    return os.getpid()
+
+
+def test_a_session_starts_its_workers_once_for_every_phase(registry):
+    """``landing run`` opens one session: its phases' cells run in the same two processes, not
+    in a new pool per phase (each pool costs a spawn, imports and warm-up)."""
+    from landing import cells
+
+    with cells.session(2):
+        first = set(cells.map_cells(registry, 2, _pid, [(i,) for i in range(6)]))
+        second = set(cells.map_cells(registry, 2, _pid, [(i,) for i in range(6)]))
+    alone = set(cells.map_cells(registry, 2, _pid, [(i,) for i in range(6)]))
+    assert first and second <= first and len(first) <= 2
+    assert alone.isdisjoint(first)  # outside the session: a pool of its own, closed after the call
+
+
+def test_workers_auto_uses_the_cores_only_where_the_cells_are_big_enough(monkeypatch):
+    from landing import cells
+
+    monkeypatch.setattr(cells, "usable_cores", lambda: 2)
+    assert cells.auto_workers(cells.AUTO_MIN_TRIALS) == 2
+    assert cells.auto_workers(cells.AUTO_MIN_TRIALS - 1) == 1  # tiny evaluations: starting workers costs more
+
+
+@pytest.mark.parametrize("bad", ["0", "65", "two", "1.5"])
+def test_cli_workers_names_what_it_accepts(bad):
+    from click.testing import CliRunner
+
+    from landing.cli import cli
+
+    res = CliRunner().invoke(cli, ["run", "--workers", bad, "--dry-run"])
+    assert res.exit_code == 2
+    assert "1-64 or 'auto'" in res.output and "Traceback" not in res.output
