@@ -112,6 +112,11 @@ class MethodConfig:
         gate_success: a seed whose mean 2D validation success is below this keeps fine-tuning.
         gate_trials: validation landings per scenario (noiseless) of the gate.
         gate_rounds: further fine-tuning rounds a seed may get from the gate (the budget).
+        replace_below: ``ensemble`` / ``robust``: a seed whose validation success on any
+            noiseless cell is below this is replaced by a newly trained seed (0: never); see
+            :func:`replace_failing`.
+        replace_rounds: rounds of replacement training at most (the budget).
+        replace_oversample: each round trains this many new seeds per missing one.
     """
 
     member_min_validation: float = 0.9
@@ -120,6 +125,9 @@ class MethodConfig:
     gate_success: float = 0.97
     gate_trials: int = 20
     gate_rounds: int = 2
+    replace_below: float = 0.0
+    replace_rounds: int = 2
+    replace_oversample: float = 2.0
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.member_min_validation <= 1.0:
@@ -135,6 +143,16 @@ class MethodConfig:
             raise ConfigError(f"train.method_options: gate_trials = {self.gate_trials!r} must be an integer >= 1")
         if not (isinstance(self.gate_rounds, int) and self.gate_rounds >= 0):
             raise ConfigError(f"train.method_options: gate_rounds = {self.gate_rounds!r} must be an integer >= 0")
+        if not 0.0 <= self.replace_below <= 1.0:
+            raise ConfigError(f"train.method_options: replace_below = {self.replace_below} must be in [0, 1] "
+                              f"(0: never replace a seed)")
+        if not (isinstance(self.replace_rounds, int) and not isinstance(self.replace_rounds, bool)
+                and 0 <= self.replace_rounds <= 10):
+            raise ConfigError(f"train.method_options: replace_rounds = {self.replace_rounds!r} must be an integer "
+                              f"in 0..10")
+        if not 1.0 <= self.replace_oversample <= 10.0:
+            raise ConfigError(f"train.method_options: replace_oversample = {self.replace_oversample} must be in "
+                              f"[1, 10]")
 
 
 class SeedBank:
@@ -374,6 +392,72 @@ def after_curriculum(registry: Any, cfg: Any, rd: Any, disc: Any, agents: list[A
         a.save(rd.tables(s))
     write_json(path, {"method": tc.method.value, "config": dataclasses.asdict(tc.method_options), "seeds": records})
     return {r["seed"]: {k: v for k, v in r.items() if k != "seed"} for r in records}
+
+
+def passes_gate(result: dict[str, Any], threshold: float) -> bool:
+    """A seed's validation result passes when every noiseless cell (every cell if the
+    validation has no noiseless level) lands at least ``threshold``."""
+    rates = result["success_rate"]
+    cells = [lv["noiseless"] for lv in rates.values() if "noiseless" in lv]
+    cells = cells or [x for lv in rates.values() for x in lv.values()]
+    return min(cells) >= threshold - 1e-12
+
+
+def replace_failing(cfg: Any, out: Any, validation: dict[str, Any],
+                    train_round: Callable[[Any, Any], None],
+                    validate_seeds: Callable[[list[int]], dict[str, Any]]) -> dict[str, Any]:
+    """The replacement gate of ``ensemble`` / ``robust`` (``replace_below`` > 0).
+
+    The run's K seeds are validated; every seed whose validation success on some noiseless cell
+    is below ``replace_below`` is rejected, and round r (at most ``replace_rounds``) trains
+    ``ceil(missing x replace_oversample)`` new seeds (numbered on from the run's last, in the
+    run folder's ``replace<r>/``, a training folder of its own), copies their tables into the
+    run folder and validates them. The run's seeds are then the first K that pass, in seed
+    order; if the budget runs out first, the best-validated rejected seeds fill the places
+    (marked in the record). Returns the validation record with ``seeds`` the run's seeds,
+    ``replacement`` the rounds, and ``left_out`` the validation of every seed not among them
+    (failed, or passed beyond the K).
+
+    ``train_round(round_cfg, folder)`` trains (or resumes) a round; ``validate_seeds(seeds)``
+    validates seeds whose tables are in the run folder.
+    """
+    import math
+
+    mc = cfg.train.method_options
+    if mc.replace_below <= 0:
+        return validation
+    k = cfg.seeds
+    results = dict(validation["seeds"])
+    order = [int(s) for s in results]
+    rounds: list[dict[str, Any]] = []
+    next_seed = cfg.seed + k
+    for r in range(1, mc.replace_rounds + 1):
+        missing = k - sum(passes_gate(results[str(s)], mc.replace_below) for s in order)
+        if missing <= 0:
+            break
+        m = math.ceil(missing * mc.replace_oversample)
+        round_cfg = dataclasses.replace(cfg, seed=next_seed, seeds=m)
+        new = list(range(next_seed, next_seed + m))
+        train_round(round_cfg, out / f"replace{r}")
+        got = validate_seeds(new)
+        results.update(got)
+        order += new
+        next_seed += m
+        rounds.append({"round": r, "seeds": new,
+                       "passed": [s for s in new if passes_gate(got[str(s)], mc.replace_below)]})
+    passed = [s for s in order if passes_gate(results[str(s)], mc.replace_below)]
+    keep = passed[:k]
+    failed_in = []
+    if len(keep) < k:  # the budget is spent: the best of the rest, marked
+        rest = sorted((s for s in order if s not in keep), key=lambda s: (-results[str(s)]["mean"], s))
+        failed_in = rest[:k - len(keep)]
+        keep = sorted(keep + failed_in)
+    seeds = {str(s): results[str(s)] for s in keep}
+    best = max(seeds, key=lambda s: (seeds[s]["mean"], -int(s)))
+    return {**validation, "seeds": seeds, "selected_seed": int(best),
+            "left_out": {str(s): results[str(s)] for s in order if s not in keep},
+            "replacement": {"replace_below": mc.replace_below, "rounds": rounds, "trained": len(order),
+                            "kept_below_gate": failed_in}}
 
 
 RUN_DEFAULT_METHOD = Method.ROBUST.value

@@ -353,10 +353,20 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
     """Each seed on validation trials (every scenario, the evaluation's noise levels, trial
     draws disjoint from the final evaluation's); the best mean success is selected."""
     rd = RunDir(out)
+    results = validate_seeds(registry, cfg, out, [cfg.seed + k for k in range(cfg.seeds)], on_batch)
+    best = max(results, key=lambda s: (results[s]["mean"], -int(s)))
+    out_data = {"trials": cfg.validation_trials, "seeds": results, "selected_seed": int(best),
+                "validation_seed_offset": VALIDATION_SEED_OFFSET, **provenance()}
+    write_json(rd.validation, out_data)
+    return out_data
+
+
+def validate_seeds(registry: Any, cfg: RunConfig, out: Path, seeds: list[int],
+                   on_batch: Callable[[str, str, int], None] | None = None) -> dict[str, dict[str, Any]]:
+    """``{seed: {"success_rate": {scenario: {level: rate}}, "mean": m}}`` for the seeds whose
+    tables are in ``out`` (each seed on its own validation streams)."""
     ev = dataclasses.replace(cfg.eval, trials=cfg.validation_trials, batch=min(cfg.eval.batch, cfg.validation_trials))
     scenarios = cfg.eval_scenarios
-    results = {}
-    seeds = [cfg.seed + k for k in range(cfg.seeds)]
     loaded = [load_agent(registry, out, seed) for seed in seeds]
     if ev.workers > 1:  # every seed's cells in one pool
         tasks = [t for seed, (_, disc, agent, _) in zip(seeds, loaded)
@@ -367,15 +377,44 @@ def validate(registry: Any, cfg: RunConfig, out: Path,
     else:
         by_seed = [evaluate_agent(registry, cfg, disc, agent, scenarios, ev, seed + VALIDATION_SEED_OFFSET,
                                   on_batch=on_batch) for seed, (_, disc, agent, _) in zip(seeds, loaded)]
+    results = {}
     for seed, res in zip(seeds, by_seed):
         rates = res["success_rate"]
         mean = float(np.mean([x for levels in rates.values() for x in levels.values()]))
         results[str(seed)] = {"success_rate": rates, "mean": mean}
-    best = max(results, key=lambda s: (results[s]["mean"], -int(s)))
-    out_data = {"trials": cfg.validation_trials, "seeds": results, "selected_seed": int(best),
-                "validation_seed_offset": VALIDATION_SEED_OFFSET, **provenance()}
-    write_json(rd.validation, out_data)
-    return out_data
+    return results
+
+
+def _replace_failing(registry: Any, cfg: RunConfig, out: Path, val: dict[str, Any],
+                     on_progress: Callable[[list[SeedProgress], float], None] | None,
+                     on_batch: Callable[[str, str, int], None] | None, on_phase: Callable[..., None]) -> dict[str, Any]:
+    """:func:`landing.methods.replace_failing` with this module's training and validation; the
+    new record is written to validation.json."""
+    if not (cfg.train.method.forms_ensemble and cfg.train.method_options.replace_below > 0):
+        return val
+    name, agent_cfg = cfg.component("agent")
+    factory = registry.get("agent", name).factory
+    rd = RunDir(out)
+    trained: list[dict[str, Any]] = []
+
+    def train_round(round_cfg: RunConfig, folder: Path) -> None:
+        on_phase(f"replacement training ({folder.name}: {round_cfg.seeds} seeds)", steps=cfg.case.n_steps)
+        tr = train(registry, round_cfg, folder, resume=(folder / "progress.json").exists(), on_progress=on_progress)
+        trained.append({"folder": folder.name, "wall_s": tr["wall_s"],
+                        "seeds": [{"seed": x["seed"], "episodes": x["episodes"]} for x in tr["seeds"]]})
+        for s in range(round_cfg.seed, round_cfg.seed + round_cfg.seeds):  # the run folder holds every table
+            factory.load(RunDir(folder).tables(s)).save(rd.tables(s))
+
+    def check(seeds: list[int]) -> dict[str, Any]:
+        on_phase("validation of the replacements", total=len(seeds) * len(cfg.eval_scenarios)
+                 * len(cfg.eval.levels) * cfg.validation_trials)
+        return validate_seeds(registry, cfg, out, seeds, on_batch)
+
+    new = methods.replace_failing(cfg, out, val, train_round, check)
+    if "replacement" in new:
+        new["replacement"]["training"] = trained
+    write_json(rd.validation, new)
+    return new
 
 
 def run(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
@@ -403,18 +442,22 @@ def _run(registry: Any, cfg: RunConfig, out: Path, t0: float, resume: bool,
     n_scen = len(cfg.eval_scenarios)
     phase("validation", total=cfg.seeds * n_scen * levels * cfg.validation_trials)
     val = validate(registry, cfg, out, on_batch=on_batch)
+    val = _replace_failing(registry, cfg, out, val, on_progress, on_batch, phase)
+    run_seeds = [int(s) for s in val["seeds"]]
     selected, disc, agent, final_rec = methods.final_agent(registry, cfg, out, val, load_agent)
     scenarios = cfg.eval_scenarios
     phase("evaluation", total=n_scen * levels * cfg.eval.trials)
     ev = evaluate_agent(registry, cfg, disc, agent, scenarios, cfg.eval, cfg.seed + EVAL_SEED_OFFSET,
                         on_batch=on_batch)
     rd = RunDir(out)
-    ev_out = {"seed": selected, **final_rec, "seeds": [cfg.seed + k for k in range(cfg.seeds)],
+    ev_out = {"seed": selected, **final_rec, "seeds": run_seeds,
               "eval_seed": cfg.seed + EVAL_SEED_OFFSET, "simulator": cfg.component("sim")[0], "case": cfg.case.name,
               **ev, **provenance()}
     write_json(rd.evaluation, ev_out)
     for s in tr["seeds"]:
-        s["validation_success"] = val["seeds"][str(s["seed"])]["mean"]
+        s["validation_success"] = {**val["seeds"], **val.get("left_out", {})}[str(s["seed"])]["mean"]
+    if "replacement" in val:
+        tr["replacement"] = {**val["replacement"], "seeds": run_seeds}
     if "controller" in cfg.components:  # a baseline to compare against, same trials and protocol
         name, ctrl_cfg = cfg.component("controller")
         phase(f"evaluation of {name}", total=n_scen * levels * cfg.eval.trials)
@@ -437,7 +480,7 @@ def _run(registry: Any, cfg: RunConfig, out: Path, t0: float, resume: bool,
 def _over_seeds(registry: Any, cfg: RunConfig, out: Path, val: dict[str, Any], scenarios: list[Scenario]) -> dict[str, Any]:
     """Every seed's success on the final evaluation's streams (``validation_trials`` landings
     per cell and seed, all seeds in one batch), with the validation, as min / mean / max."""
-    seeds = [cfg.seed + k for k in range(cfg.seeds)]
+    seeds = [int(s) for s in val["seeds"]]
     loaded = [load_agent(registry, out, s) for s in seeds]
     agents, levels = [x[2] for x in loaded], cfg.eval.levels
     if cfg.eval.workers > 1:

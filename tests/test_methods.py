@@ -191,3 +191,66 @@ def test_a_method_default_overridden_by_the_file_survives_the_run_folders_config
     assert saved["case_overrides"]["extra_curriculum_steps"] == 0
     again = load_run_config(registry, saved, {}, {})
     assert again.case == cfg.case and again.train == cfg.train
+
+
+def _val(noiseless: float, noisy: float = 1.0) -> dict:
+    rates = {s: {"noiseless": noiseless, "noisy": noisy} for s in ("static", "rpm1.6")}
+    return {"success_rate": rates, "mean": (noiseless + noisy) / 2}
+
+
+def test_replacement_gate_keeps_the_first_k_seeds_that_pass_and_trains_within_its_budget(registry, tmp_path):
+    from landing.methods import replace_failing
+
+    cfg = _cfg(registry, seeds=4, method="robust",
+               method_options={"replace_below": 0.96, "replace_rounds": 2, "replace_oversample": 2.0})
+    val = {"seeds": {"0": _val(1.0), "1": _val(0.9), "2": _val(0.97, 0.5), "3": _val(0.95)}, "selected_seed": 0}
+    later = {4: _val(1.0), 5: _val(0.5), 6: _val(0.99), 7: _val(1.0)}
+    rounds = []
+    out = replace_failing(cfg, tmp_path, val, lambda c, folder: rounds.append((c.seed, c.seeds, folder.name)),
+                          lambda seeds: {str(s): later[s] for s in seeds})
+    assert rounds == [(4, 4, "replace1")]  # 2 missing x oversample 2, numbered on from the run's seeds
+    assert list(out["seeds"]) == ["0", "2", "4", "6"]  # the first four that pass, in seed order
+    assert sorted(out["left_out"]) == ["1", "3", "5", "7"]  # 7 passed too, beyond the four
+    assert out["selected_seed"] == 0 and out["replacement"]["trained"] == 8
+    assert out["replacement"]["kept_below_gate"] == []
+    # a noisy cell below the gate does not count (the gate is on the noiseless cells)
+    assert "2" in out["seeds"]
+
+
+def test_replacement_gate_out_of_budget_fills_with_the_best_rejected_and_says_so(registry, tmp_path):
+    from landing.methods import replace_failing
+
+    cfg = _cfg(registry, seeds=2, method="robust",
+               method_options={"replace_below": 0.96, "replace_rounds": 1, "replace_oversample": 1.0})
+    val = {"seeds": {"0": _val(0.5), "1": _val(0.9)}, "selected_seed": 1}
+    out = replace_failing(cfg, tmp_path, val, lambda c, folder: None, lambda seeds: {str(s): _val(0.8) for s in seeds})
+    assert list(out["seeds"]) == ["1", "2"] and out["replacement"]["kept_below_gate"] == [1, 2]
+    assert out["selected_seed"] == 1
+
+
+def test_a_run_with_the_replacement_gate_trains_new_seeds_and_records_every_one(registry, tmp_path):
+    """A tiny budget lands nothing, so every round fails the gate: the budget is spent, each
+    round is a training folder of its own, every table is in the run folder, and a resumed run
+    changes nothing."""
+    cfg = _cfg(registry, seeds=2, method="ensemble",
+               method_options={"replace_below": 0.5, "replace_rounds": 2, "replace_oversample": 1.5})
+    summary = runlib.run(registry, cfg, tmp_path / "r")
+    rep = summary["train"]["replacement"]
+    assert [r["seeds"] for r in rep["rounds"]] == [[2, 3, 4], [5, 6, 7]] and rep["trained"] == 8
+    assert [t["folder"] for t in rep["training"]] == ["replace1", "replace2"]
+    assert rep["seeds"] == [0, 1] and rep["kept_below_gate"] == [0, 1]
+    for s in range(8):
+        assert (tmp_path / "r" / f"seed_{s}.npz").exists()
+    val = json.loads((tmp_path / "r" / "validation.json").read_text())
+    assert sorted(val["left_out"], key=int) == [str(s) for s in range(2, 8)]
+    assert summary["over_seeds"]["seeds"] == [0, 1]
+    # killed after the first replacement round: resuming trains only what is missing, to the same numbers
+    import shutil
+
+    shutil.copytree(tmp_path / "r", tmp_path / "k")
+    for name in ("summary.json", "evaluation.json"):
+        (tmp_path / "k" / name).unlink()
+    shutil.rmtree(tmp_path / "k" / "replace2")
+    again = runlib.run(registry, cfg, tmp_path / "k", resume=True)
+    assert again["train"]["replacement"]["rounds"] == rep["rounds"]
+    assert again["eval"] == summary["eval"] and again["over_seeds"] == summary["over_seeds"]
