@@ -200,7 +200,7 @@ def _common_run_options(f: Callable[..., Any]) -> Callable[..., Any]:
         click.option("--curriculum", type=click.Choice(["sequential", "no-transfer", "simultaneous"]), default=None,
                      help="Curriculum mode (the paper's ablation)."),
         click.option("--method", type=click.Choice(["paper", "ensemble", "finetune", "robust"]), default=None, expose_value=False,
-                     callback=lambda ctx, _p, v: ctx.meta.__setitem__("landing.method", v), help="robust (landing run's default): ensemble of seeds trained with a finer final step and randomized latency, wind, mass; paper: METHOD.md; ensemble: the validated seeds' mean Q; finetune: + 2D fine-tuning (landing.methods)."),
+                     callback=lambda ctx, _p, v: ctx.meta.__setitem__("landing.method", v), help="robust (landing run's default): ensemble of seeds trained with a finer final step, randomized latency, wind, mass and exploration in later steps; paper: METHOD.md; ensemble: the validated seeds' mean Q; finetune: + 2D fine-tuning (landing.methods)."),
         click.option("--out", type=click.Path(file_okay=False), default=None, help="Run folder (default runs/<time>)."),
         click.option("--json", "as_json", is_flag=True, help="Print a JSON summary."),
     ]

@@ -47,8 +47,9 @@ class Method(enum.Enum):
     ``finetune``: the curriculum, then the validation-gated 2D fine-tuning phase (measured
     worse than ``paper``: bench/results/finetune_ft320_s8_gate.json; kept for the ablation).
     ``robust`` (``landing run``'s default): the ensemble of ``ensemble``, its seeds trained with
-    a finer final curriculum step and per-episode randomization of sensing latency, wind and
-    mass (:data:`METHOD_DEFAULTS`; docs/RESULTS.md has the ablation that chose it).
+    a finer final curriculum step, per-episode randomization of sensing latency, wind and
+    mass, and exploration in the curriculum's later steps (:data:`METHOD_DEFAULTS`;
+    docs/RESULTS.md has the ablation that chose it).
     """
 
     PAPER = "paper"
@@ -68,12 +69,17 @@ _ROBUST_RANDOMIZE = {
     "wind": {"speed_m_s": {"uniform": [0.0, 2.0]}, "direction_deg": {"uniform": [0.0, 360.0]}},  # suite: 2-5 m/s + gusts
     "body": {"mass_kg": {"scale": [0.9, 1.1]}},  # suite: +-20 %
 }
+# exploration in the curriculum steps after the first (the paper: none, METHOD.md A10): greedy
+# later steps leave the finer steps' fast states to the transferred values, and a seed can keep
+# a limit cycle of +-0.4 m about the centre that lands beside the platform (docs/RESULTS.md)
+ROBUST_LATER_STEPS_EPSILON = 0.2
 METHOD_DEFAULTS: dict[str, dict[tuple[str, str], Any]] = {
     "paper": {},
     "finetune": {},
     "ensemble": {("train", "envs_per_seed"): 16},
     "robust": {("train", "envs_per_seed"): 16, ("case_overrides", "extra_curriculum_steps"): 1,
-               ("train", "randomize"): _ROBUST_RANDOMIZE},
+               ("train", "randomize"): _ROBUST_RANDOMIZE,
+               ("train", "later_steps_epsilon"): ROBUST_LATER_STEPS_EPSILON},
 }
 
 

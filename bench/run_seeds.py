@@ -1,0 +1,79 @@
+"""Every seed of finished runs on the paper's twelve cells, with many landings each.
+
+`landing run` reports every seed on `validation_trials` landings per cell (its `over_seeds`);
+this flies each seed of the given folders (a run's: the ones its `validation.json` lists, with
+the replacement gate the seeds the run kept; a training folder's, e.g. bench/methods.py's:
+every trained seed) TRIALS landings per cell on the final evaluation's streams, all seeds of a
+folder in one simulator batch per cell, pools the folders, and prints mean / worst / best per
+cell and how many seeds reach 96 % on every noiseless scenario (the robust-agent issue's bar
+for a single seed).
+
+    python bench/run_seeds.py runs/robust16_seed0 runs/robust16_seed100 --trials 150 --out bench/results/seeds150_X.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from landing import methods
+from landing import run as runlib
+from landing.artifacts import RunDir, read_json
+from landing.registry import build_registry
+
+SCENARIOS = ["static", "rpm0.4", "rpm0.8", "rpm1.2", "rpm1.6", "eight"]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("run_dirs", nargs="+")
+    ap.add_argument("--trials", type=int, default=150)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    reg = build_registry()
+    t0 = time.perf_counter()
+    names, parts, replacement = [], [], {}
+    for d in args.run_dirs:
+        rd = Path(d)
+        if (rd / "validation.json").exists():
+            val = read_json(rd / "validation.json", "validation record")
+            seeds = [int(s) for s in val["seeds"]]
+            replacement[str(rd)] = val.get("replacement")
+        else:
+            seeds = RunDir(rd).trained_seeds()
+        loaded = [runlib.load_agent(reg, rd, s) for s in seeds]
+        cfg, disc = loaded[0][0], loaded[0][1]
+        parts.append(methods.evaluate_seeds(
+            runlib.simulator_factory(reg, cfg, cfg.case), runlib.motion_factory(reg, cfg.case), cfg.case, disc,
+            [x[2] for x in loaded], runlib.scenarios_of(reg, cfg, SCENARIOS), dataclasses.replace(cfg.eval, noise="both"),
+            cfg.body, args.trials, cfg.seed + runlib.EVAL_SEED_OFFSET, runlib.body_resolver(reg, cfg)) * 100)
+        names += [f"{rd.name}:{s}" for s in seeds]
+        print(f"{rd}: {len(seeds)} seeds", flush=True)
+    rates = np.concatenate(parts, axis=0)
+    seeds = names
+    wall = time.perf_counter() - t0
+    levels = ["noiseless", "noisy"]
+    good = [s for k, s in enumerate(seeds) if rates[k, :, 0].min() >= 96.0]
+    out = {"run_dirs": args.run_dirs, "trials": args.trials, "seeds": seeds, "scenarios": SCENARIOS,
+           "per_seed": {str(s): {lv: rates[k, :, li].round(2).tolist() for li, lv in enumerate(levels)}
+                        for k, s in enumerate(seeds)},
+           "summary": {lv: {"mean": rates[:, :, li].mean(0).round(2).tolist(), "worst": rates[:, :, li].min(0).tolist(),
+                            "best": rates[:, :, li].max(0).tolist()} for li, lv in enumerate(levels)},
+           "seeds_at_96_on_every_noiseless_scenario": good, "replacement": replacement,
+           "eval_wall_s": wall, **runlib.provenance()}
+    print(f"{len(seeds)} seeds x {args.trials} landings per cell ({wall:.0f} s)")
+    for li, lv in enumerate(levels):
+        for what, f in (("mean", np.mean), ("worst", np.min), ("best", np.max)):
+            print(f"  {lv:9s} {what:5s} {np.round(f(rates[:, :, li], axis=0), 1).tolist()}")
+    print(f"  seeds at >= 96 % on every noiseless scenario: {len(good)} of {len(seeds)}")
+    if args.out:
+        Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
