@@ -72,7 +72,7 @@ _ROBUST_RANDOMIZE = {
 # exploration in the curriculum steps after the first (the paper: none, METHOD.md A10): greedy
 # later steps leave the finer steps' fast states to the transferred values, and a seed can keep
 # a limit cycle of +-0.4 m about the centre that lands beside the platform (docs/RESULTS.md)
-ROBUST_LATER_STEPS_EPSILON = 0.2
+ROBUST_LATER_STEPS_EPSILON = 0.1
 METHOD_DEFAULTS: dict[str, dict[tuple[str, str], Any]] = {
     "paper": {},
     "finetune": {},
