@@ -123,6 +123,9 @@ class MethodConfig:
             :func:`replace_failing`.
         replace_rounds: rounds of replacement training at most (the budget).
         replace_oversample: each round trains this many new seeds per missing one.
+        ensemble_rule: how the ensemble acts for its members: ``"vote"`` (the action most
+            members choose) or ``"mean"`` (greedy on the mean Q); default (None): the method's,
+            ``vote`` for ``robust`` and ``mean`` for ``ensemble``.
     """
 
     member_min_validation: float = 0.9
@@ -134,6 +137,7 @@ class MethodConfig:
     replace_below: float = 0.0
     replace_rounds: int = 2
     replace_oversample: float = 2.0
+    ensemble_rule: str | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.member_min_validation <= 1.0:
@@ -156,6 +160,9 @@ class MethodConfig:
                 and 0 <= self.replace_rounds <= 10):
             raise ConfigError(f"train.method_options: replace_rounds = {self.replace_rounds!r} must be an integer "
                               f"in 0..10")
+        if self.ensemble_rule not in (None, "vote", "mean"):
+            raise ConfigError(f"train.method_options: ensemble_rule = {self.ensemble_rule!r} must be 'vote' or "
+                              f"'mean' (or left out: the method's)")
         if not 1.0 <= self.replace_oversample <= 10.0:
             raise ConfigError(f"train.method_options: replace_oversample = {self.replace_oversample} must be in "
                               f"[1, 10]")
@@ -504,10 +511,19 @@ def final_agent(registry: Any, cfg: Any, out: Any, validation: dict[str, Any],
     factory = registry.get("agent", name).factory
     if not hasattr(factory, "ensemble"):
         raise _CE(f"agent {name!r} cannot form an ensemble (its factory has no 'ensemble'); use --method paper")
-    agent = factory.ensemble([x[2] for x in loaded])
+    rule = tc.method_options.ensemble_rule or ("vote" if tc.method is Method.ROBUST else "mean")
+    import inspect
+
+    if "rule" in inspect.signature(factory.ensemble).parameters:
+        agent = factory.ensemble([x[2] for x in loaded], rule=rule)
+    elif rule == "mean":  # an agent plugin whose ensemble knows one rule: its own
+        agent = factory.ensemble([x[2] for x in loaded])
+    else:
+        raise _CE(f"agent {name!r} forms ensembles by one rule only (its 'ensemble' takes no 'rule'); set "
+                  f"[train.method_options] ensemble_rule = \"mean\"")
     agent.meta["ensemble_of"] = members
     agent.save(RunDir(out).tables("ensemble"))
-    return "ensemble", loaded[0][1], agent, {"ensemble_of": members}
+    return "ensemble", loaded[0][1], agent, {"ensemble_of": members, "ensemble_rule": rule}
 
 
 def seed_statistics(validation: dict[str, Any], evaluation: np.ndarray | None = None,

@@ -97,6 +97,28 @@ def test_dq_ensemble_is_greedy_on_the_mean_q(registry):
         DoubleQAgent.ensemble([agents[0], other])
 
 
+def test_dq_vote_ensemble_takes_the_majoritys_action_whatever_the_scale_of_one_members_values():
+    from landing.plugins.agent_dq import DQConfig, DoubleQAgent
+
+    def agent(q_row):
+        a = DoubleQAgent(DQConfig(), (1, 1, 1, 1, 2), 3, np.ones(1))
+        a.q_a[...] = a.q_b[...] = np.array(q_row)
+        return a
+
+    # two members prefer action 0 by a little, one prefers action 2 by a lot
+    members = [agent([1.0, 0.9, 0.0]), agent([0.5, 0.4, 0.0]), agent([0.0, 0.0, 100.0])]
+    states = np.zeros((1, 5), dtype=np.int64)
+    assert DoubleQAgent.ensemble(members).greedy(states)[0] == 2  # the mean follows the loudest member
+    vote = DoubleQAgent.ensemble(members, rule="vote")
+    assert vote.greedy(states)[0] == 0 and vote.meta["ensemble_rule"] == "vote"
+    # a tie (one vote each for 0 and 1) goes to the best mean of the members' values scaled per
+    # member: action 1 (0.9 + 1.0) over action 0 (1.0 + 0.0); action 2, with no vote, never
+    tie = DoubleQAgent.ensemble([agent([1.0, 0.9, 0.95]), agent([0.0, 500.0, 400.0])], rule="vote")
+    assert tie.greedy(states)[0] == 1
+    with pytest.raises(ConfigError, match="'mean' or 'vote'"):
+        DoubleQAgent.ensemble(members, rule="median")
+
+
 def test_ensemble_method_evaluates_the_validated_seeds_mean_q(registry, tmp_path):
     cfg = _cfg(registry, seeds=2, method="ensemble", method_options={"member_min_validation": 0.0})
     summary = runlib.run(registry, cfg, tmp_path)

@@ -148,20 +148,40 @@ class DoubleQAgent:
                        np.ascontiguousarray(mask, dtype=np.bool_), c.gamma, c.omega, c.alpha_min)
 
     @classmethod
-    def ensemble(cls, agents: list[DoubleQAgent]) -> DoubleQAgent:
-        """One agent greedy on the mean of ``agents``' Q values (their tables averaged; the
-        visit counts summed). The members must share shape and curriculum scaling."""
+    def ensemble(cls, agents: list[DoubleQAgent], rule: str = "mean") -> DoubleQAgent:
+        """One agent acting for ``agents`` (the visit counts summed). The members must share
+        shape and curriculum scaling.
+
+        ``rule = "mean"``: greedy on the mean of the members' Q values (their tables averaged).
+        ``rule = "vote"``: in every state, the action most members' greedy choice is; a tie goes
+        to the highest mean of the members' Q values each divided by that member's largest
+        magnitude in the state (so no member outvotes the others by the scale of its values).
+        The tables then hold the votes plus that tie-break / 1000: a score per action, not a Q
+        value, which the ensemble's greedy policy is all that is used for."""
         if not agents:
             raise ConfigError("an ensemble needs at least one agent")
+        if rule not in ("mean", "vote"):
+            raise ConfigError(f"ensemble rule {rule!r} is not 'mean' or 'vote'")
         first = agents[0]
         for a in agents[1:]:
             if a.q_a.shape != first.q_a.shape or not np.array_equal(a.q_scaling, first.q_scaling):
                 raise ConfigError(f"ensemble members differ in table shape ({a.q_a.shape} vs {first.q_a.shape}) "
                                   f"or curriculum scaling; train them with one case and discretizer")
-        meta = {**first.meta, "ensemble_members": len(agents)}
+        meta = {**first.meta, "ensemble_members": len(agents), "ensemble_rule": rule}
         out = cls(first.config, first.q_a.shape[:-1], first.q_a.shape[-1], first.q_scaling, meta)
-        out.q_a = np.mean([a.q_a for a in agents], axis=0)
-        out.q_b = np.mean([a.q_b for a in agents], axis=0)
+        if rule == "mean":
+            out.q_a = np.mean([a.q_a for a in agents], axis=0)
+            out.q_b = np.mean([a.q_b for a in agents], axis=0)
+        else:
+            n_actions = first.q_a.shape[-1]
+            votes = np.zeros(first.q_a.shape)
+            tie = np.zeros(first.q_a.shape)
+            for a in agents:
+                q = 0.5 * (a.q_a + a.q_b)
+                votes += np.eye(n_actions)[np.argmax(q, axis=-1)]
+                tie += q / (np.abs(q).max(axis=-1, keepdims=True) + 1e-12)
+            out.q_a = votes + 1e-3 * tie / len(agents)  # |tie term| < 1e-3: never outweighs a vote
+            out.q_b = out.q_a.copy()
         out.visits = np.sum([a.visits for a in agents], axis=0)
         return out
 
