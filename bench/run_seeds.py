@@ -34,16 +34,21 @@ def main() -> None:
     ap.add_argument("run_dirs", nargs="+")
     ap.add_argument("--trials", type=int, default=150)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--gate", type=float, default=None,
+                    help="also report the seeds whose validation (validation.json) passes the replacement gate "
+                         "at this level on every noiseless cell, and how many of them reach 96 %%")
     args = ap.parse_args()
     reg = build_registry()
     t0 = time.perf_counter()
-    names, parts, replacement = [], [], {}
+    names, parts, replacement, gate_pass = [], [], {}, []
     for d in args.run_dirs:
         rd = Path(d)
         if (rd / "validation.json").exists():
             val = read_json(rd / "validation.json", "validation record")
             seeds = [int(s) for s in val["seeds"]]
             replacement[str(rd)] = val.get("replacement")
+            if args.gate is not None:
+                gate_pass += [methods.passes_gate(val["seeds"][str(s)], args.gate) for s in seeds]
         else:
             seeds = RunDir(rd).trained_seeds()
         loaded = [runlib.load_agent(reg, rd, s) for s in seeds]
@@ -71,6 +76,12 @@ def main() -> None:
         for what, f in (("mean", np.mean), ("worst", np.min), ("best", np.max)):
             print(f"  {lv:9s} {what:5s} {np.round(f(rates[:, :, li], axis=0), 1).tolist()}")
     print(f"  seeds at >= 96 % on every noiseless scenario: {len(good)} of {len(seeds)}")
+    if args.gate is not None and len(gate_pass) == len(seeds):
+        passed = [s for s, ok in zip(seeds, gate_pass) if ok]
+        out["gate"] = {"level": args.gate, "passed": passed, "passed_at_96": [s for s in passed if s in good]}
+        print(f"  passing the gate at {args.gate} on their validation: {len(passed)}, of which at >= 96 %: "
+              f"{len(out['gate']['passed_at_96'])} (worst noiseless cell of a passing seed: "
+              f"{min((rates[seeds.index(s), :, 0].min() for s in passed), default=float('nan')):.1f} %)")
     if args.out:
         Path(args.out).write_text(json.dumps(out, indent=1) + "\n")
 

@@ -79,7 +79,10 @@ METHOD_DEFAULTS: dict[str, dict[tuple[str, str], Any]] = {
     "ensemble": {("train", "envs_per_seed"): 16},
     "robust": {("train", "envs_per_seed"): 16, ("case_overrides", "extra_curriculum_steps"): 1,
                ("train", "randomize"): _ROBUST_RANDOMIZE,
-               ("train", "later_steps_epsilon"): ROBUST_LATER_STEPS_EPSILON},
+               ("train", "later_steps_epsilon"): ROBUST_LATER_STEPS_EPSILON,
+               # a bound on a run's time: with exploration a seed's final step can run on (one of 33
+               # passed 8,000 episodes; the slowest of the 24 in bench/results needed 4,830 in a step)
+               ("train", "max_episodes_per_step"): 6000},
 }
 
 

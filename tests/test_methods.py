@@ -157,7 +157,7 @@ def test_landing_run_defaults_to_the_robust_method_and_its_settings_yield_to_the
     robust = load_run_config(reg, {}, {}, {"train": {"method": "robust"}})
     assert robust.train.envs_per_seed == 16 and robust.case.extra_curriculum_steps == 1 and robust.seeds == 4
     assert robust.train.randomize.observer and robust.train.randomize.wind and robust.train.randomize.body
-    assert robust.train.later_steps_epsilon == 0.1
+    assert robust.train.later_steps_epsilon == 0.1 and robust.train.max_episodes_per_step == 6000
     # the paper's method is untouched by any of it
     paper = load_run_config(reg, {}, {}, {"train": {"method": "paper"}})
     assert paper.train.envs_per_seed == 1 and paper.case.extra_curriculum_steps == 0
