@@ -30,11 +30,7 @@ class TracedController(AgentController):
         self.who, self.log = who, log
 
     def _axis(self, rel, axis, sign, which):  # type: ignore[no-untyped-def]
-        c = self.case
-        p = np.clip(sign * rel.position_m[:, axis] / c.p_max_m, -1, 1)
-        v = np.clip(sign * rel.velocity_m_s[:, axis] / c.v_max_m_s, -1, 1)
-        a = np.clip(sign * rel.acceleration_m_s2[:, axis] / c.a_max_m_s2, -1, 1)
-        states = self.disc.discretize(p, v, a, self.idx[which], self.final)
+        states = self.axis_states(rel, axis, sign, which)
         q = self.agent.q_mean(states)
         super()._axis(rel, axis, sign, which)
         if which == 1:

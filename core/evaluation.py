@@ -45,12 +45,17 @@ class AgentController:
     def reset(self, mask: np.ndarray) -> None:
         self.idx[:, np.asarray(mask, dtype=bool)] = self.case.n_theta
 
-    def _axis(self, rel: RelativeState, axis: int, sign: float, which: int) -> None:
+    def axis_states(self, rel: RelativeState, axis: int, sign: float, which: int) -> np.ndarray:
+        """The discretized states one instance sees (x: sign 1, y: sign -1)."""
         c = self.case
         p = np.clip(sign * rel.position_m[:, axis] / c.p_max_m, -1, 1)
         v = np.clip(sign * rel.velocity_m_s[:, axis] / c.v_max_m_s, -1, 1)
         a = np.clip(sign * rel.acceleration_m_s2[:, axis] / c.a_max_m_s2, -1, 1)
-        states = self.disc.discretize(p, v, a, self.idx[which], self.final)
+        return self.disc.discretize(p, v, a, self.idx[which], self.final)
+
+    def _axis(self, rel: RelativeState, axis: int, sign: float, which: int) -> None:
+        c = self.case
+        states = self.axis_states(rel, axis, sign, which)
         action = self.agent.greedy(states)
         delta = np.where(action == 0, 1, np.where(action == 1, -1, 0))
         self.idx[which] = np.clip(self.idx[which] + delta, 0, 2 * c.n_theta)
