@@ -13,6 +13,10 @@ after it). The other methods add, after the curriculum:
   what the 1D criterion cannot certify (FINDINGS.md: agents that pass it may land 20-50 %).
 * a **validation gate**: each seed is validated on the 2D task after training; a seed below
   ``gate_success`` keeps fine-tuning, ``gate_rounds`` times at most (a stated budget).
+* a **replacement gate** (:func:`replace_failing`, ``ensemble`` / ``robust``): a seed that
+  misses a noiseless validation cell's ``replace_below`` is replaced by newly trained seeds,
+  ``replace_rounds`` rounds at most.
+* **ensembles** of the validated seeds: their mean Q or their majority vote (``ensemble_rule``).
 
 :class:`SeedBank` flies several agents side by side in one simulator batch, so every seed of a
 run is evaluated at the cost of one larger batch; the run's statistics over seeds use it.
@@ -46,10 +50,11 @@ class Method(enum.Enum):
     values of the seeds that pass validation (``member_min_validation``; the best always does).
     ``finetune``: the curriculum, then the validation-gated 2D fine-tuning phase (measured
     worse than ``paper``: bench/results/finetune_ft320_s8_gate.json; kept for the ablation).
-    ``robust`` (``landing run``'s default): the ensemble of ``ensemble``, its seeds trained with
-    a finer final curriculum step, per-episode randomization of sensing latency, wind and
-    mass, and exploration in the curriculum's later steps (:data:`METHOD_DEFAULTS`;
-    docs/RESULTS.md has the ablation that chose it).
+    ``robust`` (``landing run``'s default): the validated seeds' majority vote (``ensemble_rule``),
+    its seeds trained with a finer final curriculum step, per-episode randomization of sensing
+    latency, wind and mass, and exploration in the curriculum's later steps
+    (:data:`METHOD_DEFAULTS`; docs/RESULTS.md has the ablation that chose it). Both ensemble
+    methods can replace seeds that fail a validation gate (``replace_below``).
     """
 
     PAPER = "paper"
