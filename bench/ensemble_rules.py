@@ -11,16 +11,16 @@ own draws of the final evaluation's streams).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
+import sys
 from pathlib import Path
 
-from landing import methods
 from landing import run as runlib
 from landing.artifacts import read_json
 from landing.registry import build_registry
 
-SCENARIOS = ["static", "rpm0.4", "rpm0.8", "rpm1.2", "rpm1.6", "eight"]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from methods import SCENARIOS, per_agent_rates  # noqa: E402  (bench/methods.py)
 
 
 def main() -> None:
@@ -38,10 +38,7 @@ def main() -> None:
         cfg, disc = loaded[0][0], loaded[0][1]
         factory = reg.get("agent", cfg.component("agent")[0]).factory
         agents = [factory.ensemble([x[2] for x in loaded], rule=r) for r in ("mean", "vote")]
-        rates = methods.evaluate_seeds(
-            runlib.simulator_factory(reg, cfg, cfg.case), runlib.motion_factory(reg, cfg.case), cfg.case, disc, agents,
-            runlib.scenarios_of(reg, cfg, SCENARIOS), dataclasses.replace(cfg.eval, noise="both"), cfg.body,
-            args.trials, cfg.seed + runlib.EVAL_SEED_OFFSET, runlib.body_resolver(reg, cfg)) * 100
+        rates = per_agent_rates(reg, cfg, disc, agents, args.trials, cfg.seed + runlib.EVAL_SEED_OFFSET) * 100
         out["runs"][str(rd)] = {"members": members, **{
             rule: {lv: rates[k, :, li].round(2).tolist() for li, lv in enumerate(("noiseless", "noisy"))}
             for k, rule in enumerate(("mean", "vote"))}}

@@ -14,8 +14,8 @@ for a single seed).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -26,7 +26,8 @@ from landing import run as runlib
 from landing.artifacts import RunDir, read_json
 from landing.registry import build_registry
 
-SCENARIOS = ["static", "rpm0.4", "rpm0.8", "rpm1.2", "rpm1.6", "eight"]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from methods import SCENARIOS, per_agent_rates  # noqa: E402  (bench/methods.py)
 
 
 def main() -> None:
@@ -53,10 +54,8 @@ def main() -> None:
             seeds = RunDir(rd).trained_seeds()
         loaded = [runlib.load_agent(reg, rd, s) for s in seeds]
         cfg, disc = loaded[0][0], loaded[0][1]
-        parts.append(methods.evaluate_seeds(
-            runlib.simulator_factory(reg, cfg, cfg.case), runlib.motion_factory(reg, cfg.case), cfg.case, disc,
-            [x[2] for x in loaded], runlib.scenarios_of(reg, cfg, SCENARIOS), dataclasses.replace(cfg.eval, noise="both"),
-            cfg.body, args.trials, cfg.seed + runlib.EVAL_SEED_OFFSET, runlib.body_resolver(reg, cfg)) * 100)
+        parts.append(per_agent_rates(reg, cfg, disc, [x[2] for x in loaded], args.trials,
+                                     cfg.seed + runlib.EVAL_SEED_OFFSET) * 100)
         names += [f"{rd.name}:{s}" for s in seeds]
         print(f"{rd}: {len(seeds)} seeds", flush=True)
     rates = np.concatenate(parts, axis=0)

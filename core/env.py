@@ -291,13 +291,10 @@ class SimulatedVehicle:
         state (acceleration 0): a first observation without a settle interval."""
         mask = np.asarray(mask, dtype=bool)
         p, v, yaw = relative_state(self._state, self.platform_state())
-        lt = self.observer.latest
-        lt.position_m[mask], lt.velocity_m_s[mask], lt.acceleration_m_s2[mask] = p[mask], v[mask], 0.0
-        lt.yaw_rad[mask], lt.time_s[mask] = yaw[mask], self.t_local[mask]
-        if self.observer.observed is not lt:
-            ob = self.observer.observed
-            ob.position_m[mask], ob.velocity_m_s[mask], ob.acceleration_m_s2[mask] = p[mask], v[mask], 0.0
-            ob.yaw_rad[mask], ob.time_s[mask] = yaw[mask], self.t_local[mask]
+        lt, ob = self.observer.latest, self.observer.observed
+        for st in (lt,) if ob is lt else (lt, ob):  # the delivered observation and its average
+            st.position_m[mask], st.velocity_m_s[mask], st.acceleration_m_s2[mask] = p[mask], v[mask], 0.0
+            st.yaw_rad[mask], st.time_s[mask] = yaw[mask], self.t_local[mask]
 
     def begin_episode(self, mask: np.ndarray) -> None:
         """The loop read the first observation s_0 of the masked environments (end of reset)."""

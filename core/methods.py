@@ -27,6 +27,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import enum
+import inspect
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -520,8 +521,6 @@ def final_agent(registry: Any, cfg: Any, out: Any, validation: dict[str, Any],
     if not hasattr(factory, "ensemble"):
         raise _CE(f"agent {name!r} cannot form an ensemble (its factory has no 'ensemble'); use --method paper")
     rule = tc.method_options.ensemble_rule or ("vote" if tc.method is Method.ROBUST else "mean")
-    import inspect
-
     if "rule" in inspect.signature(factory.ensemble).parameters:
         agent = factory.ensemble([x[2] for x in loaded], rule=rule)
     elif rule == "mean":  # an agent plugin whose ensemble knows one rule: its own

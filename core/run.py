@@ -392,8 +392,7 @@ def _replace_failing(registry: Any, cfg: RunConfig, out: Path, val: dict[str, An
     new record is written to validation.json."""
     if not (cfg.train.method.forms_ensemble and cfg.train.method_options.replace_below > 0):
         return val
-    name, agent_cfg = cfg.component("agent")
-    factory = registry.get("agent", name).factory
+    factory = registry.get("agent", cfg.component("agent")[0]).factory
     rd = RunDir(out)
     trained: list[dict[str, Any]] = []
 
@@ -454,8 +453,9 @@ def _run(registry: Any, cfg: RunConfig, out: Path, t0: float, resume: bool,
               "eval_seed": cfg.seed + EVAL_SEED_OFFSET, "simulator": cfg.component("sim")[0], "case": cfg.case.name,
               **ev, **provenance()}
     write_json(rd.evaluation, ev_out)
+    validated = {**val["seeds"], **val.get("left_out", {})}  # every trained seed, kept or not
     for s in tr["seeds"]:
-        s["validation_success"] = {**val["seeds"], **val.get("left_out", {})}[str(s["seed"])]["mean"]
+        s["validation_success"] = validated[str(s["seed"])]["mean"]
     if "replacement" in val:
         tr["replacement"] = {**val["replacement"], "seeds": run_seeds}
     if "controller" in cfg.components:  # a baseline to compare against, same trials and protocol
