@@ -43,12 +43,15 @@ METRICS = ["touchdown_error_m", "touchdown_rel_speed_m_s", "time_to_touchdown_s"
 def pooled(reg: Any, folders: list[str]) -> tuple[Any, Any, list[Any], list[str]]:
     agents, labels, cfg, disc = [], [], None, None
     for folder in folders:
+        folder, _, which = folder.partition("@")  # FOLDER@kept: a run's kept seeds (its validation.json)
         c = load_run_config(reg, load_toml(Path(folder) / "config.toml"), {}, {})
         if cfg is not None and c.case != cfg.case:
             raise SystemExit(f"{folder}: another case than {folders[0]}; pool folders of one variant only")
         cfg = cfg or c
-        for k in range(c.seeds):
-            _, disc, a, s = runlib.load_agent(reg, Path(folder), c.seed + k)
+        seeds = ([int(x) for x in json.loads((Path(folder) / "validation.json").read_text())["seeds"]]
+                 if which == "kept" else [c.seed + k for k in range(c.seeds)])
+        for seed in seeds:
+            _, disc, a, s = runlib.load_agent(reg, Path(folder), seed)
             agents.append(a)
             labels.append(f"{Path(folder).name}:{s}")
     return cfg, disc, agents, labels
@@ -84,7 +87,8 @@ def variant_agents(reg: Any, cfg: Any, disc: Any, agents: list[Any], labels: lis
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--variant", action="append", required=True,
-                    help="NAME=FOLDER[,FOLDER...]:MEMBERS (MEMBERS 1: every seed is an agent)")
+                    help="NAME=FOLDER[,FOLDER...]:MEMBERS (MEMBERS 1: every seed is an agent; FOLDER@kept: the "
+                         "seeds a run with the replacement gate kept)")
     ap.add_argument("--suite", default="robust")
     ap.add_argument("--trials", type=int, default=30)
     ap.add_argument("--noise", choices=["none", "paper", "both"], default="none")

@@ -20,7 +20,8 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor
+import signal
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterator
 
 __all__ = ["map_cells", "merge_results", "session", "auto_workers", "AUTO_MIN_TRIALS"]
@@ -83,11 +84,16 @@ def _warm(registry: Any) -> None:
 
 
 def map_cells(registry: Any, workers: int, fn: Callable[..., Any], tasks: list[tuple[Any, ...]],
-              on_done: Callable[[tuple[Any, ...]], None] | None = None) -> list[Any]:
+              on_done: Callable[[tuple[Any, ...]], None] | None = None,
+              on_wait: Callable[[], None] | None = None) -> list[Any]:
     """``[fn(registry, *task) for task in tasks]``, in ``workers`` processes when that is more
     than one and there is more than one task (``fn`` a module-level function, tasks picklable),
     in the open :func:`session`'s pool if there is one.
-    ``on_done(task)`` is called as each task finishes (progress); results keep the tasks' order."""
+    ``on_done(task)`` is called as each task finishes (progress); results keep the tasks' order.
+    ``on_wait()`` is called about every half second while the parent waits for workers (e.g. to
+    read their checkpoints). An interrupt of the parent (Ctrl-C, SIGTERM turned into
+    KeyboardInterrupt) is passed on to the busy workers as SIGTERM, so that a task that
+    checkpoints on it (training) does so before the parent gives up."""
     if workers <= 1 or len(tasks) <= 1:
         out = []
         for task in tasks:
@@ -99,6 +105,15 @@ def map_cells(registry: Any, workers: int, fn: Callable[..., Any], tasks: list[t
     pool = _SESSION[0] if shared else _pool(min(workers, len(tasks)))
     try:
         futures = [pool.submit(_call, fn, task) for task in tasks]
+        try:
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                if on_wait is not None:
+                    on_wait()
+        except KeyboardInterrupt:
+            _interrupt_workers(pool, futures)
+            raise
         out = []
         for task, fut in zip(tasks, futures):
             out.append(fut.result())
@@ -108,6 +123,17 @@ def map_cells(registry: Any, workers: int, fn: Callable[..., Any], tasks: list[t
     finally:
         if not shared:
             pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _interrupt_workers(pool: ProcessPoolExecutor, futures: list[Any], grace_s: float = 60.0) -> None:
+    """SIGTERM to the pool's processes, then wait (at most ``grace_s``) for the running tasks to
+    end: a training task writes its checkpoint on it (``landing.run``)."""
+    for f in futures:
+        f.cancel()
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        with contextlib.suppress(OSError, AttributeError):
+            os.kill(proc.pid, signal.SIGTERM)
+    wait([f for f in futures if not f.cancelled()], timeout=grace_s)
 
 
 def merge_results(parts: list[dict[str, Any]]) -> dict[str, Any]:

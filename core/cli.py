@@ -240,8 +240,9 @@ def _default_out(prefix: str) -> Path:
               help="Continue a killed run in this folder (a finished run is left as it is).")
 @click.option("--trials", type=click.IntRange(min=1), default=None, help="Evaluation trials per scenario (150).")
 @click.option("--workers", type=WORKERS, default=None,
-              help="Processes evaluating scenario x noise cells side by side, 1-64 or auto (default: [eval] "
-                   "workers, else auto: one per core from 30 trials per cell); results do not depend on it.")
+              help="Processes training seeds (per-seed batching, the default method's) and evaluating scenario "
+                   "x noise cells side by side, 1-64 or auto (default: [eval] workers, else auto: one per core "
+                   "from 30 trials per cell); results do not depend on it.")
 @click.option("--dry-run", is_flag=True, help="Resolve and check the config, print it as TOML, run nothing.")
 @progress_options
 @click.pass_context

@@ -245,15 +245,20 @@ class SimulatedVehicle:
 
     # ------------------------------------------------------------------ episode control
     def reset(self, mask: np.ndarray, position_m: np.ndarray, yaw_rad: np.ndarray | float = 0.0,
-              setpoints: Setpoints | None = None) -> None:
+              setpoints: Setpoints | None = None, keep_clock: bool = False) -> None:
         """Start new episodes in the masked environments: vehicle at rest and level at
-        ``position_m`` rows, at hover thrust; platform phase redrawn; observer restarted."""
+        ``position_m`` rows, at hover thrust; platform phase redrawn; observer restarted.
+
+        A reset of every environment also restarts the shared clock (the physics steps per
+        agent interval and the sensing phase count from it), so an episode replays exactly;
+        ``keep_clock`` keeps it running, so that what an environment flies does not depend on
+        whether the other environments happened to restart with it (training batches)."""
         mask = np.asarray(mask, dtype=bool)
         if mask.shape != (self.n,):
             raise ConfigError(f"reset mask must have shape ({self.n},), got {mask.shape}")
         if not mask.any():
             return
-        if mask.all():  # a full reset restarts the shared clock, so episodes replay exactly
+        if mask.all() and not keep_clock:
             self._global_steps = self._agent_steps = 0
         if hasattr(self.motion, "reset"):
             # each environment draws its platform phase from its own stream, so an agent's
@@ -399,8 +404,8 @@ class SimulatedVehicle:
 
     def _sense(self, state: VehicleState, plat: PlatformState, t_local: np.ndarray) -> None:
         """A sensing tick: observer sample, v_z and yaw PIDs, touchdown test, divergence."""
-        if self._fast_sense is not None and self.observer._plain and self._fast_sense(state, plat, t_local):
-            return  # (the observer's plain path: no noise, drops, delay or decimation in any env)
+        if self._fast_sense is not None and self.observer._compiled and self._fast_sense(state, plat, t_local):
+            return  # (the observer's compiled paths: no noise, drops or decimation in any env)
         p, v, yaw = relative_state(state, plat)
         if not (np.isfinite(p.sum()) and np.isfinite(v.sum())):
             finite = np.isfinite(state.position_m).all(axis=1) & np.isfinite(state.velocity_m_s).all(axis=1)

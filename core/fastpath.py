@@ -125,24 +125,57 @@ def _tick(t_row, veh_pos, quat, pp, rel_p, rel_v, rel_yaw, contact_now, contacts
           lt_t, obs_t, all_valid, prev_v, prev_t, accel, zero_next, samples_taken, fc_i, fc_f, sp, cmd, vz_state,
           vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper, yaw_state, yaw_kp, yaw_ki, yaw_kd, yaw_windup,
           yaw_lower, yaw_upper, pid_out, td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f,
-          box_half, td_rotor_pos, rotor_r, R):
+          box_half, td_rotor_pos, rotor_r, R, delayed, ring_p, ring_v, ring_a, ring_yaw, ring_t, ring_valid, ring_i,
+          delay, max_delay):
     """A sensing tick after the relative state (finite) is in rel_p, rel_v, rel_yaw: observer
-    sample (no noise, drops or delay), v_z and yaw PIDs, direct overrides, engine contacts
-    (``contact_now``: every row valid if ``contacts_all``, else the low rows), touchdown test."""
+    sample (no noise, drops or decimation; with ``delayed``, through the observer's delay line
+    ``ring_*``, as :meth:`landing.observer.Observer.sample` does), v_z and yaw PIDs, direct
+    overrides, engine contacts (``contact_now``: every row valid if ``contacts_all``, else the
+    low rows), touchdown test."""
     n = veh_pos.shape[0]
-    # observer (no noise, drops or delay): the filter writes straight into `latest`
-    for i in range(n):
-        obs_t[i] = t_row[i]
-        for j in range(3):
-            lt_p[i, j] = rel_p[i, j]
-            lt_v[i, j] = rel_v[i, j]
-    _filter_kernel(lt_v, all_valid, obs_t, prev_v, prev_t, accel, zero_next, fc_f[1])
-    for i in range(n):
-        for j in range(3):
-            lt_a[i, j] = accel[i, j]
-        lt_yaw[i] = rel_yaw[i]
-        lt_t[i] = obs_t[i]
-        samples_taken[i] += 1
+    if delayed:
+        cap = ring_p.shape[0]
+        h = (ring_i[0] + 1) % cap
+        for i in range(n):
+            for j in range(3):
+                ring_p[h, i, j] = rel_p[i, j]
+                ring_v[h, i, j] = rel_v[i, j]
+            ring_t[h, i] = t_row[i]
+        _filter_kernel(ring_v[h], all_valid, ring_t[h], prev_v, prev_t, accel, zero_next, fc_f[1])
+        for i in range(n):
+            for j in range(3):
+                ring_a[h, i, j] = accel[i, j]
+            ring_yaw[h, i] = rel_yaw[i]
+            ring_valid[h, i] = True
+            samples_taken[i] += 1
+        count = min(ring_i[1] + 1, max_delay + 1)
+        ring_i[0], ring_i[1] = h, count
+        for i in range(n):
+            d = delay[i]
+            if count <= d:
+                continue  # nothing old enough yet: the previous observation stands
+            k = (h - d) % cap
+            if not (ring_valid[k, i] and np.isfinite(ring_t[k, i])):
+                continue
+            for j in range(3):
+                lt_p[i, j] = ring_p[k, i, j]
+                lt_v[i, j] = ring_v[k, i, j]
+                lt_a[i, j] = ring_a[k, i, j]
+            lt_yaw[i] = ring_yaw[k, i]
+            lt_t[i] = ring_t[k, i]
+    else:  # no delay either: the filter writes straight into `latest`
+        for i in range(n):
+            obs_t[i] = t_row[i]
+            for j in range(3):
+                lt_p[i, j] = rel_p[i, j]
+                lt_v[i, j] = rel_v[i, j]
+        _filter_kernel(lt_v, all_valid, obs_t, prev_v, prev_t, accel, zero_next, fc_f[1])
+        for i in range(n):
+            for j in range(3):
+                lt_a[i, j] = accel[i, j]
+            lt_yaw[i] = rel_yaw[i]
+            lt_t[i] = obs_t[i]
+            samples_taken[i] += 1
     fc_i[2] = 1  # the newest tick's relative state is in rel_p, rel_v, rel_yaw
     # v_z and yaw PIDs, then the direct overrides
     for i in range(n):
@@ -183,7 +216,8 @@ def _sense_kernel(t_row, veh_pos, quat, vel, pp, pv, rel_p, rel_v, rel_yaw, cont
                   lt_t, obs_t, all_valid, prev_v, prev_t, accel, zero_next, samples_taken, fc_i, fc_f, sp, cmd,
                   vz_state, vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper, yaw_state, yaw_kp, yaw_ki, yaw_kd,
                   yaw_windup, yaw_lower, yaw_upper, pid_out, td_happened, td_time, td_veh_pos, td_plat_pos,
-                  td_rel_v, td_contact, td_f, box_half, td_rotor_pos, rotor_r):
+                  td_rel_v, td_contact, td_f, box_half, td_rotor_pos, rotor_r, delayed, ring_p, ring_v, ring_a,
+                  ring_yaw, ring_t, ring_valid, ring_i, delay, max_delay):
     """The generic loop's sensing tick in one call; False (nothing changed) if the relative
     state is not finite (the caller's divergence handling takes the tick)."""
     _relative_kernel(veh_pos, quat, vel, pp, pv, rel_p, rel_v, rel_yaw)
@@ -197,7 +231,8 @@ def _sense_kernel(t_row, veh_pos, quat, vel, pp, pv, rel_p, rel_v, rel_yaw, cont
           all_valid, prev_v, prev_t, accel, zero_next, samples_taken, fc_i, fc_f, sp, cmd, vz_state, vz_kp, vz_ki,
           vz_kd, vz_windup, vz_lower, vz_upper, yaw_state, yaw_kp, yaw_ki, yaw_kd, yaw_windup, yaw_lower, yaw_upper,
           pid_out, td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f, box_half,
-          td_rotor_pos, rotor_r, R)
+          td_rotor_pos, rotor_r, R, delayed, ring_p, ring_v, ring_a, ring_yaw, ring_t, ring_valid, ring_i, delay,
+          max_delay)
     return True
 
 
@@ -214,7 +249,8 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                      td_happened, td_time, td_veh_pos, td_plat_pos, td_rel_v, td_contact, td_f, box_half,
                      td_rotor_pos, rotor_r,
                      disturbed, wind_before, wind_after, wind_ticked, air, drag_c, f_ext, tau_ext, mean_r,
-                     w_rotor_f, w_rotor_t, w_f_body, w_t_body, w_f_world, w_t_world, quat_c, omega_c, vel_c):
+                     w_rotor_f, w_rotor_t, w_f_body, w_t_body, w_f_world, w_t_world, quat_c, omega_c, vel_c,
+                     delayed, ring_p, ring_v, ring_a, ring_yaw, ring_t, ring_valid, ring_i, delay, max_delay):
     """Physics steps ``k_start .. n_phys - 1`` of one interval with their sensing ticks.
 
     Returns the step index k at which Python must take over the sensing tick (a tick with
@@ -263,7 +299,8 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                   lt_yaw, lt_t, obs_t, all_valid, prev_v, prev_t, accel, zero_next, samples_taken, fc_i, fc_f, sp,
                   cmd, vz_state, vz_kp, vz_ki, vz_kd, vz_windup, vz_lower, vz_upper, yaw_state, yaw_kp, yaw_ki,
                   yaw_kd, yaw_windup, yaw_lower, yaw_upper, pid_out, td_happened, td_time, td_veh_pos,
-                  td_plat_pos, td_rel_v, td_contact, td_f, box_half, td_rotor_pos, rotor_r, R)
+                  td_plat_pos, td_rel_v, td_contact, td_f, box_half, td_rotor_pos, rotor_r, R, delayed, ring_p,
+                  ring_v, ring_a, ring_yaw, ring_t, ring_valid, ring_i, delay, max_delay)
         phase += 1
         if phase == k_sense:
             phase = 0
@@ -294,6 +331,12 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                 wrench[i, j] = fc_out[i, o + j]
         step2(mptr, dptr)
     return n_phys
+
+
+def _delay_line(obs: Any) -> tuple[Any, ...]:
+    """The compiled tick's observer arguments: whether samples go through the delay line, the
+    line (:class:`landing.observer.Observer`'s ring), per-env delays and their maximum."""
+    return (not obs._plain, *obs._ring, obs._ring_i, obs._params["delay_samples"], obs._max_delay)
 
 
 @numba.njit(cache=True)
@@ -355,9 +398,9 @@ class FusedLoop:
         return veh.sim is self.sim and type(veh.fc.controller) is RotorsEmulation and not veh.wind.gusty
 
     def compiled_sensing(self) -> bool:
-        """Sensing runs in the kernel when the observer takes its plain path (no noise, drops,
-        delay or decimation in any environment; randomization may change that per episode)."""
-        return bool(self.veh.observer._plain)
+        """Sensing runs in the kernel when the observer has no noise, drops or decimation in
+        any environment (latency is compiled too; randomization may change that per episode)."""
+        return bool(self.veh.observer._compiled)
 
     def run(self, n_phys: int, phase: int, pos_k: np.ndarray, vel_k: np.ndarray, acc_k: np.ndarray,
             times: np.ndarray) -> None:
@@ -401,7 +444,7 @@ class FusedLoop:
                 td.platform_position_m, td.relative_velocity_m_s, td.engine_contact, self._td_f,
                 veh._box_half, veh._rotor_pos, self._rotor_r, disturbed, wind_before, wind_after,
                 self._wind_ticked, veh._air_v, veh._drag_c, veh.external_force_world_n, veh.external_torque_body_nm,
-                veh._mean_rotor_m, *self._w, self._quat_c, self._omega_c, self._vel_c)
+                veh._mean_rotor_m, *self._w, self._quat_c, self._omega_c, self._vel_c, *_delay_line(obs))
             if k_stop >= n_phys:
                 break
             if k_stop < 0:  # the engine's contacts for this tick, then the tick in the kernel
@@ -467,7 +510,7 @@ class CompiledSensing:
             stack.v_z_pid.state, vz.kp, vz.ki, vz.kd, vz.windup, vz.lower, vz.upper, stack.yaw_pid.state,
             yw.kp, yw.ki, yw.kd, yw.windup, yw.lower, yw.upper, self._pid_out, td.happened, td.time_s,
             td.vehicle_position_m, td.platform_position_m, td.relative_velocity_m_s, td.engine_contact,
-            self._td_f, veh._box_half, veh._rotor_pos, self._rotor_r)
+            self._td_f, veh._box_half, veh._rotor_pos, self._rotor_r, *_delay_line(obs))
         if ok:
             veh.clean_rel = (rel_p.copy(), rel_v.copy(), rel_yaw.copy())
         return bool(ok)

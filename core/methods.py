@@ -88,7 +88,9 @@ METHOD_DEFAULTS: dict[str, dict[tuple[str, str], Any]] = {
                ("train", "later_steps_epsilon"): ROBUST_LATER_STEPS_EPSILON,
                # a bound on a run's time: with exploration a seed's final step can run on (one of 33
                # passed 8,000 episodes; the slowest of the 24 in bench/results needed 4,830 in a step)
-               ("train", "max_episodes_per_step"): 6000},
+               ("train", "max_episodes_per_step"): 6000,
+               # each seed in a simulator of its own, seeds side by side in worker processes
+               ("train", "batching"): "per-seed"},
 }
 
 

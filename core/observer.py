@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import enum
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numba
@@ -171,7 +170,10 @@ class Observer:
         self._prev_t = np.zeros(n_envs)
         self._accel = np.zeros((n_envs, 3))
         self._zero_next = np.zeros(n_envs, dtype=np.int64)
-        self._pending: deque[RelativeState] = deque()
+        # the delay line: the last samples (a ring, newest at ring_i[0]; ring_i[1] of them count,
+        # at most max delay + 1), shared by the Python tick and the fused loop's compiled one
+        self._ring_i = np.array([-1, 0], dtype=np.int64)
+        self._ring: tuple[np.ndarray, ...] = ()
         self.latest = RelativeState(np.zeros((n_envs, 3)), np.zeros((n_envs, 3)), np.zeros((n_envs, 3)),
                                     np.zeros(n_envs), np.zeros(n_envs))
         self.samples_taken = np.zeros(n_envs, dtype=np.int64)
@@ -190,10 +192,28 @@ class Observer:
 
     def _refresh(self) -> None:
         p = self._params
-        self._plain = self.config.average_samples == 1 and not (
+        #: no noise, drops or decimation (delay allowed): the compiled tick's path
+        self._compiled = self.config.average_samples == 1 and not (
             p["noise_position_m"].any() or p["noise_velocity_m_s"].any() or p["drop_probability"].any()
-            or p["delay_samples"].any() or (p["sample_every"] != 1).any())
+            or (p["sample_every"] != 1).any())
+        #: ... and no delay either: samples go straight into ``latest``, the delay line rests
+        self._plain = self._compiled and not p["delay_samples"].any()
         self._max_delay = int(p["delay_samples"].max())
+        if not self._ring or self._ring[0].shape[0] < self._max_delay + 1:
+            self._grow_ring(self._max_delay + 1)
+
+    def _grow_ring(self, cap: int) -> None:
+        """Room for ``cap`` samples in the delay line; the counted ones are kept, in order."""
+        n = self.n
+        ring = (np.zeros((cap, n, 3)), np.zeros((cap, n, 3)), np.zeros((cap, n, 3)), np.zeros((cap, n)),
+                np.full((cap, n), np.nan), np.zeros((cap, n), dtype=np.bool_))
+        head, count = (int(x) for x in self._ring_i)
+        if self._ring:
+            old_cap = self._ring[0].shape[0]
+            for age in range(count):
+                for new, old in zip(ring, self._ring):
+                    new[count - 1 - age] = old[(head - age) % old_cap]
+        self._ring, self._ring_i[0] = ring, count - 1
 
     def param(self, name: str) -> np.ndarray:
         """(N,) current value of a per-environment setting (one of ``PER_ENV``)."""
@@ -221,8 +241,7 @@ class Observer:
         if mode is not FilterReset.ORIGINAL:
             self._zero_next[mask] = 1 if mode is FilterReset.AT_PLACEMENT else 2
             self._accel[mask] = 0.0
-        for sample in self._pending:  # a delayed sample of the previous episode is stale
-            sample.time_s[mask] = np.nan
+        self._ring[4][:, mask] = np.nan  # a delayed sample of the previous episode is stale
         self.samples_taken[mask] = 0
         self._ticks[mask] = 0
         self._hist_n[mask] = 0
@@ -271,22 +290,23 @@ class Observer:
         self._ticks += 1
         _filter_kernel(v, valid, t, self._prev_v, self._prev_t, self._accel, self._zero_next, self._cutoff)
         self.samples_taken += valid
-        new = RelativeState(p, v, self._accel.copy(), np.asarray(yaw, dtype=float).copy(), t)
-        new.valid = valid  # type: ignore[attr-defined]
-        self._pending.append(new)
-        while len(self._pending) > self._max_delay + 1:
-            self._pending.popleft()
+        rp, rv, ra, ryaw, rt, rvalid = self._ring
+        cap = rp.shape[0]
+        h = int(self._ring_i[0] + 1) % cap
+        rp[h], rv[h], ra[h], ryaw[h], rt[h], rvalid[h] = p, v, self._accel, yaw, t, valid
+        count = min(int(self._ring_i[1]) + 1, self._max_delay + 1)
+        self._ring_i[:] = h, count
         lt = self.latest
         delay = prm["delay_samples"]
         for d in (np.unique(delay) if self._max_delay else (0,)):
-            if len(self._pending) <= d:
+            if count <= d:
                 continue  # nothing old enough yet: the previous observation stands
-            out = self._pending[-1 - int(d)]
-            keep = out.valid & np.isfinite(out.time_s) & (delay == d)  # type: ignore[attr-defined]
-            for name in ("position_m", "velocity_m_s", "acceleration_m_s2"):
-                getattr(lt, name)[keep] = getattr(out, name)[keep]
-            lt.yaw_rad[keep] = out.yaw_rad[keep]
-            lt.time_s[keep] = out.time_s[keep]
+            j = (h - int(d)) % cap
+            keep = rvalid[j] & np.isfinite(rt[j]) & (delay == d)
+            for dst, src in ((lt.position_m, rp), (lt.velocity_m_s, rv), (lt.acceleration_m_s2, ra)):
+                dst[keep] = src[j][keep]
+            lt.yaw_rad[keep] = ryaw[j][keep]
+            lt.time_s[keep] = rt[j][keep]
         if cfg.average_samples > 1:
             self._average()
         return lt

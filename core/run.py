@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import platform as _platform
 import signal
 import subprocess
@@ -24,7 +25,7 @@ from .config import RunConfig, dump_toml, load_run_config, load_toml
 from .env import SimulatedVehicle
 from .errors import ArtifactError
 from .evaluation import LEVEL_NOISE, AgentController, EvalConfig, evaluate
-from .training import EPISODE_FIELDS, SeedProgress, Trainer
+from .training import EPISODE_FIELDS, SeedBatching, SeedProgress, Trainer
 from .body import resolve_body
 from .scenarios import motion_config, resolve_scenario
 from .types import HUMMINGBIRD, PlatformGeometry, VehicleParams
@@ -125,10 +126,16 @@ class _Interrupt:
 
 def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
           on_progress: Callable[[list[SeedProgress], float], None] | None = None,
-          checkpoint_every_s: float = 0.5, on_phase: Callable[..., None] | None = None) -> dict[str, Any]:
+          checkpoint_every_s: float = 2.0, on_phase: Callable[..., None] | None = None,
+          after: bool = True) -> dict[str, Any]:
     """Train ``cfg.seeds`` agents side by side; write tables, episode log and checkpoints to ``out``.
 
-    Resuming a training whose seeds have all finished writes nothing and returns its summary."""
+    ``[train] batching = "per-seed"`` trains each seed in a simulator (and a folder) of its own,
+    in ``[eval] workers`` processes, then merges the folders into ``out`` (:func:`_train_per_seed`).
+    Resuming a training whose seeds have all finished writes nothing and returns its summary.
+    ``after``: run the method's post-curriculum phase (fine-tuning) as well."""
+    if cfg.train.batching is SeedBatching.PER_SEED and cfg.seeds > 1:
+        return _train_per_seed(registry, cfg, out, resume, on_progress, checkpoint_every_s, on_phase)
     rd = RunDir(out, create=True)
     if on_phase is not None:
         on_phase("training", steps=1 if cfg.train.curriculum.value == "simultaneous" else cfg.case.n_steps)
@@ -151,7 +158,8 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         progress = _checkpoint_progress(rd, state)
         agents = [agent_comp.factory.load(rd.tables(s), expect={"case": case.name}) for s in seeds]
         if all(p.finished for p in progress):  # finished work is never rewritten
-            extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
+            extra = (methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
+                     if after else {})
             return _train_summary(float(state.get("wall_s", 0.0)), progress, agents, cfg, extra)
         log = EpisodeLog(rd.episodes, episode_fields(cfg), keep_rows=_logged_rows(rd, state))
         wall_before = float(state.get("wall_s", 0.0))
@@ -203,8 +211,99 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     checkpoint()
     log.close()
     sim.close()
-    extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
+    extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg)) if after else {}
     return _train_summary(wall_before + time.perf_counter() - t0, trainer.progress, agents, cfg, extra)
+
+
+PER_SEED_DIR = "per_seed"  # a per-seed training's folders, one per seed, until they are merged
+
+
+def _train_seed(registry: Any, cfg: RunConfig, folder: str, checkpoint_every_s: float,
+                on_progress: Callable[[list[SeedProgress], float], None] | None = None) -> dict[str, Any]:
+    """One seed's training in its folder, resumed if it has a checkpoint (a worker's task)."""
+    path = Path(folder)
+    return train(registry, cfg, path, resume=(path / "progress.json").exists(), on_progress=on_progress,
+                 checkpoint_every_s=checkpoint_every_s, after=False)
+
+
+def _seed_checkpoint(folder: Path, seed: int) -> SeedProgress:
+    """A seed folder's newest checkpointed progress (a fresh one before its first checkpoint;
+    a checkpoint being replaced is read on the next poll)."""
+    try:
+        return SeedProgress.from_json(json.loads((folder / "progress.json").read_text())["progress"][0])
+    except (OSError, ValueError, KeyError, IndexError, TypeError):
+        return SeedProgress(seed=seed)
+
+
+def _train_per_seed(registry: Any, cfg: RunConfig, out: Path, resume: bool,
+                    on_progress: Callable[[list[SeedProgress], float], None] | None, checkpoint_every_s: float,
+                    on_phase: Callable[..., None] | None) -> dict[str, Any]:
+    """``batching = "per-seed"``: seed s trains alone in ``out/per_seed/<s>/`` (a training folder
+    of its own, resumable), the seeds side by side in ``cfg.eval.workers`` processes (the open
+    :func:`landing.cells.session`'s); then their tables, episode logs (in seed order) and
+    progress are merged into ``out``, which then looks like any run's, and the seed folders are
+    removed. Results do not depend on the number of workers (tests/test_training.py)."""
+    import shutil
+
+    rd = RunDir(out, create=True)
+    seeds = [cfg.seed + k for k in range(cfg.seeds)]
+    factory = registry.get("agent", cfg.component("agent")[0]).factory
+    disc_name, disc_cfg = cfg.component("discretizer")
+    disc = registry.build("discretizer", disc_name, disc_cfg, case=cfg.case)
+    if resume and rd.progress.exists():  # merged: the curriculum is done
+        state = read_json(rd.progress, "checkpoint")
+        if not isinstance(state, dict) or state.get("seeds") != seeds:
+            raise ArtifactError(f"{rd.progress}: not the merged checkpoint of seeds {seeds}; start a new run")
+        progress = _checkpoint_progress(rd, state)
+        if not all(p.finished for p in progress):
+            raise ArtifactError(f"{rd.progress}: an unfinished joint checkpoint in a per-seed run folder; "
+                                f"resume it with [train] batching = \"joint\" or start a new run")
+        agents = [factory.load(rd.tables(s), expect={"case": cfg.case.name}) for s in seeds]
+        extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
+        return _train_summary(float(state.get("wall_s", 0.0)), progress, agents, cfg, extra)
+    if on_phase is not None:
+        on_phase("training", steps=1 if cfg.train.curriculum.value == "simultaneous" else cfg.case.n_steps)
+    base = out / PER_SEED_DIR
+    if not resume:
+        atomic_write_text(rd.config, dump_toml(cfg.to_toml_dict()))
+        shutil.rmtree(base, ignore_errors=True)  # a new training, not the rest of an old one
+    folders = {s: base / str(s) for s in seeds}
+    wall_before = max((float(json.loads((f / "progress.json").read_text()).get("wall_s", 0.0))
+                       for f in folders.values() if (f / "progress.json").exists()), default=0.0) if resume else 0.0
+    t0 = time.perf_counter()
+    done: dict[int, SeedProgress] = {}
+
+    def report(live: dict[int, SeedProgress]) -> None:
+        if on_progress is not None:
+            on_progress([done.get(s) or live.get(s) or _seed_checkpoint(folders[s], s) for s in seeds],
+                        wall_before + time.perf_counter() - t0)
+
+    tasks = [(dataclasses.replace(cfg, seed=s, seeds=1), str(folders[s]), checkpoint_every_s) for s in seeds]
+    if cfg.eval.workers <= 1:
+        for s, task in zip(seeds, tasks):
+            _train_seed(registry, *task, on_progress=lambda prog, _w, s=s: report({s: prog[0]}))
+            done[s] = _seed_checkpoint(folders[s], s)
+    else:
+        with _Interrupt():  # SIGTERM: the workers checkpoint (landing.cells passes it on)
+            cells.map_cells(registry, cfg.eval.workers, _train_seed, tasks, on_wait=lambda: report({}))
+    wall = wall_before + time.perf_counter() - t0
+    # merge: tables, the episode logs in seed order, the progress; then the seed folders go
+    progress = [_seed_checkpoint(folders[s], s) for s in seeds]
+    for s in seeds:
+        factory.load(RunDir(folders[s]).tables(s)).save(rd.tables(s))
+    rows, parts = 0, []
+    for i, s in enumerate(seeds):
+        lines = (folders[s] / "episodes.csv").read_text(encoding="utf-8").splitlines(keepends=True)
+        parts.extend(lines if i == 0 else lines[1:])
+        rows += len(lines) - 1
+    atomic_write_text(rd.episodes, "".join(parts))
+    write_json(rd.progress, {"format_version": RUN_FORMAT_VERSION, "seeds": seeds, "episodes_logged": rows,
+                             "wall_s": wall, "batching": SeedBatching.PER_SEED.value,
+                             "progress": [p.to_json() for p in progress]})
+    shutil.rmtree(base, ignore_errors=True)
+    agents = [factory.load(rd.tables(s), expect={"case": cfg.case.name}) for s in seeds]
+    extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
+    return _train_summary(wall, progress, agents, cfg, extra)
 
 
 def _train_summary(wall: float, progress: list[SeedProgress], agents: list[Any], cfg: RunConfig,
@@ -398,7 +497,8 @@ def _replace_failing(registry: Any, cfg: RunConfig, out: Path, val: dict[str, An
 
     def train_round(round_cfg: RunConfig, folder: Path) -> None:
         on_phase(f"replacement training ({folder.name}: {round_cfg.seeds} seeds)", steps=cfg.case.n_steps)
-        tr = train(registry, round_cfg, folder, resume=(folder / "progress.json").exists(), on_progress=on_progress)
+        tr = train(registry, round_cfg, folder, on_progress=on_progress,
+                   resume=(folder / "progress.json").exists() or (folder / PER_SEED_DIR).exists())
         trained.append({"folder": folder.name, "wall_s": tr["wall_s"],
                         "seeds": [{"seed": x["seed"], "episodes": x["episodes"]} for x in tr["seeds"]]})
         for s in range(round_cfg.seed, round_cfg.seed + round_cfg.seeds):  # the run folder holds every table

@@ -27,7 +27,7 @@ from .randomize import RandomizeConfig, Randomizer
 from .reward import End, Reward, basis_end, basis_success
 from .types import Setpoints
 
-__all__ = ["CurriculumMode", "TrainConfig", "SeedProgress", "Trainer", "EPISODE_FIELDS"]
+__all__ = ["CurriculumMode", "SeedBatching", "TrainConfig", "SeedProgress", "Trainer", "EPISODE_FIELDS"]
 
 
 class CurriculumMode(enum.Enum):
@@ -36,6 +36,20 @@ class CurriculumMode(enum.Enum):
     SEQUENTIAL = "sequential"  # one step after another, the new slice copied and scaled
     NO_TRANSFER = "no-transfer"  # one step after another, the new slice from zero
     SIMULTANEOUS = "simultaneous"  # all steps at once from zero, one training run
+
+
+class SeedBatching(enum.Enum):
+    """Which seeds share a simulator while they train (``[train] batching``)."""
+
+    # every seed's environments in one simulator, stepped together until the last seed is done
+    # (the paper's method; its pinned numbers are from it). The engine couples the batch
+    # numerically (MuJoCo chooses its solver's warm start from the cost over every contact in
+    # the model), so a seed's tables depend, in the last bits and then chaotically, on the others.
+    JOINT = "joint"
+    # every seed in a simulator of its own, in a worker process when there are several
+    # (``--workers``): a seed's training depends on its seed and the config only, whatever else
+    # is trained beside it and on how many processes, and no simulator steps a finished seed
+    PER_SEED = "per-seed"
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -54,6 +68,7 @@ class TrainConfig:
             :mod:`landing.methods`, whose settings are ``method_options``.
         randomize: per-episode draws of conditions (``[train.randomize]``, see
             :mod:`landing.randomize`); empty: off, the paper's training bit for bit.
+        batching: ``joint`` (one simulator for all seeds) or ``per-seed`` (:class:`SeedBatching`).
     """
 
     curriculum: CurriculumMode = CurriculumMode.SEQUENTIAL
@@ -68,6 +83,7 @@ class TrainConfig:
     method: Method = Method.PAPER
     method_options: MethodConfig = field(default_factory=MethodConfig)
     randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
+    batching: SeedBatching = SeedBatching.JOINT
 
     def __post_init__(self) -> None:
         if not 0 <= self.eps_hold_episodes <= self.eps_end_episode:
@@ -230,7 +246,7 @@ class Trainer:
                     self.rand_values[f"rand.{key}"][rows] = values
         pos = np.stack([x0, np.zeros(n), np.full(n, c.z_init_train_m)], axis=1)
         self.parked[mask] = False
-        self.vehicle.reset(mask, pos, 0.0, Setpoints.hold(n, c.v_z_ref_m_s, 0.0))
+        self.vehicle.reset(mask, pos, 0.0, Setpoints.hold(n, c.v_z_ref_m_s, 0.0), keep_clock=True)
         self.pitch_idx[mask] = c.n_theta
         self.settle[mask] = self.vehicle.settle_intervals
         self.n_step[mask] = 0
@@ -269,7 +285,7 @@ class Trainer:
             return
         c, n = self.case, self.n
         pos = np.stack([np.zeros(n), np.zeros(n), np.full(n, c.z_init_train_m)], axis=1)
-        self.vehicle.reset(mask, pos, 0.0, Setpoints.hold(n, 0.0, 0.0))
+        self.vehicle.reset(mask, pos, 0.0, Setpoints.hold(n, 0.0, 0.0), keep_clock=True)
         self.pitch_idx[mask] = c.n_theta
         self.parked |= mask
 

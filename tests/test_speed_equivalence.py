@@ -220,3 +220,55 @@ def test_skipping_collision_detection_out_of_reach_changes_no_outcome(monkeypatc
     assert sum(calls) > len(calls) / 2 and not all(calls)  # skipped most of the descent, not the landings
     for key, ref in out["always"].items():
         np.testing.assert_array_equal(out["skip"][key], ref, err_msg=key)
+
+
+def _fly_latency(registry, compiled: bool) -> np.ndarray:
+    """Three vehicles with their own sensing latency (0, 2 and 1 ticks), one of them reset with a
+    new latency mid-flight (as training randomization does) and the longest latency raised."""
+    import landing
+    from landing.case import get_case
+    from landing.env import SimulatedVehicle, VehicleConfig
+    from landing.types import PlatformGeometry, Setpoints
+
+    case, n = get_case("simulation-rpm1.6"), 3
+    geometry = PlatformGeometry(size_xy_m=case.platform_size_m)
+    sim = registry.build("simulator", "mujoco", None, n_envs=n, vehicle=landing.HUMMINGBIRD, platform=geometry,
+                         timestep_s=0.002, gravity_m_s2=9.81, seed=0)
+    if not compiled:
+        sim = _Generic(sim)
+    motion = registry.build("platform_motion", "rpm", None, n_envs=n, case=case, rng=np.random.default_rng(1))
+    veh = SimulatedVehicle(sim, motion, vehicle=landing.HUMMINGBIRD, platform=geometry, agent_rate_hz=case.f_ag_hz,
+                           config=VehicleConfig(), seed=2)
+    if not compiled:
+        veh._fast_sense = None  # the observer's own Python tick
+    assert (veh._fused is not None) == compiled
+    start = np.array([[0.2, 0.0, 1.0], [-0.3, 0.2, 1.4], [0.1, -0.2, 1.2]])
+    veh.observer.set_params(np.ones(n, bool), delay_samples=np.array([0, 2, 1]))
+    sp = Setpoints.hold(n, -0.3)
+    veh.reset(np.ones(n, bool), start, 0.0, sp)
+    assert veh.observer._compiled and not veh.observer._plain
+    out = []
+    for k in range(40):
+        sp.pitch_rad[:] = 0.1 * np.sin(0.4 * k)
+        if k == 15:  # env 1 starts a new episode with 3 ticks of latency (a longer delay line)
+            one = np.array([False, True, False])
+            veh.observer.set_params(one, delay_samples=np.array([3]))
+            veh.reset(one, start, 0.0, sp)
+        veh.advance(sp)
+        st, ob = veh.vehicle_state(), veh.observation
+        out.append(np.concatenate([st.position_m.ravel(), ob.position_m.ravel(), ob.velocity_m_s.ravel(),
+                                   ob.acceleration_m_s2.ravel(), ob.time_s, veh.fc.cmd.ravel(),
+                                   veh.observer.samples_taken]))
+    sim.close()
+    return np.array(out)
+
+
+def test_compiled_delay_line_equals_the_observers_python_tick(tmp_path, monkeypatch) -> None:
+    """Latency alone stays in the compiled tick (training randomizes it): per-env delays, a
+    reset with a new, longer delay mid-flight, give the Python observer's numbers exactly."""
+    monkeypatch.chdir(tmp_path)
+    reg = build_registry()
+    compiled, python = _fly_latency(reg, True), _fly_latency(reg, False)
+    np.testing.assert_array_equal(compiled, python)
+    t_obs = compiled[10, 36:39]  # the observations' sample times: env 1 two ticks behind env 0, env 2 one
+    np.testing.assert_allclose(t_obs[0] - t_obs[1:], [0.02, 0.01], atol=1e-12)

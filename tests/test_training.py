@@ -128,3 +128,64 @@ def test_run_selects_by_validation_and_evaluates(registry, tmp_path):
     # --controller pi: the baseline evaluated on the same protocol, beside the agent
     assert ev["controller"]["name"] == "pi" and set(ev["controller"]["success_rate"]) == set(ev["success_rate"])
     assert summary["controller"]["success_rate"]["static"]["noiseless"] == 1.0
+
+
+def _per_seed(registry, seed, seeds, workers, out):
+    cfg = load_run_config(registry, {}, {}, {"seed": seed, "seeds": seeds, "eval": {"workers": workers},
+                                             "train": {**TINY, "envs_per_seed": 2, "batching": "per-seed"}})
+    return cfg, runlib.train(registry, cfg, out)
+
+
+def test_per_seed_batching_trains_each_seed_as_it_trains_alone_on_any_number_of_workers(registry, tmp_path):
+    cfg, one = _per_seed(registry, 0, 3, 1, tmp_path / "one")
+    _, two = _per_seed(registry, 0, 3, 2, tmp_path / "two")
+    _, alone = _per_seed(registry, 2, 1, 1, tmp_path / "alone")  # one seed: a joint batch of its own
+    assert [s["episodes_per_step"] for s in one["seeds"]] == [s["episodes_per_step"] for s in two["seeds"]]
+    assert alone["seeds"][0]["episodes_per_step"] == one["seeds"][2]["episodes_per_step"]
+    for seed, other in [(0, "two"), (1, "two"), (2, "two"), (2, "alone")]:
+        a, b = np.load(tmp_path / "one" / f"seed_{seed}.npz"), np.load(tmp_path / other / f"seed_{seed}.npz")
+        assert all(np.array_equal(a[k], b[k]) for k in a.files), (seed, other)
+    # merged: the folder reads like a joint run's (one log in seed order, one checkpoint, no seed folders)
+    rows = _rows(tmp_path / "one" / "episodes.csv")
+    assert [int(r["seed"]) for r in rows] == sorted(int(r["seed"]) for r in rows)
+    ckpt = json.loads((tmp_path / "one" / "progress.json").read_text())
+    assert ckpt["episodes_logged"] == len(rows) == sum(s["episodes"] for s in one["seeds"])
+    assert [p["seed"] for p in ckpt["progress"]] == [0, 1, 2] and all(p["finished"] for p in ckpt["progress"])
+    assert not (tmp_path / "one" / runlib.PER_SEED_DIR).exists()
+    before = (tmp_path / "one" / "episodes.csv").stat().st_mtime_ns
+    again = runlib.train(registry, cfg, tmp_path / "one", resume=True)  # finished: nothing is rewritten
+    assert [s["episodes"] for s in again["seeds"]] == [s["episodes"] for s in one["seeds"]]
+    assert (tmp_path / "one" / "episodes.csv").stat().st_mtime_ns == before
+
+
+def test_killed_per_seed_training_in_two_workers_resumes_every_seed_without_losing_episodes(tmp_path):
+    out = tmp_path / "run"
+    (tmp_path / "t.toml").write_text("[train]\nsuccess_needed = 96\nsuccess_window = 100\nmax_episodes_per_step = 150\n"
+                                     "batching = \"per-seed\"\n[eval]\nworkers = 2\n")
+    cli = [sys.executable, "-c", "from landing.cli import main; main()", "train"]
+    proc = subprocess.Popen(cli + ["--seeds", "2", "--out", str(out), "--json", "--config", str(tmp_path / "t.toml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    logs = [out / runlib.PER_SEED_DIR / str(s) / "episodes.csv" for s in (0, 1)]
+    deadline = time.time() + 180
+    while time.time() < deadline:
+        if all(p.exists() and len(_rows(p)) >= 20 for p in logs):
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)  # the parent only: it passes the signal on to its workers
+    proc.wait(timeout=90)
+    assert proc.returncode != 0
+    kept = {}
+    for s, log in zip((0, 1), logs):
+        logged = json.loads((log.parent / "progress.json").read_text())["episodes_logged"]
+        assert logged >= 20  # each worker checkpointed on the signal
+        kept[s] = _rows(log)[:logged]
+    res = subprocess.run(cli + ["--resume", str(out), "--json"], capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stderr
+    summary = json.loads(res.stdout)
+    rows = _rows(out / "episodes.csv")
+    for s in (0, 1):
+        mine = [r for r in rows if int(r["seed"]) == s]
+        assert mine[:len(kept[s])] == kept[s]  # nothing already written was lost or rewritten
+        assert [int(r["episode"]) for r in mine] == list(range(len(mine)))
+        assert summary["seeds"][s]["episodes"] == len(mine) > len(kept[s])
+    assert not (out / runlib.PER_SEED_DIR).exists()
