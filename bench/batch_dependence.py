@@ -1,7 +1,11 @@
 """Does a seed's training depend on the batch it is trained in?
 
 Trains seed 0 (the paper's method, a small budget, 2 environments per seed) three times: beside
-seed 1, beside seed 2, and alone, and prints its episodes per curriculum step in each.
+seed 1, beside seed 2, and alone, and prints its episodes per curriculum step in each. Until the
+trainer kept the shared clock running through a reset of every environment (which a lone seed
+does at each curriculum step), the lone seed spent 61 / 9 / 15 / 95 / 62 episodes against
+61 / 8 / 58 / 51 / 31 beside another; now all three agree. (Joint batches still share MuJoCo's
+warm-start choice, so the tables differ in the last bits; per-seed batching removes that too.)
 
     python bench/batch_dependence.py
 """
