@@ -339,22 +339,36 @@ def _resume_config(ctx: click.Context, run_dir: str) -> Any:
 @_common_run_options
 @click.option("--resume", "resume_dir", type=click.Path(file_okay=False), default=None,
               help="Continue a killed training in this folder (a finished one is left as it is).")
+@click.option("--workers", type=WORKERS, default=None,
+              help="Processes training seeds side by side with per-seed batching ([train] batching, the robust "
+                   "method's), 1-64 or auto (default: [eval] workers, else auto: one per core); results do not "
+                   "depend on it.")
 @click.option("--dry-run", is_flag=True, help="Resolve and check the config, print it as TOML, train nothing.")
 @progress_options
 @click.pass_context
 def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: str | None, platform: str | None,
               case_name: str | None, config: str | None, seed: int | None, seeds: int | None, envs: int | None,
-              curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None, dry_run: bool,
-              quiet: bool, progress_every: float) -> None:
+              curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None,
+              workers: int | str | None, dry_run: bool, quiet: bool, progress_every: float) -> None:
     """Train only (no validation or evaluation)."""
+    import dataclasses
+
     from . import run as runlib
+    from .cells import AUTO_MIN_TRIALS
+    from .config import load_toml
 
     if resume_dir:
         cfg = _resume_config(ctx, resume_dir)
         out_dir = Path(resume_dir)
+        configured = cfg.eval.workers
     else:
         cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum)
         out_dir = Path(out) if out else _default_out("train")
+        file_eval = load_toml(config).get("eval", {}) if config else {}
+        configured = file_eval.get("workers") if isinstance(file_eval, dict) else None
+    # auto: a core per worker (training tasks are long, whatever the evaluation's trial count)
+    cfg = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, workers=_workers(workers, AUTO_MIN_TRIALS,
+                                                                                         configured)))
     if dry_run:
         _dry_run(_registry(ctx), cfg, as_json)
         return

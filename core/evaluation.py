@@ -78,7 +78,8 @@ class EvalConfig:
         randomize: per-trial draws of conditions (``[eval.randomize]``, :mod:`landing.randomize`);
             every draw is recorded under ``randomization`` in the results.
         workers: processes evaluating cells (scenario x noise level) side by side in
-            ``landing run`` / ``landing eval``; 1: all in this process. The results do not depend
+            ``landing run`` / ``landing eval``, and training seeds side by side with per-seed
+            batching (``[train] batching``); 1: all in this process. The results do not depend
             on it (:mod:`landing.cells`).
     """
 
