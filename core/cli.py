@@ -62,6 +62,21 @@ def _workers(value: int | str | None, trials: int, configured: int | None = None
     return auto_workers(trials) if value == "auto" else int(value)
 
 
+def _with_workers(cfg: Any, value: int | str | None, trials: int, config: str | None, resumed: bool) -> Any:
+    """``cfg`` with ``eval.workers`` resolved: ``--workers``, else the run file's ``[eval] workers``
+    (a resumed run's stored value), else auto for ``trials`` landings per cell."""
+    import dataclasses
+
+    from .config import load_toml
+
+    if resumed:
+        configured = cfg.eval.workers
+    else:
+        file_eval = load_toml(config).get("eval", {}) if config else {}
+        configured = file_eval.get("workers") if isinstance(file_eval, dict) else None
+    return dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, workers=_workers(value, trials, configured)))
+
+
 def _registry(ctx: click.Context) -> Any:
     return ctx.ensure_object(_Ctx).registry
 
@@ -254,24 +269,16 @@ def run_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller: 
     validated seeds, 16 environments per seed; --method paper: the paper's pipeline)."""
     from . import run as runlib
 
-    import dataclasses
-
-    from .config import load_toml
-
     reg = _registry(ctx)
     eval_over = {"trials": trials, "batch": trials} if trials else {}
     if resume_dir:
         cfg = _resume_config(ctx, resume_dir)
         out_dir = Path(resume_dir)
-        configured = cfg.eval.workers
     else:
         cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum,
                           eval_over, run_defaults=True)
         out_dir = Path(out) if out else _default_out("run")
-        file_eval = load_toml(config).get("eval", {}) if config else {}
-        configured = file_eval.get("workers") if isinstance(file_eval, dict) else None
-    cfg = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, workers=_workers(workers, cfg.eval.trials,
-                                                                                         configured)))
+    cfg = _with_workers(cfg, workers, cfg.eval.trials, config, bool(resume_dir))
     if dry_run:
         _dry_run(reg, cfg, as_json)
         return
@@ -351,24 +358,17 @@ def train_cmd(ctx: click.Context, sim: str | None, agent: str | None, controller
               curriculum: str | None, out: str | None, as_json: bool, resume_dir: str | None,
               workers: int | str | None, dry_run: bool, quiet: bool, progress_every: float) -> None:
     """Train only (no validation or evaluation)."""
-    import dataclasses
-
     from . import run as runlib
     from .cells import AUTO_MIN_TRIALS
-    from .config import load_toml
 
     if resume_dir:
         cfg = _resume_config(ctx, resume_dir)
         out_dir = Path(resume_dir)
-        configured = cfg.eval.workers
     else:
         cfg = _run_config(ctx, sim, agent, controller, platform, case_name, config, seed, seeds, envs, curriculum)
         out_dir = Path(out) if out else _default_out("train")
-        file_eval = load_toml(config).get("eval", {}) if config else {}
-        configured = file_eval.get("workers") if isinstance(file_eval, dict) else None
     # auto: a core per worker (training tasks are long, whatever the evaluation's trial count)
-    cfg = dataclasses.replace(cfg, eval=dataclasses.replace(cfg.eval, workers=_workers(workers, AUTO_MIN_TRIALS,
-                                                                                         configured)))
+    cfg = _with_workers(cfg, workers, AUTO_MIN_TRIALS, config, bool(resume_dir))
     if dry_run:
         _dry_run(_registry(ctx), cfg, as_json)
         return

@@ -134,11 +134,12 @@ def train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     in ``[eval] workers`` processes, then merges the folders into ``out`` (:func:`_train_per_seed`).
     Resuming a training whose seeds have all finished writes nothing and returns its summary.
     ``after``: run the method's post-curriculum phase (fine-tuning) as well."""
-    if cfg.train.batching is SeedBatching.PER_SEED and cfg.seeds > 1:
-        return _train_per_seed(registry, cfg, out, resume, on_progress, checkpoint_every_s, on_phase)
     rd = RunDir(out, create=True)
     if on_phase is not None:
         on_phase("training", steps=1 if cfg.train.curriculum.value == "simultaneous" else cfg.case.n_steps)
+    # (a per-seed training's merged checkpoint is a finished joint one: resumed below)
+    if cfg.train.batching is SeedBatching.PER_SEED and cfg.seeds > 1 and not (resume and rd.progress.exists()):
+        return _train_per_seed(registry, cfg, out, resume, on_progress, checkpoint_every_s)
     case = cfg.case
     seeds = [cfg.seed + k for k in range(cfg.seeds)]
     disc_name, disc_cfg = cfg.component("discretizer")
@@ -235,9 +236,15 @@ def _seed_checkpoint(folder: Path, seed: int) -> SeedProgress:
         return SeedProgress(seed=seed)
 
 
+def _copy_tables(factory: Any, src: Path, dst: RunDir, seeds: Any) -> None:
+    """The seeds' tables (and metadata) from the training folder ``src`` into ``dst``."""
+    for s in seeds:
+        factory.load(RunDir(src).tables(s)).save(dst.tables(s))
+
+
 def _train_per_seed(registry: Any, cfg: RunConfig, out: Path, resume: bool,
-                    on_progress: Callable[[list[SeedProgress], float], None] | None, checkpoint_every_s: float,
-                    on_phase: Callable[..., None] | None) -> dict[str, Any]:
+                    on_progress: Callable[[list[SeedProgress], float], None] | None,
+                    checkpoint_every_s: float) -> dict[str, Any]:
     """``batching = "per-seed"``: seed s trains alone in ``out/per_seed/<s>/`` (a training folder
     of its own, resumable), the seeds side by side in ``cfg.eval.workers`` processes (the open
     :func:`landing.cells.session`'s); then their tables, episode logs (in seed order) and
@@ -250,19 +257,6 @@ def _train_per_seed(registry: Any, cfg: RunConfig, out: Path, resume: bool,
     factory = registry.get("agent", cfg.component("agent")[0]).factory
     disc_name, disc_cfg = cfg.component("discretizer")
     disc = registry.build("discretizer", disc_name, disc_cfg, case=cfg.case)
-    if resume and rd.progress.exists():  # merged: the curriculum is done
-        state = read_json(rd.progress, "checkpoint")
-        if not isinstance(state, dict) or state.get("seeds") != seeds:
-            raise ArtifactError(f"{rd.progress}: not the merged checkpoint of seeds {seeds}; start a new run")
-        progress = _checkpoint_progress(rd, state)
-        if not all(p.finished for p in progress):
-            raise ArtifactError(f"{rd.progress}: an unfinished joint checkpoint in a per-seed run folder; "
-                                f"resume it with [train] batching = \"joint\" or start a new run")
-        agents = [factory.load(rd.tables(s), expect={"case": cfg.case.name}) for s in seeds]
-        extra = methods.after_curriculum(registry, cfg, rd, disc, agents, seeds, _method_hooks(registry, cfg))
-        return _train_summary(float(state.get("wall_s", 0.0)), progress, agents, cfg, extra)
-    if on_phase is not None:
-        on_phase("training", steps=1 if cfg.train.curriculum.value == "simultaneous" else cfg.case.n_steps)
     base = out / PER_SEED_DIR
     if not resume:
         atomic_write_text(rd.config, dump_toml(cfg.to_toml_dict()))
@@ -290,7 +284,7 @@ def _train_per_seed(registry: Any, cfg: RunConfig, out: Path, resume: bool,
     # merge: tables, the episode logs in seed order, the progress; then the seed folders go
     progress = [_seed_checkpoint(folders[s], s) for s in seeds]
     for s in seeds:
-        factory.load(RunDir(folders[s]).tables(s)).save(rd.tables(s))
+        _copy_tables(factory, folders[s], rd, [s])
     rows, parts = 0, []
     for i, s in enumerate(seeds):
         lines = (folders[s] / "episodes.csv").read_text(encoding="utf-8").splitlines(keepends=True)
@@ -501,8 +495,7 @@ def _replace_failing(registry: Any, cfg: RunConfig, out: Path, val: dict[str, An
                    resume=(folder / "progress.json").exists() or (folder / PER_SEED_DIR).exists())
         trained.append({"folder": folder.name, "wall_s": tr["wall_s"],
                         "seeds": [{"seed": x["seed"], "episodes": x["episodes"]} for x in tr["seeds"]]})
-        for s in range(round_cfg.seed, round_cfg.seed + round_cfg.seeds):  # the run folder holds every table
-            factory.load(RunDir(folder).tables(s)).save(rd.tables(s))
+        _copy_tables(factory, folder, rd, range(round_cfg.seed, round_cfg.seed + round_cfg.seeds))  # every table
 
     def check(seeds: list[int]) -> dict[str, Any]:
         on_phase("validation of the replacements", total=len(seeds) * len(cfg.eval_scenarios)
