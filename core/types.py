@@ -172,11 +172,42 @@ class VehicleState:
 
 @dataclass
 class PlatformState:
-    """Kinematic state of N platforms (no rotation): (N, 3) arrays, world frame, origin on the ground."""
+    """Kinematic state of N platforms: (N, 3) arrays, world frame (ENU), origin on the ground.
+
+    Attributes:
+        position_m, velocity_m_s, acceleration_m_s2: (N, 3) the platform origin (the centre of
+            its base; the deck's top is ``PlatformGeometry.top_height_m`` above it along the
+            deck's normal).
+        quaternion_wxyz: (N, 4) deck-to-world rotation, w first; ``None`` for a level deck (the
+            identity: every motion that only translates leaves it out).
+        angular_velocity_rad_s: (N, 3) the deck's angular velocity in the world frame; ``None``
+            when the deck does not rotate.
+    """
 
     position_m: np.ndarray
     velocity_m_s: np.ndarray
     acceleration_m_s2: np.ndarray
+    quaternion_wxyz: np.ndarray | None = None
+    angular_velocity_rad_s: np.ndarray | None = None
+
+    @property
+    def level(self) -> bool:
+        """True when the deck neither tilts nor rotates (no attitude given)."""
+        return self.quaternion_wxyz is None and self.angular_velocity_rad_s is None
+
+    def attitude_wxyz(self) -> np.ndarray:
+        """(N, 4) the deck-to-world rotation, the identity rows for a level deck."""
+        if self.quaternion_wxyz is not None:
+            return self.quaternion_wxyz
+        q = np.zeros((self.position_m.shape[0], 4))
+        q[:, 0] = 1.0
+        return q
+
+    def angular_velocity(self) -> np.ndarray:
+        """(N, 3) the deck's world-frame angular velocity, zeros when it does not rotate."""
+        if self.angular_velocity_rad_s is not None:
+            return self.angular_velocity_rad_s
+        return np.zeros_like(self.position_m)
 
 
 @dataclass
