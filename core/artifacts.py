@@ -19,23 +19,26 @@ from typing import Any, Iterable, Iterator
 
 from .errors import ArtifactError
 
-__all__ = ["RUN_FORMAT_VERSION", "atomic_write_text", "check_replaceable", "output_file", "write_results", "write_json", "read_json", "EpisodeLog", "RunDir"]
+__all__ = ["RUN_FORMAT_VERSION", "atomic_open", "atomic_write_text", "atomic_write_npz", "check_replaceable", "output_file", "write_results", "write_json", "read_json", "EpisodeLog", "RunDir"]
 
 RUN_FORMAT_VERSION = 1
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write via a temporary file in the same folder, then rename (atomic on POSIX).
-
-    Only a regular file is ever replaced (never a symlink, FIFO, device or folder); a write
-    that fails (read-only folder, full disk) removes its temporary file and is one
-    :class:`ArtifactError` line naming the file."""
+@contextlib.contextmanager
+def atomic_open(path: Path, mode: str = "w") -> Iterator[Any]:
+    """A file object (``mode`` "w" text, "wb" binary) whose content replaces ``path`` only when
+    the block ends without an error: written to a temporary file in the same folder, synced, then
+    renamed (atomic on POSIX). Only a regular file is ever replaced (never a symlink, FIFO,
+    device or folder); a write that fails (read-only folder, full disk) removes its temporary
+    file and is one :class:`ArtifactError` line naming the file."""
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_open: mode {mode!r} is not 'w' or 'wb'")
     path = Path(path)
     check_replaceable(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        with open(tmp, mode, **({} if mode == "wb" else {"encoding": "utf-8", "newline": ""})) as fh:
+            yield fh
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
@@ -45,6 +48,25 @@ def atomic_write_text(path: Path, text: str) -> None:
         from .locks import writable_or_error
 
         raise writable_or_error(path, "file", exc) from None
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write ``text`` through :func:`atomic_open`."""
+    with atomic_open(path) as fh:
+        fh.write(text)
+
+
+def atomic_write_npz(path: Path, **arrays: Any) -> None:
+    """Write ``arrays`` as an uncompressed ``.npz`` through :func:`atomic_open` (read back with
+    ``numpy.load(path, allow_pickle=False)``)."""
+    import numpy as np
+
+    with atomic_open(path, "wb") as fh:
+        np.savez(fh, **arrays)
 
 
 def check_replaceable(path: Path, what: str = "file") -> None:

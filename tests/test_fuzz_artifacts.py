@@ -130,3 +130,17 @@ def test_regression_json_of_the_wrong_shape_is_one_line(finished_run, tmp_path, 
     with pytest.raises(SystemExit) as exc:
         main(COMMANDS["eval"](rd))
     assert exc.value.code == 1 and "seed_0.json is damaged" in capsys.readouterr().err
+
+
+def test_atomic_writes_leave_the_old_file_when_the_block_fails(tmp_path):
+    from landing.artifacts import atomic_open, atomic_write_npz
+
+    path = tmp_path / "tables.npz"
+    atomic_write_npz(path, a=np.arange(3))
+    with pytest.raises(RuntimeError):
+        with atomic_open(path, "wb") as fh:
+            fh.write(b"half a file")
+            raise RuntimeError("killed mid-write")
+    with np.load(path, allow_pickle=False) as data:  # the old content, whole
+        assert data["a"].tolist() == [0, 1, 2]
+    assert [p.name for p in tmp_path.iterdir()] == ["tables.npz"]  # no temporary file left behind

@@ -23,6 +23,7 @@ import numpy as np
 
 import landing
 from landing import ArtifactError, ConfigError
+from landing.artifacts import atomic_write_npz, write_json
 
 __all__ = ["DQConfig", "DoubleQAgent", "FORMAT_VERSION"]
 
@@ -198,14 +199,8 @@ class DoubleQAgent:
         path = Path(path)
         meta = {"format_version": FORMAT_VERSION, "agent": "dq", "shape": list(self.q_a.shape),
                 "config": _jsonable(asdict(self.config)), **self.meta}
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, q_a=self.q_a, q_b=self.q_b, visits=self.visits, q_scaling=self.q_scaling)
-        os.replace(tmp, path)
-        jpath = path.with_suffix(".json")
-        jtmp = jpath.with_name(jpath.name + ".tmp")
-        jtmp.write_text(json.dumps(meta, indent=2))
-        os.replace(jtmp, jpath)
+        atomic_write_npz(path, q_a=self.q_a, q_b=self.q_b, visits=self.visits, q_scaling=self.q_scaling)
+        write_json(path.with_suffix(".json"), meta)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], expect: dict[str, Any] | None = None) -> DoubleQAgent:

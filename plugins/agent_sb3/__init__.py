@@ -33,6 +33,7 @@ import numpy as np
 
 import landing
 from landing import ArtifactError, ConfigError
+from landing.artifacts import atomic_open, atomic_write_npz, write_json
 
 __all__ = ["SB3Config", "SB3Agent", "ALGORITHMS", "FORMAT_VERSION"]
 
@@ -194,12 +195,10 @@ class SB3Agent:
         venv.close()
         wall = time.perf_counter() - t0
         if curve_path is not None:
-            tmp = Path(str(curve_path) + ".tmp")
-            with open(tmp, "w", newline="", encoding="utf-8") as fh:
+            with atomic_open(curve_path) as fh:
                 w = csv.writer(fh)
                 w.writerow(["env_steps", "wall_s", "episode", "success", "return", "length", "end"])
                 w.writerows(rows)
-            os.replace(tmp, curve_path)
         last = rows[-200:]
         return {"algorithm": c.algorithm, "env_steps": int(self.model.num_timesteps), "episodes": len(rows),
                 "learn_wall_s": wall, "last_200_training_success": float(np.mean([r[3] for r in last])) if last else 0.0}
@@ -253,14 +252,8 @@ class SB3Agent:
                 "config": asdict(self.config), "seed": self.seed, "case": self.case.name,
                 "tensors": {k: list(v.shape) for k, v in state.items()},
                 **{k: v for k, v in self.meta.items() if k != "_file"}}
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
-            np.savez(fh, **state)
-        os.replace(tmp, path)
-        jpath = path.with_suffix(".json")
-        jtmp = jpath.with_name(jpath.name + ".tmp")
-        jtmp.write_text(json.dumps(meta, indent=2))
-        os.replace(jtmp, jpath)
+        atomic_write_npz(path, **state)
+        write_json(path.with_suffix(".json"), meta)
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], expect: dict[str, Any] | None = None) -> SB3Agent:
@@ -346,10 +339,8 @@ class SB3Ensemble:
             raise ArtifactError("an sb3 ensemble is saved beside its members' files (a run folder); load them from it")
         meta = {"format_version": FORMAT_VERSION, "agent": "sb3", "ensemble_files": [Path(f).name for f in files],
                 **{k: v for k, v in self.meta.items() if k != "_file"}}
-        with open(path.with_name(path.name + ".tmp"), "wb") as fh:
-            np.savez(fh)
-        os.replace(path.with_name(path.name + ".tmp"), path)
-        path.with_suffix(".json").write_text(json.dumps(meta, indent=2))
+        atomic_write_npz(path)
+        write_json(path.with_suffix(".json"), meta)
 
 
 def _ensemble(agents: list[SB3Agent], rule: str = "mean") -> SB3Ensemble:
