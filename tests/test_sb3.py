@@ -128,6 +128,79 @@ def test_landing_run_trains_evaluates_and_reloads_ppo(tmp_path):
     assert r.returncode == 0, r.stderr[-2000:]
 
 
+def test_sac_checkpoint_restores_networks_optimizers_and_replay_buffer_exactly(tmp_path):
+    import torch
+
+    from landing.case import get_case
+    from landing.learning.gym_envs import _Landing2D
+    from landing.plugins.agent_sb3 import _model, _restore_training, _write_training
+    from landing.plugins.agent_sb3.vecenv import LandingSB3VecEnv
+
+    case = get_case("simulation-rpm1.6")
+    cfg = SB3Config(algorithm="sac", total_env_steps=160, n_envs=4, learning_starts=32, buffer_size=400,
+                    batch_size=16, gradient_steps=1, hidden_units=16)
+
+    def venv():
+        return LandingSB3VecEnv(4, core=_Landing2D(4, case.name, "mujoco", "rpm", 3, reward="dense"))
+
+    a = _model(cfg, venv(), 3)
+    a.learn(total_timesteps=160)
+    _write_training(a, tmp_path / "training_3.pt", [(4, 0.1, 1, 0, -1.0, 12, "timeout")], 12.5)
+    b = _model(cfg, venv(), 99)  # another seed: everything that matters must come from the file
+    rows, wall = _restore_training(b, tmp_path / "training_3.pt")
+    assert rows == [(4, 0.1, 1, 0, -1.0, 12, "timeout")] and wall == 12.5
+    assert b.num_timesteps == a.num_timesteps == 160 and b._n_updates == a._n_updates > 0
+    for name, sd in a.get_parameters().items():  # policy, actor/critic optimizers, entropy optimizer
+        other = b.get_parameters()[name]
+        flat_a, flat_b = torch.utils._pytree.tree_flatten(sd)[0], torch.utils._pytree.tree_flatten(other)[0]
+        assert len(flat_a) == len(flat_b)
+        for x, y in zip(flat_a, flat_b):
+            assert torch.equal(x, y) if isinstance(x, torch.Tensor) else x == y, name
+    assert torch.equal(a.log_ent_coef, b.log_ent_coef)
+    n = a.replay_buffer.pos
+    assert n == b.replay_buffer.pos == 40 and not b.replay_buffer.full  # 160 steps / 4 envs
+    for k in ("observations", "next_observations", "actions", "rewards", "dones"):
+        assert np.array_equal(getattr(a.replay_buffer, k)[:n], getattr(b.replay_buffer, k)[:n]), k
+    (tmp_path / "bad.pt").write_bytes((tmp_path / "training_3.pt").read_bytes()[:500])
+    with pytest.raises(Exception, match="bad.pt: the training checkpoint cannot be resumed .*delete it"):
+        _restore_training(_model(cfg, venv(), 1), tmp_path / "bad.pt")
+
+
+def test_killed_ppo_training_resumes_from_its_checkpoint_to_the_budget(tmp_path):
+    """A run killed mid-training (here: an interrupt from the progress callback at 800 env steps)
+    goes on with --resume from its last checkpoint (768 steps) to the budget, keeps the learning
+    curve before it, and ends like a run of that budget: a saved policy, no checkpoint left."""
+    from landing.runs.config import load_run_config
+    from landing.runs.train_seeds import train
+
+    reg = build_registry()
+    data = {"seeds": 1, "agent": {"sb3": {"algorithm": "ppo", "total_env_steps": 1024, "n_envs": 4, "n_steps": 32,
+                                          "batch_size": 32, "n_epochs": 1, "hidden_units": 16,
+                                          "checkpoint_every_env_steps": 256}}}
+    cfg = load_run_config(reg, data, {"agent": "sb3"}, {})
+    out = tmp_path / "run"
+
+    def kill(progress, wall_s):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train(reg, cfg, out, on_progress=kill, after=False)
+    assert (out / "training_0.pt").exists() and not (out / "seed_0.npz").exists()
+    import torch
+
+    saved = torch.load(out / "training_0.pt", weights_only=True)
+    assert saved["num_timesteps"] == 768
+    before = [tuple(r) for r in saved["rows"]]
+    summary = train(reg, cfg, out, resume=True, after=False)
+    seed = summary["seeds"][0]
+    assert seed["env_steps"] == 1024 and seed["resumed_from_env_steps"] == 768
+    assert not (out / "training_0.pt").exists()
+    curve = (out / "curve_0.csv").read_text().splitlines()[1:]
+    assert len(curve) > len(before) and all(c.startswith(f"{r[0]},") for c, r in zip(curve, before))
+    back = SB3Agent.load(out / "seed_0.npz")
+    assert back.continuous_actions(np.zeros((1, 10), np.float32)).shape == (1, 2)
+
+
 def test_default_method_forms_a_mean_action_ensemble(tmp_path):
     cfg = tmp_path / "td3.toml"
     cfg.write_text(TINY.replace("ALGO", "td3").replace('method = "METHOD"', "").replace("[train]\n", ""))

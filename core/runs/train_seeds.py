@@ -102,11 +102,13 @@ def _train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     Resuming a training whose seeds have all finished writes nothing and returns its summary.
     ``after``: run the method's post-curriculum phase (fine-tuning) as well."""
     rd = RunDir(out, create=True)
-    if resume and not rd.progress.exists() and not (out / PER_SEED_DIR).exists():
+    trains_itself = getattr(registry.get("agent", cfg.component("agent")[0]).factory, "trains_itself", False)
+    checkpoints = [rd.progress, out / PER_SEED_DIR, *(out.glob(f"{SELF_CHECKPOINT}*") if trains_itself else [])]
+    if resume and not any(p.exists() for p in checkpoints):
         warnings.warn(f"{out} has no checkpoint (killed before its first one): its training starts from the "
                       f"beginning with its config.toml", LandingWarning, stacklevel=2)
         resume = False
-    if getattr(registry.get("agent", cfg.component("agent")[0]).factory, "trains_itself", False):
+    if trains_itself:
         if on_phase is not None:
             on_phase("training", steps=1)  # one phase: no curriculum
         return _train_self(registry, cfg, out, resume, on_progress)
@@ -334,6 +336,9 @@ def _train_per_seed(registry: Any, cfg: RunConfig, out: Path, resume: bool,
     return _train_summary(wall, progress, agents, cfg, extra)
 
 
+SELF_CHECKPOINT = "training_"  # + seed + ".pt": a self-training agent's mid-training checkpoint
+
+
 def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
                 on_progress: Callable[[list[SeedProgress], float], None] | None) -> dict[str, Any]:
     """An agent that runs its own training loop (``factory.trains_itself``: deep RL agents,
@@ -342,8 +347,9 @@ def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
     curve_path, on_progress)`` where ``make_env(n)`` is a natively batched
     :class:`landing.learning.gym_envs.LandingVectorEnv` core of n environments; then the agent
     is saved as ``seed_<s>.npz`` / ``.json``, and ``progress.json`` records the seed finished.
-    The seeds train one after another; a resumed run keeps the seeds that finished and trains the
-    others from the beginning (no mid-training checkpoint)."""
+    The seeds train one after another; the agent writes its mid-training checkpoint to
+    ``training_<seed>.pt`` (removed once the seed's policy is saved), from which a resumed run goes
+    on; a resumed run keeps the seeds that finished."""
     from ..learning.gym_envs import _Landing2D
 
     rd = RunDir(out, create=True)
@@ -357,8 +363,10 @@ def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
     make_sim = simulator_factory(registry, cfg, case)
     state = read_json(rd.progress, "checkpoint") if resume and rd.progress.exists() else None
     done = {int(p["seed"]): p for p in (state or {}).get("progress", []) if p.get("finished")}
-    if state is None:
+    if not resume:
         atomic_write_text(rd.config, dump_toml(cfg.to_toml_dict()))
+        for stale in rd.path.glob(f"{SELF_CHECKPOINT}*"):  # a fresh training never goes on from an old one
+            stale.unlink()
     records: list[dict[str, Any]] = list((state or {}).get("seeds_record", []))
     t_all = time.perf_counter()
 
@@ -385,9 +393,12 @@ def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
                                     successes=deque(last[-100:]))
                 on_progress([*progress, live], time.perf_counter() - t_all)
 
-        rec = agent.learn(make_env, seed=s, curve_path=rd.path / f"curve_{s}.csv", on_progress=tick)
+        ckpt = rd.path / f"{SELF_CHECKPOINT}{s}.pt"
+        rec = agent.learn(make_env, seed=s, curve_path=rd.path / f"curve_{s}.csv", on_progress=tick,
+                          checkpoint_path=ckpt, resume=resume)
         agent.save(rd.tables(s))
-        wall = time.perf_counter() - t0
+        ckpt.unlink(missing_ok=True)
+        wall = float(rec.get("learn_wall_s", time.perf_counter() - t0))  # a resumed seed's includes the time before
         records = [r for r in records if r.get("seed") != s] + [{"seed": s, "wall_s": wall, **rec}]
         p = SeedProgress(seed=s, total_episodes=int(rec.get("episodes", 0)), finished=True,
                          sim_time_s=float(rec.get("env_steps", 0)) / case.f_ag_hz, wall_per_step_s=[wall])

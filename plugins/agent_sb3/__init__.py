@@ -13,8 +13,16 @@ Saved as ``seed_<s>.npz`` (the policy's tensors as plain arrays: read with
 ``numpy.load(allow_pickle=False)``, no pickle) and ``seed_<s>.json`` (algorithm, config, case,
 the network's shapes). Loading builds the same SB3 policy and copies the arrays in, so a run
 folder from elsewhere executes no code of its own. (SB3's own ``.zip`` holds pickled objects;
-it is not written.) The optimizer state and replay buffer are not saved: a finished policy
-reloads, a training does not resume mid-way.
+it is not written.)
+
+A training in progress writes a checkpoint every ``checkpoint_every_env_steps`` (``training_<s>.pt``
+in the run folder): the policy and optimizer states, SAC's entropy coefficient, the replay
+buffer's filled rows, the step and update counters and the learning curve so far, as tensors
+and plain values only, read back with ``torch.load(weights_only=True)`` (PyTorch's restricted
+loader: no code executes). ``landing run --resume`` continues from it: the training goes on from
+the checkpoint's step count to the budget; the environments start new episodes (the interrupted
+ones are not continued) and the random streams are drawn again, so the result is a training of
+the same budget, not the uninterrupted run's digits.
 
 ``[agent.sb3]`` settings: :class:`SB3Config`. Needs ``pip install 'landing[sb3]'``.
 """
@@ -60,6 +68,8 @@ class SB3Config:
         action_noise_std: Gaussian exploration noise of TD3 / DDPG, fraction of the action range.
         hidden_units, hidden_layers: the MLP of policy and value networks.
         torch_threads: PyTorch's CPU threads (1: the machine is shared).
+        checkpoint_every_env_steps: environment steps between two mid-training checkpoints
+            (the resume point of ``landing run --resume``).
     """
 
     algorithm: str = "ppo"
@@ -79,6 +89,7 @@ class SB3Config:
     hidden_units: int = 64
     hidden_layers: int = 2
     torch_threads: int = 1
+    checkpoint_every_env_steps: int = 20_000
 
     def __post_init__(self) -> None:
         if self.algorithm not in ALGORITHMS:
@@ -86,7 +97,7 @@ class SB3Config:
         if self.reward not in ("dense", "paper"):
             raise ConfigError(f"agent sb3: reward {self.reward!r} is not 'dense' or 'paper'")
         for name in ("total_env_steps", "n_envs", "n_steps", "n_epochs", "hidden_units", "hidden_layers",
-                     "torch_threads", "train_freq", "buffer_size"):
+                     "torch_threads", "train_freq", "buffer_size", "checkpoint_every_env_steps"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"agent sb3: {name} = {getattr(self, name)} must be >= 1")
         if not 0 < self.learning_rate < 1 or not 0 <= self.gamma <= 1:
@@ -149,6 +160,60 @@ def _model(config: SB3Config, env: Any, seed: int, for_loading: bool = False) ->
     return cls("MlpPolicy", env, action_noise=noise, **off, **common)
 
 
+_REPLAY = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+CHECKPOINT_VERSION = 1
+
+
+def _write_training(model: Any, path: Path, rows: list[tuple[Any, ...]], wall_s: float) -> None:
+    """The training state of ``model`` (see the module docstring) to ``path``, atomically."""
+    import torch
+
+    state: dict[str, Any] = {"version": CHECKPOINT_VERSION, "params": model.get_parameters(),
+                             "num_timesteps": int(model.num_timesteps), "n_updates": int(getattr(model, "_n_updates", 0)),
+                             "episode_num": int(model._episode_num), "wall_s": float(wall_s),
+                             "rows": [list(r) for r in rows]}
+    if isinstance(getattr(model, "log_ent_coef", None), torch.Tensor):
+        state["log_ent_coef"] = model.log_ent_coef.detach().clone()
+    rb = getattr(model, "replay_buffer", None)
+    if rb is not None:
+        n = rb.buffer_size if rb.full else rb.pos
+        state["replay"] = {k: torch.from_numpy(np.array(getattr(rb, k)[:n])) for k in _REPLAY
+                           if getattr(rb, k, None) is not None}
+        state["replay_pos"], state["replay_full"] = int(rb.pos), bool(rb.full)
+    with atomic_open(path, "wb") as fh:
+        torch.save(state, fh)
+
+
+def _restore_training(model: Any, path: Path) -> tuple[list[tuple[Any, ...]], float]:
+    """Load a checkpoint of :func:`_write_training` into a freshly built ``model`` of the same
+    config; returns the learning curve's rows and the wall time spent before it."""
+    import torch
+
+    try:
+        state = torch.load(path, weights_only=True)
+        if not isinstance(state, dict) or state.get("version") != CHECKPOINT_VERSION:
+            raise ValueError(f"version {state.get('version') if isinstance(state, dict) else None!r}, "
+                             f"expected {CHECKPOINT_VERSION}")
+        model.set_parameters(state["params"], exact_match=True)
+        model.num_timesteps = int(state["num_timesteps"])
+        model._n_updates = int(state["n_updates"])
+        model._episode_num = int(state["episode_num"])
+        if "log_ent_coef" in state:
+            with torch.no_grad():
+                model.log_ent_coef.copy_(state["log_ent_coef"])
+        rb = getattr(model, "replay_buffer", None)
+        if rb is not None:
+            for k, v in state["replay"].items():
+                getattr(rb, k)[:len(v)] = v.numpy()
+            rb.pos, rb.full = int(state["replay_pos"]), bool(state["replay_full"])
+        rows = [tuple(r) for r in state["rows"]]
+        wall = float(state["wall_s"])
+    except Exception as exc:  # noqa: BLE001  (a truncated file or another config's: torch, zip, key errors)
+        raise ArtifactError(f"{path}: the training checkpoint cannot be resumed ({type(exc).__name__}: "
+                            f"{str(exc)[:200]}); delete it to train this seed again from the beginning") from None
+    return rows, wall
+
+
 class SB3Agent:
     """One seed's SB3 policy (see the module docstring)."""
 
@@ -162,26 +227,36 @@ class SB3Agent:
 
     # ------------------------------------------------------------------ training
     def learn(self, make_env: Callable[..., Any], *, seed: int, curve_path: Path | None = None,
-              on_progress: Callable[[int, int, list[int]], None] | None = None) -> dict[str, Any]:
+              on_progress: Callable[[int, int, list[int]], None] | None = None,
+              checkpoint_path: Path | None = None, resume: bool = False) -> dict[str, Any]:
         """Train for ``config.total_env_steps`` on ``make_env(n, seed, reward)`` (a batched core);
         writes the learning curve (one row per finished training episode) to ``curve_path``;
-        ``on_progress(env_steps, episodes, successes of the last 100 episodes)`` now and then."""
+        ``on_progress(env_steps, episodes, successes of the last 100 episodes)`` now and then.
+        ``checkpoint_path``: where the mid-training checkpoint is written (see the module
+        docstring); with ``resume`` the training goes on from the one found there."""
         from stable_baselines3.common.callbacks import BaseCallback
 
         from .vecenv import LandingSB3VecEnv
 
         c = self.config
-        rows: list[tuple[Any, ...]] = []
-        t0 = time.perf_counter()
         venv = LandingSB3VecEnv(c.n_envs, core=make_env(c.n_envs, seed, c.reward))
         venv.seed(seed)
-        steps = [0]
+        self.model = _model(c, venv, seed)
+        rows: list[tuple[Any, ...]] = []
+        wall_before, resumed_from = 0.0, 0
+        if resume and checkpoint_path is not None and Path(checkpoint_path).exists():
+            rows, wall_before = _restore_training(self.model, Path(checkpoint_path))
+            resumed_from = int(self.model.num_timesteps)
+        t0 = time.perf_counter() - wall_before
+        steps = [int(self.model.num_timesteps)]
+        last_ckpt = [steps[0]]
 
         def on_episode(i: int, info: dict[str, Any]) -> None:
             rows.append((steps[0], round(time.perf_counter() - t0, 3), len(rows) + 1, int(info["is_success"]),
                          round(info["episode"]["r"], 4), info["episode"]["l"], info["outcome"]["end"]))
 
         venv.on_episode = on_episode
+        model = self.model
 
         class Tick(BaseCallback):
             def _on_step(self) -> bool:
@@ -190,8 +265,15 @@ class SB3Agent:
                     on_progress(self.num_timesteps, len(rows), [r[3] for r in rows[-100:]])
                 return True
 
-        self.model = _model(c, venv, seed)
-        self.model.learn(total_timesteps=c.total_env_steps, callback=Tick())
+            def _on_rollout_start(self) -> None:
+                # between two rollouts the last one is trained on: a consistent point to resume from
+                if checkpoint_path is not None and model.num_timesteps - last_ckpt[0] >= c.checkpoint_every_env_steps:
+                    _write_training(model, Path(checkpoint_path), rows, time.perf_counter() - t0)
+                    last_ckpt[0] = model.num_timesteps
+
+        remaining = c.total_env_steps - int(self.model.num_timesteps)
+        if remaining > 0:
+            self.model.learn(total_timesteps=remaining, callback=Tick(), reset_num_timesteps=resumed_from == 0)
         venv.close()
         wall = time.perf_counter() - t0
         if curve_path is not None:
@@ -201,7 +283,8 @@ class SB3Agent:
                 w.writerows(rows)
         last = rows[-200:]
         return {"algorithm": c.algorithm, "env_steps": int(self.model.num_timesteps), "episodes": len(rows),
-                "learn_wall_s": wall, "last_200_training_success": float(np.mean([r[3] for r in last])) if last else 0.0}
+                "learn_wall_s": wall, "resumed_from_env_steps": resumed_from,
+                "last_200_training_success": float(np.mean([r[3] for r in last])) if last else 0.0}
 
     # ------------------------------------------------------------------ acting
     def continuous_actions(self, obs: np.ndarray) -> np.ndarray:
