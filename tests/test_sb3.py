@@ -229,3 +229,53 @@ def test_missing_sb3_is_one_line_naming_the_extra(monkeypatch):
 def test_bad_algorithm_is_a_config_error():
     with pytest.raises(Exception, match="algorithm 'a2c' is not one of ppo, sac, td3, ddpg"):
         SB3Config(algorithm="a2c")
+
+
+def test_deep_agent_deploys_over_the_sim_io_and_over_mavlink_to_the_same_flight(tmp_path):
+    """``landing deploy RUN`` of a deep agent: through the ``sim`` I/O and through MAVLink to the
+    SITL in lockstep (same start, same platform phase) it flies the same trajectory, the
+    set-points coming from the policy."""
+    import csv
+
+    from landing.deploy.build import run_deploy
+    from landing.deploy.safety import DeployConfig
+    from landing.plugins.io_mavlink import MavlinkConfig
+    from landing.plugins.io_sim import SimIOConfig
+    from landing.runs.config import load_run_config
+    from landing.runs.train_seeds import train
+    from landing.testing import SitlProcess, free_udp_port
+
+    reg = build_registry()
+    data = {"seeds": 1, "agent": {"sb3": {"algorithm": "ppo", "total_env_steps": 256, "n_envs": 4, "n_steps": 32,
+                                          "batch_size": 32, "n_epochs": 1, "hidden_units": 16}}}
+    run = tmp_path / "run"
+    train(reg, load_run_config(reg, data, {"agent": "sb3"}, {}), run, after=False)
+    start, seed, cfg = (0.8, -0.6, 2.0), 11, DeployConfig(t_max_s=4.0)
+    s_sim = run_deploy(reg, io_name="sim", io_config=SimIOConfig(start_m=start, seed=seed), run_dir=run,
+                       out=tmp_path / "sim", config=cfg)
+    port, pport = free_udp_port(), free_udp_port()
+    sitl = SitlProcess("--listen", f"udpin:127.0.0.1:{port}", "--platform-listen", f"udpin:127.0.0.1:{pport}",
+                       "--speed", "3", "--lockstep", "--lockstep-timeout", "30", "--start", ",".join(map(str, start)),
+                       "--seed", str(seed))
+    try:
+        io = MavlinkConfig(lockstep=True, lockstep_timeout_s=30.0, heartbeat_timeout_s=30.0, state_timeout_s=30.0,
+                           time_scale=3.0, platform_connect=f"udpout:127.0.0.1:{pport}")
+        s_mav = run_deploy(reg, io_name="mavlink", io_config=io, connect=f"udpout:127.0.0.1:{port}", run_dir=run,
+                           out=tmp_path / "mav", config=cfg)
+    finally:
+        sitl.close()
+    assert s_sim["controller"] == s_mav["controller"] == "run (seed 0)"
+    assert s_mav["failsafe_events"] == [] and s_mav["end"] == s_sim["end"]
+
+    def rows(name):
+        with open(tmp_path / name / "flight.csv", newline="") as fh:
+            return list(csv.DictReader(fh))
+
+    a, b = rows("sim"), rows("mav")
+    t_a, t_b = (np.array([float(r["t_s"]) for r in x]) for x in (a, b))
+    p_a, p_b = (np.array([[float(r[f"vehicle_{k}_m"]) for k in "xyz"] for r in x]) for x in (a, b))
+    interp = np.stack([np.interp(t_b, t_a, p_a[:, i]) for i in range(3)], axis=1)
+    assert np.abs(interp - p_b).max() < 2e-4  # the link's float32 values and the log's 5 decimals
+    pitch = np.array([float(r["pitch_sp_rad"]) for r in b])
+    assert len(np.unique(np.round(pitch, 4))) > 3  # the policy's continuous set-points, not a constant
+    assert np.abs(p_b[-1] - p_b[0]).max() > 0.3  # it flew somewhere
