@@ -189,6 +189,36 @@ def test_render_rgb_array_shows_vehicle_and_platform(env_id):
         gym.make(env_id, render_mode="ansi")
 
 
+@pytest.mark.parametrize("env_id", ["landing/Basis1D-v0", "landing/Landing-v0"])
+def test_render_human_shows_every_frame_in_a_window(env_id, monkeypatch):
+    """render_mode="human" (Gymnasium's convention): reset() and step() draw the frame in a pygame
+    window, render() returns None; the window shows what rgb_array returns for the same state.
+    Headless here: pygame's dummy video driver keeps the window in memory."""
+    pytest.importorskip("pygame")  # landing[render]; CI installs it (the test extra)
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    human, rgb = gym.make(env_id, render_mode="human"), gym.make(env_id, render_mode="rgb_array")
+    obs, _ = human.reset(seed=3)
+    rgb.reset(seed=3)
+    window = human.unwrapped.window
+
+    def same_picture(a, b):  # a fresh GL context's first frame differs from later ones by 1 in ~10 pixels
+        diff = np.abs(a.astype(int) - b.astype(int))
+        return diff.max() <= 2 and (diff > 0).any(-1).mean() < 1e-3
+
+    assert human.render() is None and window is not None
+    assert same_picture(window.pixels(), rgb.render())
+    first = window.pixels()
+    for _ in range(4):
+        act = _pd(obs) if env_id.endswith("Landing-v0") else 0
+        obs, *_ = human.step(act)
+        rgb.step(act)
+        assert same_picture(window.pixels(), rgb.render())
+    assert not np.array_equal(window.pixels(), first)  # the window follows the flight
+    human.close()
+    rgb.close()
+    assert human.unwrapped.window is None
+
+
 def test_rendering_does_not_change_the_trajectory():
     runs = []
     for mode in (None, "rgb_array"):
@@ -204,11 +234,14 @@ def test_rendering_does_not_change_the_trajectory():
     assert np.array_equal(runs[0], runs[1])
 
 
+@pytest.mark.parametrize("mode", ["rgb_array", "human"])
 @pytest.mark.parametrize("env_id", ["landing/Basis1D-v0", "landing/Landing-v0"])
-def test_checkers_pass_with_render(env_id):
-    """Gymnasium's check_env and Stable-Baselines3's (render check included) on every env id."""
+def test_checkers_pass_with_render(env_id, mode, monkeypatch):
+    """Gymnasium's check_env and Stable-Baselines3's (render check included) on every env id and
+    render mode."""
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")  # landing[sb3]
-    env = gym.make(env_id, render_mode="rgb_array")
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    env = gym.make(env_id, render_mode=mode)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the unbounded Box observation warning
         check_env(env.unwrapped)

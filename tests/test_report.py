@@ -276,5 +276,26 @@ def test_replay_writes_a_gif_of_the_trial(tiny_run: Path, tmp_path: Path) -> Non
     try:
         import imageio  # noqa: F401
     except ImportError:
-        with pytest.raises(MissingDependencyError, match=r"pip install 'imageio\[ffmpeg\]'"):
+        with pytest.raises(MissingDependencyError, match=r"pip install 'landing\[render\]'"):
             replay(reg, tiny_run, tmp_path / "landing.mp4")
+
+
+def test_replay_writes_an_mp4_a_player_reads(tiny_run: Path, tmp_path: Path) -> None:
+    """The .mp4 (H.264 through imageio's ffmpeg, landing[render]): read back frame by frame, the
+    scene at full size, the platform and the overlay visible, the frames moving."""
+    imageio = pytest.importorskip("imageio.v2")  # landing[render]; CI installs it (the test extra)
+    from landing.runs.replay import replay
+
+    res = replay(build_registry(), tiny_run, tmp_path / "landing.mp4", "rpm1.6", trial=2, max_frames=6, every=5)
+    assert res["frames"] == 6
+    reader = imageio.get_reader(tmp_path / "landing.mp4")
+    assert reader.get_meta_data()["fps"] == pytest.approx(22.92 / 5, rel=0.02)
+    assert reader.get_meta_data()["codec"] == "h264"
+    frames = [np.asarray(f).astype(int) for f in reader]
+    reader.close()
+    assert len(frames) == 6 and all(f.shape == (360, 480, 3) for f in frames)
+    for f in frames:
+        r, g, b = f[..., 0], f[..., 1], f[..., 2]
+        assert ((r > g + 60) & (r > b + 60)).sum() > 100  # the platform (lossy colours: loose margins)
+        assert (f[8:60, 8:200] > 180).all(axis=-1).sum() > 30  # the overlay text
+    assert np.abs(frames[0] - frames[5]).mean() > 1.0  # it moves

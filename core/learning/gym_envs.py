@@ -32,6 +32,7 @@ module is imported: ``import landing.gym_envs`` (or ``gymnasium.make("landing.le
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
 import gymnasium as gym
@@ -40,7 +41,7 @@ from gymnasium import spaces
 from gymnasium.vector import VectorEnv
 
 from ..case import DEFAULT_CASE, TrainingCase, get_case
-from ..errors import ConfigError
+from ..errors import ConfigError, MissingDependencyError
 from ..registry import build_registry
 from ..types import HUMMINGBIRD, PlatformGeometry, Setpoints
 from ..vehicle.simulated import SimulatedVehicle, VehicleConfig
@@ -64,12 +65,97 @@ def _check_reward(reward: str) -> str:
     return reward
 
 
+RENDER_MODES = ("human", "rgb_array")
+
+
 def _check_render_mode(render_mode: str | None, sim: str) -> str | None:
-    if render_mode not in (None, "rgb_array"):
-        raise ConfigError(f"render_mode {render_mode!r} is not supported; use 'rgb_array' (or None)")
+    if render_mode not in (None, *RENDER_MODES):
+        raise ConfigError(f"render_mode {render_mode!r} is not supported; use 'rgb_array', 'human' (or None)")
     if render_mode is not None and sim != "mujoco":
-        raise ConfigError(f"render_mode 'rgb_array' draws the MuJoCo scene; use sim='mujoco' (got {sim!r})")
+        raise ConfigError(f"render_mode {render_mode!r} draws the MuJoCo scene; use sim='mujoco' (got {sim!r})")
     return render_mode
+
+
+class HumanWindow:
+    """A pygame window showing RGB frames at ``fps`` (``render_mode="human"``; needs
+    ``landing[render]``). Headless, pygame's dummy video driver (``SDL_VIDEODRIVER=dummy``) keeps
+    the window in memory."""
+
+    def __init__(self, fps: float) -> None:
+        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+        try:
+            import pygame
+        except ImportError:
+            raise MissingDependencyError("render_mode 'human' shows a pygame window: pip install 'landing[render]' "
+                                         "(or use render_mode='rgb_array')") from None
+        self.pygame, self.fps = pygame, fps
+        try:
+            pygame.display.init()
+        except pygame.error as exc:
+            raise ConfigError(f"render_mode 'human' needs a display ({exc}); headless, use render_mode='rgb_array' "
+                              f"or set SDL_VIDEODRIVER=dummy") from None
+        self.screen: Any = None
+        self.clock = pygame.time.Clock()
+
+    def show(self, frame: np.ndarray) -> None:
+        pg = self.pygame
+        if not pg.display.get_init():  # another window of this process was closed (one display per process)
+            pg.display.init()
+        if pg.display.get_surface() is None or pg.display.get_surface().get_size() != (frame.shape[1], frame.shape[0]):
+            pg.display.set_mode((frame.shape[1], frame.shape[0]))
+            pg.display.set_caption("landing")
+        self.screen = pg.display.get_surface()
+        pg.surfarray.blit_array(self.screen, np.ascontiguousarray(frame.swapaxes(0, 1)))
+        pg.event.pump()
+        pg.display.flip()
+        self.clock.tick(self.fps)
+
+    def pixels(self) -> np.ndarray:
+        """(H, W, 3) what the window shows now."""
+        return self.pygame.surfarray.array3d(self.screen).swapaxes(0, 1)
+
+    def close(self) -> None:
+        self.pygame.display.quit()
+
+
+class _Rendering:
+    """``render()`` of the envs: ``"rgb_array"`` returns the chase camera's frame; ``"human"``
+    draws it in a window at ``metadata["render_fps"]`` from ``reset()`` and ``step()``
+    (Gymnasium's convention) and ``render()`` returns None."""
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 23}
+    render_mode: str | None = None
+    _renderer: ChaseRenderer | None = None
+    window: HumanWindow | None = None
+
+    def _simulator(self) -> Any:
+        raise NotImplementedError
+
+    def _frame(self) -> np.ndarray:
+        if self._renderer is None:
+            self._renderer = ChaseRenderer(self._simulator())
+        return self._renderer.render()
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode == "rgb_array":
+            return self._frame()
+        self._show()
+        return None
+
+    def _show(self) -> None:
+        if self.render_mode != "human":
+            return
+        if self.window is None:
+            self.window = HumanWindow(self.metadata["render_fps"])
+        self.window.show(self._frame())
+
+    def _close_view(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self.window is not None:
+            self.window.close()
+            self.window = None
 
 
 class ChaseRenderer:
@@ -140,10 +226,8 @@ def _vehicle(n: int, case_name: str, sim: str, platform: str, seed: int, rate_hz
     return veh, reg
 
 
-class Basis1DEnv(gym.Env):
+class Basis1DEnv(_Rendering, gym.Env):
     """The 1D basis task of one curriculum step (N = 1), with the paper's reward."""
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 23}
 
     def __init__(self, case: str = "simulation-rpm1.6", sim: str = "mujoco", platform: str = "rpm",
                  latest_step: int | None = None, seed: int = 0, body: str | None = None,
@@ -152,7 +236,6 @@ class Basis1DEnv(gym.Env):
         self._args = (case, sim, platform, seed, body)
         self.render_mode = _check_render_mode(render_mode, sim)
         self.veh, reg = _vehicle(1, case, sim, platform, seed, body=body)
-        self._renderer: ChaseRenderer | None = None
         self.disc = reg.build("discretizer", "curriculum", case=self.case)
         self.latest = self.case.n_cs if latest_step is None else int(latest_step)
         self.action_space = spaces.Discrete(3)
@@ -190,7 +273,11 @@ class Basis1DEnv(gym.Env):
         self.reward_fn.start(np.ones(1, bool), p, v, np.zeros(1), self._state[:, 0])
         self._counter[:] = 0
         self._n[:] = 0
+        self._show()
         return self._state[0].copy(), {}
+
+    def _simulator(self) -> Any:
+        return self.veh.sim
 
     def step(self, action: int) -> tuple[np.ndarray, float, bool, bool, dict]:
         c = self.case
@@ -214,19 +301,11 @@ class Basis1DEnv(gym.Env):
             info["is_success"] = code is End.SUCCESS
             info["outcome"] = {"end": code.name.lower(), "steps": int(self._n[0]),
                                "position_m": self.veh.vehicle_state().position_m[0].tolist()}
+        self._show()
         return new[0].copy(), float(r[0]), code not in (End.NONE, End.TIMEOUT), code is End.TIMEOUT, info
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            self._renderer = ChaseRenderer(self.veh.sim)
-        return self._renderer.render()
-
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._close_view()
         if self.veh is not None:
             self.veh.sim.close()
             self.veh = None  # type: ignore[assignment]
@@ -335,17 +414,17 @@ def _box() -> tuple[spaces.Box, spaces.Box]:
     return obs, act
 
 
-class LandingEnv(gym.Env):
+class LandingEnv(_Rendering, gym.Env):
     """The 2D landing task, one environment (see the module docstring)."""
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 23}
 
     def __init__(self, case: str = "simulation-rpm1.6", sim: str = "mujoco", platform: str = "rpm", seed: int = 0,
                  body: str | None = None, reward: str = "paper", render_mode: str | None = None):
         self.render_mode = _check_render_mode(render_mode, sim)
         self.core = _Landing2D(1, case, sim, platform, seed, body, reward)
         self.observation_space, self.action_space = _box()
-        self._renderer: ChaseRenderer | None = None
+
+    def _simulator(self) -> Any:
+        return self.core.veh.sim
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
@@ -353,6 +432,7 @@ class LandingEnv(gym.Env):
         if seed is not None:
             self.core.reseed(seed)
         self.core.reset(np.ones(1, bool))
+        self._show()
         return self.core.obs()[0], {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -360,19 +440,11 @@ class LandingEnv(gym.Env):
         info: dict[str, Any] = {}
         if term[0] or trunc[0]:
             info = {"is_success": bool(ends["is_success"][0]), "outcome": _outcome(ends, 0)}
+        self._show()
         return obs[0], float(r[0]), bool(term[0]), bool(trunc[0]), info
 
-    def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            return None
-        if self._renderer is None:
-            self._renderer = ChaseRenderer(self.core.veh.sim)
-        return self._renderer.render()
-
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._close_view()
         self.core.close()
 
 

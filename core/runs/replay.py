@@ -5,8 +5,8 @@ trajectories (noiseless, the final evaluation's trial streams: trial k is the k-
 vehicle pose and platform position are put into a MuJoCo scene of one environment (the run's
 body) and drawn offscreen by :class:`landing.learning.gym_envs.ChaseRenderer`; the set-points
 (roll, pitch, v_z), the time and the distance to the platform are drawn over each frame
-(Pillow). ``.gif`` is written with Pillow; ``.mp4`` with imageio's ffmpeg (``pip install
-imageio[ffmpeg]``)."""
+(Pillow). ``.gif`` is written with Pillow; ``.mp4`` (H.264) with imageio's ffmpeg (``pip install
+'landing[render]'``)."""
 
 from __future__ import annotations
 
@@ -65,7 +65,7 @@ def replay(registry: Any, run_dir: Path, out: Path, scenario: str | None = None,
         try:
             import imageio.v2 as imageio
         except ImportError:
-            raise MissingDependencyError("replay: .mp4 needs imageio with ffmpeg: pip install 'imageio[ffmpeg]' "
+            raise MissingDependencyError("replay: .mp4 needs imageio with ffmpeg: pip install 'landing[render]' "
                                          "(or write a .gif)") from None
         writer_mp4 = imageio
     run = load_run(registry, run_dir, Path(run_dir).name)
@@ -113,7 +113,9 @@ def replay(registry: Any, run_dir: Path, out: Path, scenario: str | None = None,
     fps = case.f_ag_hz / every
     tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp{suffix}")
     if writer_mp4 is not None:
-        writer_mp4.mimsave(tmp, frames, fps=fps)
+        # H.264 in yuv420p: the frame's sides are even, so nothing is resized (imageio's default
+        # block of 16 would stretch 360 to 368 rows)
+        writer_mp4.mimsave(tmp, frames, fps=fps, codec="libx264", pixelformat="yuv420p", macro_block_size=2)
     else:
         from PIL import Image
 
