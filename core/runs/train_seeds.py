@@ -20,7 +20,7 @@ from typing import Any, Callable
 
 from .. import snapshot
 from ..artifacts import RUN_FORMAT_VERSION, EpisodeLog, RunDir, atomic_write_text, read_json, write_json
-from ..errors import ArtifactError, LandingWarning
+from ..errors import ArtifactError, ConfigError, LandingWarning
 from ..learning.training import SeedBatching, SeedProgress, Trainer
 from ..locks import hold_folder
 from ..tables import dump_toml
@@ -125,6 +125,8 @@ def _train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     agent_name, agent_cfg = cfg.component("agent")
     agent_comp = registry.get("agent", agent_name)
     progress: list[SeedProgress] | None = None
+    sim_name, _ = cfg.component("sim")
+    exact = _exact_resume(registry.get("simulator", sim_name).features, cfg)
     if resume:
         state = read_json(rd.progress, "checkpoint")
         if not isinstance(state, dict):
@@ -135,6 +137,15 @@ def _train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         if state.get("seeds") != seeds:
             raise ArtifactError(f"{rd.progress}: checkpoint has seeds {state.get('seeds')}, config asks {seeds}")
         progress = _checkpoint_progress(rd, state)
+        if not exact and cfg.vehicle.fc == "rotors" and not all(p.finished for p in progress):
+            # no engine state to checkpoint (PyBullet, JSBSim), but the training is deterministic:
+            # training again from the beginning gives the uninterrupted run's result
+            warnings.warn(f"{out}: {sim_name} has no engine-state checkpoint, so --resume trains again from the "
+                          f"beginning (the result equals an uninterrupted training; the time already spent is "
+                          f"spent again)", LandingWarning, stacklevel=2)
+            progress, resume = None, False
+    if resume:
+        assert progress is not None
         agents = [agent_comp.factory.load(rd.tables(s), expect={"case": case.name,
                                                                 "shape": [*disc.state_shape, case.n_actions]})
                   for s in seeds]
@@ -154,22 +165,11 @@ def _train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         log = EpisodeLog(rd.episodes, episode_fields(cfg))
         wall_before = 0.0
     n = cfg.seeds * cfg.train.envs_per_seed
-    sim_name, _ = cfg.component("sim")
     plat_name, plat_cfg = cfg.component("platform")
     sim = simulator_factory(registry, cfg, case)(n)
-    exact = _exact_resume(sim, cfg)
-    if resume and not exact and cfg.vehicle.fc == "rotors":
-        # no engine state to checkpoint (PyBullet, JSBSim), but the training is deterministic:
-        # training again from the beginning gives the uninterrupted run's result
-        warnings.warn(f"{out}: {sim_name} has no engine-state checkpoint, so --resume trains again from the "
-                      f"beginning (the result equals an uninterrupted training; the time already spent is spent "
-                      f"again)", LandingWarning, stacklevel=2)
-        log.close()
-        agents = [agent_comp.build(agent_cfg, case=case, discretizer=disc, seed=s) for s in seeds]
-        for a in agents:
-            a.meta.update(_agent_meta(cfg, disc))
-        log = EpisodeLog(rd.episodes, episode_fields(cfg))
-        progress, state, wall_before, resume = None, {}, 0.0, False
+    if exact and not (hasattr(sim, "get_state") and hasattr(sim, "set_state")):
+        raise ConfigError(f"simulator {sim_name} announces the feature 'state' but has no get_state/set_state; "
+                          f"fix the plugin (docs/PLUGINS.md, simulator features)")
     motion = registry.build("platform_motion", plat_name, plat_cfg, n_envs=n, case=case)
     vehicle = SimulatedVehicle(sim, motion, vehicle=cfg.body, platform=PlatformGeometry(size_xy_m=case.platform_size_m),
                                agent_rate_hz=case.f_ag_hz, config=cfg.vehicle,
@@ -416,11 +416,12 @@ def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
                       for p in progress]}
 
 
-def _exact_resume(sim: Any, cfg: RunConfig) -> bool:
-    """Whether the whole training state can be checkpointed: the simulator exposes its engine
-    state (``get_state``/``set_state``: MuJoCo) and the flight controller is the core's own
-    RotorS emulation (numpy state; a firmware in the loop is a process of its own)."""
-    return hasattr(sim, "get_state") and hasattr(sim, "set_state") and cfg.vehicle.fc == "rotors"
+def _exact_resume(sim_features: frozenset[str], cfg: RunConfig) -> bool:
+    """Whether the whole training state can be checkpointed: the simulator announces the
+    feature ``state`` (``get_state``/``set_state`` of its engine: MuJoCo) and the flight
+    controller is the core's own RotorS emulation (numpy state; a firmware in the loop is a
+    process of its own)."""
+    return "state" in sim_features and cfg.vehicle.fc == "rotors"
 
 
 def _train_summary(wall: float, progress: list[SeedProgress], agents: list[Any], cfg: RunConfig,

@@ -113,7 +113,7 @@ def make_simulator(config: MujocoConfig, *, n_envs: int, vehicle: VehicleParams,
         seed: unused (the simulation is deterministic).
 
     Returns:
-        A :class:`landing.Simulator` with ``features == {"contact", "contact_force", "mass-properties"}``.
+        A :class:`landing.Simulator` with ``features == {"contact", "contact_force", "mass-properties", "state"}``.
 
     Raises:
         ConfigError: bad ``n_envs``, ``timestep_s`` or a contact time constant below 2 steps.
@@ -147,5 +147,5 @@ def make_simulator(config: MujocoConfig, *, n_envs: int, vehicle: VehicleParams,
 def landing_register_simulators(register) -> None:
     register("mujoco", MujocoConfig, make_simulator,
              summary="MuJoCo rigid-body physics, all environments in one model, with contact",
-             features=("contact", "contact_force", "mass-properties"),
+             features=("contact", "contact_force", "mass-properties", "state"),
              requires={"mujoco": "landing"})

@@ -31,12 +31,12 @@ class MujocoSimulator:
     Attributes:
         n_envs: N.
         timestep_s: physics step (s).
-        features: ``{"contact", "contact_force", "mass-properties", "compiled_step"}`` (the last
+        features: ``{"contact", "contact_force", "mass-properties", "state", "compiled_step"}`` (the last
             only where the MuJoCo shared library is found next to the Python bindings).
         env_offsets_m: (N, 3) world offset of each environment inside the MuJoCo model.
     """
 
-    features = frozenset({"contact", "contact_force", "mass-properties", "compiled_step"})
+    features = frozenset({"contact", "contact_force", "mass-properties", "state", "compiled_step"})
 
     def __init__(self, mujoco: Any, model: Any, *, n_envs: int, timestep_s: float,
                  offsets_m: np.ndarray) -> None:
@@ -80,7 +80,7 @@ class MujocoSimulator:
         self._skipping = False
         self._contact_margin_m = float(np.max(model.geom_margin)) if model.ngeom else 0.0
         if self._c_steps is None:
-            self.features = frozenset({"contact", "contact_force", "mass-properties"})
+            self.features = frozenset({"contact", "contact_force", "mass-properties", "state"})
         mujoco.mj_forward(self._m, self._d)
 
     # ------------------------------------------------------------------ construction checks
