@@ -37,7 +37,19 @@ from .vehicle.simulated import SimulatedVehicle, VehicleConfig
 
 __all__ = ["ConformanceError", "SitlProcess", "check_simulator", "check_platform_motion", "check_discretizer",
            "check_agent", "check_controller", "check_vehicle_io", "check_flight_controller", "free_udp_port",
-           "step_response"]
+           "step_response", "wait_for"]
+
+
+def wait_for(what: str, ok: Callable[[], Any], timeout_s: float = 10.0, poll_s: float = 0.05) -> Any:
+    """Poll ``ok()`` until it returns something truthy and return that; an AssertionError naming
+    ``what`` after ``timeout_s`` (for tests of clients talking to ``landing sitl``)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        value = ok()
+        if value:
+            return value
+        time.sleep(poll_s)
+    raise AssertionError(f"timed out after {timeout_s} s waiting for {what}")
 
 
 def free_udp_port() -> int:

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 import os
 import struct
-import time
 
 import pytest
 
@@ -26,7 +25,7 @@ dronekit = pytest.importorskip("dronekit", reason="dronekit2 is part of the test
 pytest.importorskip("mujoco", reason="the SITL flies the MuJoCo simulator")
 
 from landing.plugins.io_mavlink._autopilot import ARDUPILOT, PX4  # noqa: E402
-from landing.testing import SitlProcess  # noqa: E402
+from landing.testing import SitlProcess, wait_for  # noqa: E402
 from landing.testing import free_udp_port as free_port  # noqa: E402
 
 START = (2.5, -2.0, 2.0)  # ENU: beside the static platform, so that it lands on the ground
@@ -41,16 +40,6 @@ class Sitl(SitlProcess):
         super().__init__("--autopilot", autopilot, "--listen", f"udpin:127.0.0.1:{self.port}", "--platform-listen",
                          f"udpin:127.0.0.1:{free_port()}", "--platform", "static", "--start", ",".join(map(str, START)),
                          "--speed", "2", "--lockstep", "--lockstep-timeout", "5")
-
-
-def wait_for(what: str, ok, timeout_s: float = 10.0):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = ok()
-        if value:
-            return value
-        time.sleep(0.05)
-    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
 
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])

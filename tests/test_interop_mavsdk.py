@@ -24,7 +24,7 @@ from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
 
 from landing.plugins.io_mavlink._autopilot import ARDUPILOT, PX4  # noqa: E402
-from landing.testing import SitlProcess  # noqa: E402
+from landing.testing import SitlProcess, wait_for  # noqa: E402
 from landing.testing import free_udp_port as free_port  # noqa: E402
 
 START = (2.5, -2.0, 2.0)  # ENU (east 2.5 m, north -2 m, 2 m up): beside the static platform, lands on the ground
@@ -37,17 +37,6 @@ class Sitl(SitlProcess):
         self.port = free_port()
         super().__init__("--autopilot", autopilot, "--listen", f"udpin:127.0.0.1:{self.port}", "--platform-listen",
                          f"udpin:127.0.0.1:{free_port()}", "--platform", "static", "--start", ",".join(map(str, START)))
-
-
-def wait_for(what: str, ok, timeout_s: float = 10.0):
-    """Poll ``ok()`` until it returns something truthy; its value, or a failure naming ``what``."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = ok()
-        if value:
-            return value
-        time.sleep(0.05)
-    pytest.fail(f"timed out after {timeout_s} s waiting for {what}")
 
 
 def relative_altitude(t: Telemetry) -> float:
