@@ -23,6 +23,8 @@ Variants (docs/METHOD_VERTICAL.md has the chosen one):
   ``l10gate`` (level-off below 0.1 m and the gate, the paper's descent time), ``l10gate-fast``
   (approach in 14 s), ``l10gate-fast-lpT`` (the settled test through a T/100 s low-pass),
   ``lgate-flare-fast`` (level-off below 0.2 m, flare, gate, 14 s approach).
+* ``capH-vK`` (``-m2``: with the mean of two): the capture of docs/METHOD_VERTICAL.md section 7
+  below H cm (20, 40, 60) with k_v = K deg per m/s (8: the PI's, 12, 16), k_p 3 /s, tilt <= 14 deg.
 * ``gate``: the robust law, and below 0.1 m above the touchdown height the descent stops while
   the observed horizontal relative speed exceeds 0.1 m/s (a hover-and-gate; the descent above
   the flare at 0.15 m/s so there is time to wait; no gating after 21 s).
@@ -142,6 +144,13 @@ def variants(cfg) -> dict:
         out["lgate-fast" + suf] = ({}, d(flare=False, level=True, gate=True, approach_s=14.0))
         out["lgate-flare-fast" + suf] = ({}, d(flare=True, level=True, gate=True, approach_s=14.0))
         out["gate-fast" + suf] = ({}, d(flare=False, gate=True, approach_s=14.0))
+    for m in (1, 2):  # the capture (SetpointLaw.capture_*): capH-vK[-m2], below H cm with k_v = K deg per m/s
+        for hcm in (20, 40, 60):
+            for kv in (8, 12, 16):
+                law = dataclasses.replace(SetpointLaw.derived(cfg.case, attitude_mean_samples=m, flare=False, **kw,
+                                                              capture_height_m=hcm / 100),
+                                          capture_velocity_gain_rad_per_m_s=np.radians(kv))
+                out[f"cap{hcm}-v{kv}" + ("" if m == 1 else "-m2")] = ({}, law)
     for k in (2, 3, 4):
         out[f"mean{k}"] = ({}, SetpointLaw(attitude_mean_samples=k))
     for d in (1, 2, 3):

@@ -259,3 +259,45 @@ def test_the_pi_flies_the_agents_gate_beside_it(registry):
                                  np.zeros(1))
     pi(high, landing.Setpoints.hold(1, -0.1, 0.0))
     assert pi.velocity_setpoint_m_s[0, 2] == pytest.approx(setpoint_law(fast).v_descent_m_s)  # 0.138 m/s, not 0.1
+
+
+def rel_moving(h_m, p_xy, v_xy, law):
+    """A relative state h_m above the touchdown height, platform minus vehicle p_xy (m), v_xy (m/s)."""
+    z = -(h_m + law.touchdown_height_m)
+    return landing.RelativeState(np.array([[p_xy[0], p_xy[1], z]]), np.array([[v_xy[0], v_xy[1], 0.0]]),
+                                 np.zeros((1, 3)), np.zeros(1), np.zeros(1))
+
+
+def test_the_capture_flies_the_pis_cascade_below_its_height_and_the_agent_above():
+    law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, capture_height_m=0.4)
+    assert law.captures and not law.is_paper and not law.sets_vertical  # the vertical stays the loop's
+    kv = law.capture_velocity_gain_rad_per_m_s
+    assert math.degrees(kv) == pytest.approx(8.0) and law.capture_position_gain_per_s == 3.0  # the PI's gains
+    for h, captured in ((0.3, True), (0.5, False)):
+        ctrl = AgentController(Scripted([0, 0]), OneCell(), SIM, 1, law)  # the agent: pitch +1 (7.1 deg), roll +1
+        # the platform 0.05 m ahead and 0.02 m to the left, moving ahead at 0.1 m/s relative to the vehicle
+        out = ctrl(rel_moving(h, (0.05, 0.02), (0.1, 0.0), law), landing.Setpoints.hold(1, -0.1, 0.0))
+        if captured:  # the PI's signs: a platform ahead pitches up, one to the left rolls negative
+            assert out.pitch_rad[0] == pytest.approx(kv * (0.1 + 3.0 * 0.05))
+            assert out.roll_rad[0] == pytest.approx(-kv * 3.0 * 0.02)
+        else:
+            assert out.pitch_rad[0] == pytest.approx(SIM.pitch_grid_rad[SIM.n_theta + 1])
+        assert out.v_z_m_s[0] == -0.1
+    # a large error: the tilt bounded by the level-off's 14 deg, the direction kept
+    ctrl = AgentController(Scripted([2, 2]), OneCell(), SIM, 1, law)
+    out = ctrl(rel_moving(0.1, (1.0, 1.0), (2.0, 0.0), law), landing.Setpoints.hold(1, -0.1, 0.0))
+    assert math.degrees(math.hypot(out.pitch_rad[0], out.roll_rad[0])) == pytest.approx(14.0)
+    assert out.pitch_rad[0] / out.roll_rad[0] == pytest.approx(-(2.0 + 3.0) / 3.0)
+
+
+def test_the_capture_is_an_option_of_the_methods_beyond_the_paper(registry):
+    law = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust",
+                                                                    "method_options": {"capture": True}}}))
+    assert law.captures and law.capture_height_m == 0.4 and not law.levels and not law.gated
+    assert math.degrees(law.capture_velocity_gain_rad_per_m_s) == pytest.approx(12.0)
+    paper = load_run_config(registry, {}, {}, {"train": {"method": "paper", "method_options": {"capture": True}}})
+    assert setpoint_law(paper) is PAPER_LAW
+    with pytest.raises(ConfigError, match="capture_height_m"):
+        load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"capture_height_m": 0}}})
+    with pytest.raises(ConfigError, match="capture must be true or false, got 'yes'"):
+        load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"capture": "yes"}}})

@@ -89,12 +89,15 @@ def test_pybullet_and_jsbsim_are_extras_and_mujoco_a_range(built_wheel):
     (mujoco,) = [r for r in base if r.lower().startswith("mujoco")]
     assert "==" not in mujoco and ">=" in mujoco and "<" in mujoco.replace(">=", "")
     assert {"pybullet", "jsbsim", "all", "test"} <= set(meta.get_all("Provides-Extra"))
-    extra = {e: [r for r in reqs if re.search(rf"extra == ['\"]{e}['\"]", r)] for e in ("pybullet", "jsbsim", "all",
+    extra = {e: [r for r in reqs if re.search(rf"extra == ['\"]{e}['\"]", r)] for e in ("pybullet", "jsbsim", "all", "render",
                                                                                         "test")}
     assert any(r.startswith("pybullet") for r in extra["pybullet"])
     assert any(r.startswith("jsbsim") for r in extra["jsbsim"])
     assert any(r.startswith("landing[") and "pybullet" in r and "jsbsim" in r for r in extra["all"])
-    assert any(r.startswith("landing[all]") for r in extra["test"])  # the test command installs every engine
+    # the test command installs every engine and the render tools
+    assert any(r.startswith("landing[") and {"all", "render"} <= set(r[8:r.index("]")].split(","))
+               for r in extra["test"])
+    assert any(r.startswith("pygame") for r in extra["render"]) and any(r.startswith("imageio") for r in extra["render"])
 
 
 def test_sb3_and_torch_are_an_extra_only(built_wheel):

@@ -116,6 +116,9 @@ class AgentController:
             pitch, roll = self._recent[:, 0].mean(axis=0), self._recent[:, 1].mean(axis=0)
         if law.levels and not law.level_index:
             pitch, roll = law.level(pitch, roll, z, self.height_m)
+        if law.captures:
+            pitch, roll = law.capture(pitch, roll, rel.position_m, rel.velocity_m_s,
+                                      self.height_m if law.levels or law.gated else None)
         v_z = (law.vertical(setpoints.v_z_m_s, rel.position_m, rel.velocity_m_s, self.time_s, self.height_m,
                             self.horizontal)
                if law.sets_vertical else setpoints.v_z_m_s)

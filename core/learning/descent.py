@@ -25,9 +25,15 @@ adds these, all off for ``--method paper`` and options of ``robust``:
 * **a landing gate** (``gate_*``): below the gate height the descent holds while the observed
   horizontal state is outside the final goal cell, open near the end of the trial (section 6).
 
-The level-off and the gate are options (``[train.method_options] level_off``,
-``landing_gate``), off by default: measured, they do not reach issue 21's bar and cost
-landings on the noisy fast decks (docs/RESULTS.md).
+* **a capture** (``capture_*``): below the capture height the attitude set-point is no longer
+  the agent's but a proportional cascade on the observed relative state, the PI baseline's own
+  gains (pitch = k_v (v_x + k_p p_x), roll = -k_v (v_y + k_p p_y), tilt bounded by the level-off's
+  14 deg): the agent brings the vehicle over the deck, the capture flies the last decimetres
+  (a hand-over, as an autopilot's land mode takes over from a mission; section 7).
+
+The level-off, the gate and the capture are options (``[train.method_options] level_off``,
+``landing_gate``, ``capture``), off by default: measured, the level-off and the gate do not
+reach issue 21's bar and cost landings on the noisy fast decks (docs/RESULTS.md).
 
 The cascaded PI baseline can fly the same vertical profile (``[controller.pi] vertical_law =
 "flare"``) and the same gate (``landing_gate``) so that the comparison stays fair.
@@ -117,6 +123,11 @@ class SetpointLaw:
             horizontal position and velocity through (0: the observation as it is); a
             controller at rate f uses alpha = 1 - exp(-1 / (f tau)), so the agent and the PI
             filter alike.
+        capture_height_m: the capture (0: off): below this observed height above the touchdown
+            height the attitude set-point is the capture law's instead of the agent's.
+        capture_velocity_gain_rad_per_m_s, capture_position_gain_per_s: the law's k_v and k_p
+            (defaults: the PI baseline's inner 8 deg per m/s and outer 3 /s).
+        capture_tilt_rad: the largest tilt the capture commands (both angles scaled alike).
     """
 
     attitude_mean_samples: int = 1
@@ -134,10 +145,16 @@ class SetpointLaw:
     gate_velocity_m_s: float = 0.371
     gate_until_s: float = 1e9
     gate_filter_s: float = 0.0
+    capture_height_m: float = 0.0
+    capture_velocity_gain_rad_per_m_s: float = math.radians(8.0)
+    capture_position_gain_per_s: float = 3.0
+    capture_tilt_rad: float = math.radians(14.0)
 
     def __post_init__(self) -> None:
         for key, hi in (("height_filter_gain", 1.0), ("level_tilt_rad", math.pi / 2), ("level_height_m", 10.0), ("gate_height_m", 10.0),
-                        ("gate_position_m", 10.0), ("gate_velocity_m_s", 10.0), ("gate_until_s", 1e9), ("gate_filter_s", 10.0)):
+                        ("gate_position_m", 10.0), ("gate_velocity_m_s", 10.0), ("gate_until_s", 1e9), ("gate_filter_s", 10.0),
+                        ("capture_height_m", 10.0), ("capture_velocity_gain_rad_per_m_s", 10.0),
+                        ("capture_position_gain_per_s", 100.0), ("capture_tilt_rad", math.pi / 2)):
             v = getattr(self, key)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v <= hi):
                 raise ConfigError(f"{key} = {v!r} must be a number in [0, {hi:g}]")
@@ -153,7 +170,28 @@ class SetpointLaw:
 
     @property
     def is_paper(self) -> bool:
-        return self.attitude_mean_samples == 1 and not self.flare and not self.gated and not self.levels
+        return (self.attitude_mean_samples == 1 and not self.flare and not self.gated and not self.levels
+                and not self.captures)
+
+    @property
+    def captures(self) -> bool:
+        return self.capture_height_m > 0
+
+    def capture(self, pitch_rad: np.ndarray, roll_rad: np.ndarray, rel_position_m: np.ndarray,
+                rel_velocity_m_s: np.ndarray, height_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The capture: below ``capture_height_m`` the attitude from the observed relative state
+        (platform minus vehicle, stability frame): pitch = k_v (v_x + k_p p_x), roll = -k_v (v_y +
+        k_p p_y), the tilt at most ``capture_tilt_rad``; above it ``pitch_rad``, ``roll_rad``."""
+        if not self.captures:
+            return pitch_rad, roll_rad
+        p, v = np.asarray(rel_position_m), np.asarray(rel_velocity_m_s)
+        kv, kp = self.capture_velocity_gain_rad_per_m_s, self.capture_position_gain_per_s
+        cp, cr = kv * (v[:, 0] + kp * p[:, 0]), -kv * (v[:, 1] + kp * p[:, 1])
+        tilt = np.hypot(cp, cr)
+        scale = np.where(tilt > self.capture_tilt_rad, self.capture_tilt_rad / np.maximum(tilt, 1e-12), 1.0)
+        h = self.height_m(p[:, 2]) if height_m is None else np.asarray(height_m)
+        low = h < self.capture_height_m
+        return np.where(low, cp * scale, pitch_rad), np.where(low, cr * scale, roll_rad)
 
     @property
     def gated(self) -> bool:
@@ -234,7 +272,8 @@ class SetpointLaw:
                 approach_s: float | None = None, max_tilt_deg: float = 15.0, gate_margin_s: float = 0.5,
                 level_tilt_deg: float | None = None, level_index: bool = False,
                 level_margin_deg: float = 1.0, level_height_m: float | None = None,
-                height_filter_gain: float = 0.0, gate_filter_s: float = 0.0) -> SetpointLaw:
+                height_filter_gain: float = 0.0, gate_filter_s: float = 0.0,
+                capture_height_m: float = 0.0, capture_velocity_gain_deg_per_m_s: float = 8.0) -> SetpointLaw:
         """The robust method's law for ``case``: v_touchdown = |v_z_ref| / 2, the flare over
         twice the paper's position noise (0.2 m: the observed height's 0.1 m noise stays inside
         it), v_descent from :func:`flare_descent_m_s` (the paper's descent time), or, with
@@ -245,7 +284,9 @@ class SetpointLaw:
         loop's tracking error at contact, measured below 0.5 deg), or ``level_tilt_deg``. ``gate``: the landing gate
         at the same height, settled = the final curriculum step's goal cell on both axes
         (|p| <= beta sigma^2n p_max, |v| <= beta sigma^n v_max), open from
-        t_max_eval - (descent from the gate height) - ``gate_margin_s``."""
+        t_max_eval - (descent from the gate height) - ``gate_margin_s``. ``capture_height_m``
+        (0: none): the capture below that height, k_v = ``capture_velocity_gain_deg_per_m_s``
+        (8: the PI baseline's), its tilt bounded by ``max_tilt_deg`` less ``level_margin_deg``."""
         v_ref = abs(case.v_z_ref_m_s)  # type: ignore[attr-defined]
         td = touchdown_height_m(deck_top_m, vehicle_half_height_m)
         h_f = 0.2 if flare_height_m is None else flare_height_m
@@ -264,6 +305,10 @@ class SetpointLaw:
             extra["level_height_m"] = h_f if level_height_m is None else level_height_m
             extra["level_index"] = level_index
             extra["height_filter_gain"] = height_filter_gain
+        if capture_height_m > 0:
+            extra["capture_height_m"] = capture_height_m
+            extra["capture_velocity_gain_rad_per_m_s"] = math.radians(capture_velocity_gain_deg_per_m_s)
+            extra["capture_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)
         if gate:
             g = case.goals(case.n_cs)  # type: ignore[attr-defined]
             # the descent below the gate: through the flare from v_d, else at v_t (the paper's 0.1 m/s)

@@ -138,6 +138,12 @@ class MethodConfig:
         gate_approach_s: with the gate, the descent from the start height reaches the gate
             height in this time (None: the paper's descent time, which leaves ~1.5 s to wait).
         gate_filter_s: time constant of the low-pass the gate's settled test reads (0: none).
+        capture: below ``capture_height_m`` above the touchdown height the attitude set-point
+            is the capture law's (the PI baseline's proportional cascade on the observed relative
+            state) instead of the agent's (docs/METHOD_VERTICAL.md section 7); default (None): off.
+        capture_height_m: where the capture takes over (default 0.4 m: 4 s at the paper's descent).
+        capture_velocity_gain_deg_per_m_s: the capture's k_v (default 12; the PI's inner loop has 8,
+            chosen on the ``--seed 0`` agent's cells, docs/METHOD_VERTICAL.md section 7).
     """
 
     member_min_validation: float = 0.9
@@ -159,8 +165,19 @@ class MethodConfig:
     landing_gate: bool | None = None
     gate_approach_s: float | None = None
     gate_filter_s: float = 0.0
+    capture: bool | None = None
+    capture_height_m: float = 0.4
+    capture_velocity_gain_deg_per_m_s: float = 12.0
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.capture_velocity_gain_deg_per_m_s, (int, float))
+                and not isinstance(self.capture_velocity_gain_deg_per_m_s, bool)
+                and 0.0 < self.capture_velocity_gain_deg_per_m_s <= 100.0):
+            raise ConfigError(f"train.method_options: capture_velocity_gain_deg_per_m_s = "
+                              f"{self.capture_velocity_gain_deg_per_m_s!r} must be in (0, 100] deg per m/s")
+        if not (isinstance(self.capture_height_m, (int, float)) and not isinstance(self.capture_height_m, bool)
+                and 0.0 < self.capture_height_m <= 2.0):
+            raise ConfigError(f"train.method_options: capture_height_m = {self.capture_height_m!r} must be in (0, 2] m")
         if not (isinstance(self.level_height_m, (int, float)) and not isinstance(self.level_height_m, bool)
                 and 0.0 < self.level_height_m <= 2.0):
             raise ConfigError(f"train.method_options: level_height_m = {self.level_height_m!r} must be in (0, 2] m")
@@ -171,7 +188,7 @@ class MethodConfig:
         if not (isinstance(self.gate_filter_s, (int, float)) and not isinstance(self.gate_filter_s, bool)
                 and 0.0 <= self.gate_filter_s <= 10.0):
             raise ConfigError(f"train.method_options: gate_filter_s = {self.gate_filter_s!r} must be in [0, 10] s")
-        for key in ("level_off", "landing_gate"):
+        for key in ("level_off", "landing_gate", "capture"):
             if getattr(self, key) is not None and not isinstance(getattr(self, key), bool):
                 raise ConfigError(f"train.method_options: {key} = {getattr(self, key)!r} must be true or false (or "
                                   f"left out: off)")
@@ -228,15 +245,17 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
     if tc.method is Method.PAPER:
         return PAPER_LAW
     k = mc.attitude_mean_samples if mc.attitude_mean_samples is not None else 1
-    flare, level, gate = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate)
-    if k == 1 and not flare and not level and not gate:
+    flare, level, gate, capture = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate), bool(mc.capture)
+    if k == 1 and not flare and not level and not gate and not capture:
         return PAPER_LAW
     return SetpointLaw.derived(cfg.case, attitude_mean_samples=k, flare=flare,
                                deck_top_m=PlatformGeometry().top_height_m,
                                vehicle_half_height_m=cfg.body.collision_bottom_m, flare_height_m=mc.flare_height_m,
                                level=level, gate=gate, level_tilt_deg=mc.level_tilt_deg,
                                level_height_m=mc.level_height_m, approach_s=mc.gate_approach_s if gate else None,
-                               gate_filter_s=mc.gate_filter_s)
+                               gate_filter_s=mc.gate_filter_s,
+                               capture_height_m=mc.capture_height_m if capture else 0.0,
+                               capture_velocity_gain_deg_per_m_s=mc.capture_velocity_gain_deg_per_m_s)
 
 
 RUN_DEFAULT_METHOD = Method.ROBUST.value
