@@ -29,6 +29,7 @@ from .errors import (
 from .hookspecs import hookimpl
 from .types import (
     HUMMINGBIRD,
+    MAX_DECK_TILT_DEG,
     Agent,
     BodyWrench,
     Controller,
@@ -44,7 +45,9 @@ from .types import (
     VehicleIO,
     VehicleParams,
     VehicleState,
+    check_deck_tilt,
     check_simulator_context,
+    deck_tilt_deg,
 )
 
 __version__ = "0.1.0"
@@ -67,6 +70,7 @@ __all__ = [
     "PluginError",
     "UnknownComponentError",
     "HUMMINGBIRD",
+    "MAX_DECK_TILT_DEG",
     "Agent",
     "BodyWrench",
     "Controller",
@@ -83,4 +87,6 @@ __all__ = [
     "VehicleParams",
     "VehicleState",
     "check_simulator_context",
+    "check_deck_tilt",
+    "deck_tilt_deg",
 ]

@@ -22,6 +22,9 @@ __all__ = [
     "PlatformGeometry",
     "VehicleState",
     "PlatformState",
+    "MAX_DECK_TILT_DEG",
+    "deck_tilt_deg",
+    "check_deck_tilt",
     "BodyWrench",
     "RelativeState",
     "Setpoints",
@@ -168,6 +171,36 @@ class VehicleState:
     def copy(self) -> VehicleState:
         return VehicleState(self.position_m.copy(), self.quaternion_wxyz.copy(),
                             self.velocity_m_s.copy(), self.angular_velocity_rad_s.copy())
+
+
+#: The largest deck tilt (angle between the deck's normal and world z) the simulators' contacts are
+#: tested for (tests/test_deck_contact.py drops vehicles on decks tilted up to it in every
+#: simulator). A PlatformState beyond it is refused by the simulators and the loop; motion configs
+#: validate against the same constant.
+MAX_DECK_TILT_DEG = 30.0
+
+
+def deck_tilt_deg(quaternion_wxyz: np.ndarray) -> np.ndarray:
+    """(N,) the tilt of decks with (N, 4) deck-to-world rotations: the angle, in degrees, between
+    the deck's normal and world z (yaw does not count)."""
+    q = np.asarray(quaternion_wxyz, dtype=float)
+    norm2 = np.sum(q * q, axis=-1)
+    # the world z component of R @ [0, 0, 1] for a unit quaternion: 1 - 2 (x^2 + y^2)
+    nz = 1.0 - 2.0 * (q[..., 1] ** 2 + q[..., 2] ** 2) / np.where(norm2 > 0.0, norm2, 1.0)
+    return np.degrees(np.arccos(np.clip(nz, -1.0, 1.0)))
+
+
+def check_deck_tilt(platform: PlatformState, *, where: str = "the simulator") -> None:
+    """Raise ConfigError (one line, naming the limit) when a deck tilts beyond MAX_DECK_TILT_DEG."""
+    if platform.quaternion_wxyz is None:
+        return
+    tilt = deck_tilt_deg(platform.quaternion_wxyz)
+    worst = float(np.max(tilt)) if tilt.size else 0.0
+    if not worst <= MAX_DECK_TILT_DEG:  # also catches NaN
+        raise ConfigError(
+            f"deck tilt {worst:.1f} deg reached {where}: the simulators' contacts are tested up to "
+            f"MAX_DECK_TILT_DEG = {MAX_DECK_TILT_DEG:g} deg; reduce the motion's roll/pitch amplitude"
+        )
 
 
 @dataclass
