@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from landing.deck import deck_matrix, deck_point_velocity, deck_top_point
 from landing.errors import ArtifactError, ConfigError, PluginError
-from landing.types import BodyWrench, PlatformState, VehicleState
+from landing.types import BodyWrench, PlatformState, VehicleState, check_deck_tilt
 from landing.vehicle.fastpath import CompiledStep
 
 __all__ = ["MujocoSimulator"]
@@ -71,6 +72,15 @@ class MujocoSimulator:
         for i in range(n):
             self._geom_vehicle_env[model.geom(f"vehicle{i}_box").id] = i
             self._geom_platform_env[model.geom(f"platform{i}_box").id] = i
+        # A tilted deck: the platform body only slides (3 joints, so a level deck's numbers stay
+        # what they were), and its box geom and touch site are turned about the platform origin
+        # in the body frame (model.geom_quat / geom_pos, read by every collision pass).
+        self._deck_geoms = np.array([model.geom(f"platform{i}_box").id for i in range(n)], dtype=np.int64)
+        self._deck_sites = np.array([model.site(f"platform{i}_touch").id for i in range(n)], dtype=np.int64)
+        self._deck_centre = model.geom_pos[self._deck_geoms].copy()  # (0, 0, h/2) of each box
+        self._deck_half_m = float(model.geom_size[self._deck_geoms[0], 0]) if n else 0.0
+        self._deck_top_m = float(2 * model.geom_size[self._deck_geoms[0], 2]) if n else 0.0
+        self._tilted = False
         # mj_step split in two so that the wrench is rotated with the attitude of *this* step:
         # after a plain mj_step, d.xmat still holds the pre-integration attitude.
         self._step1 = mujoco.mj_step1
@@ -133,6 +143,8 @@ class MujocoSimulator:
             self._qvel_veh[idx, 3:6] = np.asarray(vehicle.angular_velocity_rad_s, float)[idx]
             self._qpos_plat[idx] = np.asarray(platform.position_m, float)[idx]
             self._qvel_plat[idx] = np.asarray(platform.velocity_m_s, float)[idx]
+            if not platform.level or self._tilted:
+                self._set_deck(platform, idx)
             self._xfrc_veh[idx] = 0.0
             # The solver warm start is the only history MuJoCo keeps; clearing it makes a reset
             # environment's episode independent of its previous one.
@@ -151,10 +163,14 @@ class MujocoSimulator:
                 frame FLU) rotated here; all about the body origin (the centre of mass).
             platform: prescribed (N, 3) ``position_m`` and ``velocity_m_s`` at the start of the
                 step, written into the platform slide joints. The prescribed velocity is what
-                lets friction carry a vehicle resting on the platform.
+                lets friction carry a vehicle resting on the platform. A tilted deck
+                (``quaternion_wxyz``, ``angular_velocity_rad_s``) turns the platform box about
+                its origin (:meth:`_set_deck`).
         """
         self._qpos_plat[...] = platform.position_m
         self._qvel_plat[...] = platform.velocity_m_s
+        if not platform.level or self._tilted:
+            self._set_deck(platform, slice(None))
         if self._skipping:
             self.skip_contacts(False)
         m, d = self._m, self._d
@@ -172,6 +188,39 @@ class MujocoSimulator:
             np.matmul(self._xmat_veh, wrench.force_body_n[:, :, None], out=self._xfrc_force)
             np.matmul(self._xmat_veh, wrench.torque_body_nm[:, :, None], out=self._xfrc_torque)
         self._step2(m, d)
+
+    def _set_deck(self, platform: PlatformState, rows: Any) -> None:
+        """Tilt the platform boxes of ``rows`` to the deck attitude (a level deck: back to level).
+
+        The box and its touch site turn about the platform origin (geom pose in the body frame).
+        The slide joints only carry a translation, so the deck's rotation enters the contact
+        through the platform's velocity: it is set to the velocity of the deck's material point
+        under the vehicle (``v_o + omega x r``, r from the origin to the foot of the vehicle's
+        centre on the deck top), exact at that point and off by ``|omega|`` times the distance
+        for the other contact points (the vehicle's half diagonal, about 0.2 m).
+        """
+        check_deck_tilt(platform, where="sim_mujoco")
+        m = self._m
+        geoms, sites = self._deck_geoms[rows], self._deck_sites[rows]
+        q = platform.attitude_wxyz()[rows]
+        R = deck_matrix(q)
+        centre = np.einsum("nij,nj->ni", R, self._deck_centre[rows])
+        # MuJoCo copies the body's rotation to a geom compiled "in the body's frame"
+        # (geom_sameframe): such a geom would ignore geom_quat, so mark it as a general frame
+        m.geom_sameframe[geoms] = 0
+        m.site_sameframe[sites] = 0
+        m.geom_quat[geoms] = q / np.linalg.norm(q, axis=1, keepdims=True)
+        m.geom_pos[geoms] = centre
+        m.site_quat[sites] = m.geom_quat[geoms]
+        m.site_pos[sites] = centre
+        if platform.angular_velocity_rad_s is not None:
+            o = np.asarray(platform.position_m, float)[rows]
+            veh = self._qpos_veh[rows, 0:3] - self.env_offsets_m[rows]
+            foot = deck_top_point(R, o, veh, self._deck_top_m, self._deck_half_m)
+            self._qvel_plat[rows] = deck_point_velocity(np.asarray(platform.velocity_m_s, float)[rows],
+                                                        np.asarray(platform.angular_velocity_rad_s, float)[rows],
+                                                        o, foot)
+        self._tilted = bool(np.any(m.geom_quat[self._deck_geoms, 1:]))
 
     def vehicle_state(self) -> VehicleState:
         """Current vehicle states (fresh arrays, env-local world ENU; angular velocity body FLU)."""
@@ -277,6 +326,10 @@ class MujocoSimulator:
     def platform_position_m(self) -> np.ndarray:
         """(N, 3) platform origins as simulated (env-local world frame), for checks and viewers."""
         return self._qpos_plat.copy()
+
+    def platform_quaternion_wxyz(self) -> np.ndarray:
+        """(N, 4) deck attitudes as simulated (the platform boxes' rotation), for checks and viewers."""
+        return self._m.geom_quat[self._deck_geoms].copy()
 
     @property
     def mj_model(self) -> Any:

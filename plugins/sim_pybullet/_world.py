@@ -18,9 +18,10 @@ from typing import Any
 import numba
 import numpy as np
 
-from landing import BodyWrench, PlatformGeometry, PlatformState, VehicleParams, VehicleState
+from landing import BodyWrench, PlatformGeometry, PlatformState, VehicleParams, VehicleState, check_deck_tilt
+from landing.deck import deck_matrix
 from landing.errors import LandingError
-from landing.rotation import rotate, wxyz_to_xyzw
+from landing.rotation import rotate, wxyz_to_xyzw, xyzw_to_wxyz
 
 from ._urdf import vehicle_urdf
 
@@ -94,6 +95,10 @@ class PybulletSimulator:
         self._reach_m = float(np.linalg.norm(np.asarray(vehicle.collision_box_m, dtype=float) / 2)) + 0.05
         self._top_m = float(platform.top_height_m)
         self._plat_z = np.zeros(self.n_envs)
+        # a tilted deck's highest point above its level top (0 while level: _near as before)
+        self._plat_lift = np.zeros(self.n_envs)
+        self._half_m = float(platform.size_xy_m) / 2
+        self._tilted = False
 
     # ------------------------------------------------------------------ construction
 
@@ -172,6 +177,8 @@ class PybulletSimulator:
             pb.resetBasePositionAndOrientation(self._platforms[i], ppos[k], _IDENTITY_XYZW,
                                                physicsClientId=cid)
             pb.resetBaseVelocity(self._platforms[i], pvel[k], _ZERO3, physicsClientId=cid)
+        if not platform.level or self._tilted:
+            self._place_decks(platform, idx, drive=False)
         self._last_accel[idx] = np.asarray(platform.acceleration_m_s2, dtype=float)[idx]
         self._plat_z = self._plat_z.copy()
         self._plat_z[idx] = np.asarray(platform.position_m, dtype=float)[idx, 2]
@@ -191,6 +198,9 @@ class PybulletSimulator:
         n = self.n_envs
         self._last_accel = np.asarray(platform.acceleration_m_s2, dtype=float).reshape(n, 3)
         self._plat_z = np.asarray(platform.position_m, dtype=float).reshape(n, 3)[:, 2]
+        if not platform.level or self._tilted:
+            self._step_tilted(wrench, platform)
+            return
         # One compiled pass packs what the per-body calls take (the numpy operations per step
         # cost more than the calls at small N). The platform's drive cancels its weight and
         # gives it the prescribed acceleration, so that within the step its surface moves as
@@ -214,6 +224,63 @@ class PybulletSimulator:
             apply_force(plat, -1, row[12:15], _ZERO3, link, physicsClientId=cid)
             apply_force(vehicles[i], -1, row[0:3], _ZERO3, link, physicsClientId=cid)
             apply_torque(vehicles[i], -1, row[3:6], link, physicsClientId=cid)
+        pb.stepSimulation(physicsClientId=cid)
+        self._state = None
+        self._moved[:] = False
+
+    def _place_decks(self, platform: PlatformState, rows: np.ndarray, *, drive: bool) -> None:
+        """Pose and velocity of the platform bodies of ``rows`` for a tilted (or rotating) deck,
+        and with ``drive`` the force that cancels its weight and gives it the prescribed
+        acceleration (in the link frame, which now turns with the deck).
+
+        The body turns about the platform origin: its centre of mass (half-way up the box, the
+        point PyBullet places) is at ``o + R c`` with ``c = (0, 0, h/2)`` and moves with
+        ``v_o + omega x R c``; its angular velocity is the deck's, so the contact sees the
+        surface velocity ``v_o + omega x r`` at every contact point.
+        """
+        check_deck_tilt(platform, where="sim_pybullet")
+        pb, cid = self._pb, self._client
+        if not self._tilted:
+            # a tilted box reaches below z = 0, and Bullet lets the ground (a static plane) push
+            # on it despite the filter masks: turn that pair off (only from the first tilt on, so
+            # that a level world keeps its numbers)
+            for body in self._platforms:
+                pb.setCollisionFilterPair(self._ground, body, -1, -1, 0, physicsClientId=cid)
+        q = platform.attitude_wxyz()[rows]
+        R = deck_matrix(q)
+        half_up = np.array([0.0, 0.0, self._top_m / 2])
+        arm = R @ half_up
+        o = np.asarray(platform.position_m, dtype=float)[rows]
+        omega = platform.angular_velocity()[rows]
+        com = (o + self._offset[rows] + arm).tolist()
+        vel = (np.asarray(platform.velocity_m_s, dtype=float)[rows] + np.cross(omega, arm)).tolist()
+        orn = wxyz_to_xyzw(q / np.linalg.norm(q, axis=1, keepdims=True)).tolist()
+        w = omega.tolist()
+        corners = np.array([[sx * self._half_m, sy * self._half_m, self._top_m] for sx in (-1, 1) for sy in (-1, 1)])
+        lift = self._plat_lift.copy()
+        lift[rows] = np.max(np.einsum("nij,kj->nki", R, corners)[..., 2], axis=1) - self._top_m
+        self._plat_lift = lift
+        if drive:
+            accel = np.asarray(platform.acceleration_m_s2, dtype=float)[rows] + self._gravity
+            f_link = np.einsum("nji,nj->ni", R, self._platform_mass_kg * accel).tolist()
+        for k, i in enumerate(np.asarray(rows).tolist()):
+            pb.resetBasePositionAndOrientation(self._platforms[i], com[k], orn[k], physicsClientId=cid)
+            pb.resetBaseVelocity(self._platforms[i], vel[k], w[k], physicsClientId=cid)
+            if drive:
+                pb.applyExternalForce(self._platforms[i], -1, f_link[k], _ZERO3, pb.LINK_FRAME, physicsClientId=cid)
+        self._tilted = bool(np.any(self._plat_lift != 0.0)) or not platform.level
+
+    def _step_tilted(self, wrench: BodyWrench, platform: PlatformState) -> None:
+        """:meth:`step` with the decks tilted (or back to level after a tilt): the platforms
+        posed by :meth:`_place_decks`, the vehicles' wrench as in the level step."""
+        n = self.n_envs
+        self._place_decks(platform, np.arange(n), drive=True)
+        pb, cid = self._pb, self._client
+        force = np.asarray(wrench.force_body_n, dtype=float).reshape(n, 3).tolist()
+        torque = np.asarray(wrench.torque_body_nm, dtype=float).reshape(n, 3).tolist()
+        for i in range(n):
+            pb.applyExternalForce(self._vehicles[i], -1, force[i], _ZERO3, pb.LINK_FRAME, physicsClientId=cid)
+            pb.applyExternalTorque(self._vehicles[i], -1, torque[i], pb.LINK_FRAME, physicsClientId=cid)
         pb.stepSimulation(physicsClientId=cid)
         self._state = None
         self._moved[:] = False
@@ -274,7 +341,10 @@ class PybulletSimulator:
         """(N,) bool: the vehicle can touch its platform (from the state after the last step or
         reset, read once and cached; far above the platform top there is nothing to query)."""
         z = self.vehicle_state().position_m[:, 2]
-        return ~(z - self._reach_m > self._plat_z + self._top_m)  # NaN: query
+        top = self._plat_z + self._top_m
+        if self._tilted:
+            top = top + self._plat_lift
+        return ~(z - self._reach_m > top)  # NaN: query
 
     def engine_step(self) -> Any:
         """A zero-argument callable doing one bare ``stepSimulation`` of the whole world (the
@@ -305,11 +375,18 @@ class PybulletSimulator:
         the engine does not report it.
         """
         pb, cid = self._pb, self._client
-        pos = np.array([pb.getBasePositionAndOrientation(b, physicsClientId=cid)[0]
-                        for b in self._platforms], dtype=float) - self._platform_com
+        poses = [pb.getBasePositionAndOrientation(b, physicsClientId=cid) for b in self._platforms]
+        pos = np.array([p for p, _ in poses], dtype=float) - self._platform_com
         vel = np.array([pb.getBaseVelocity(b, physicsClientId=cid)[0] for b in self._platforms],
                        dtype=float)
-        return PlatformState(pos, vel, self._last_accel.copy())
+        if not self._tilted:
+            return PlatformState(pos, vel, self._last_accel.copy())
+        q = xyzw_to_wxyz(np.array([o for _, o in poses], dtype=float))
+        arm = deck_matrix(q) @ np.array([0.0, 0.0, self._top_m / 2])
+        omega = np.array([pb.getBaseVelocity(b, physicsClientId=cid)[1] for b in self._platforms], dtype=float)
+        # the origin, not the centre of mass (which the engine places)
+        return PlatformState(pos + np.array([0.0, 0.0, self._top_m / 2]) - arm, vel - np.cross(omega, arm),
+                             self._last_accel.copy(), q, omega)
 
     def __repr__(self) -> str:
         return f"PybulletSimulator(n_envs={self.n_envs}, timestep_s={self.timestep_s})"
