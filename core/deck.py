@@ -18,7 +18,7 @@ import numpy as np
 from .rotation import quat_to_matrix
 
 __all__ = ["deck_matrix", "to_deck_frame", "to_world_frame", "deck_point_velocity", "deck_top_point",
-           "deck_normal"]
+           "deck_normal", "relative_attitude", "vehicle_in_deck_frame"]
 
 
 def deck_matrix(quaternion_wxyz: np.ndarray) -> np.ndarray:
@@ -56,3 +56,36 @@ def deck_top_point(R: np.ndarray, origin_m: np.ndarray, point_m: np.ndarray, top
     local[..., 0:2] = np.clip(local[..., 0:2], -half_edge_m, half_edge_m)
     local[..., 2] = top_height_m
     return origin_m + to_world_frame(R, local)
+
+
+def relative_attitude(deck_wxyz: np.ndarray, body_wxyz: np.ndarray) -> np.ndarray:
+    """(..., 4) the body's attitude relative to the deck, q_deck^-1 * q_body (w first; unit inputs)."""
+    a = np.asarray(deck_wxyz, float)
+    b = np.asarray(body_wxyz, float)
+    w1, x1, y1, z1 = a[..., 0], -a[..., 1], -a[..., 2], -a[..., 3]
+    w2, x2, y2, z2 = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    return np.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2], axis=-1)
+
+
+def vehicle_in_deck_frame(platform, position_m: np.ndarray, quaternion_wxyz: np.ndarray, velocity_m_s: np.ndarray,
+                          top_height_m: float, half_edge_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A vehicle seen from a tilted, moving deck (a :class:`landing.PlatformState`, rows of N):
+    its position relative to the platform origin, its attitude relative to the deck and the
+    relative velocity *deck minus vehicle*, all in the deck's frame (z along the deck's normal).
+
+    The deck's velocity is its material point's under the vehicle (the foot of the vehicle's
+    centre on the deck top, :func:`deck_top_point`): ``v_o + omega x r``, what the vehicle meets
+    at contact. In this frame a tilted deck is a level deck at the origin, so every level-deck
+    formula (touchdown test, contact outcomes) applies unchanged.
+    """
+    q = np.asarray(platform.attitude_wxyz(), float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    R = quat_to_matrix(q)
+    o = np.asarray(platform.position_m, float)
+    pos_d = to_deck_frame(R, o, position_m)
+    quat_d = relative_attitude(q, quaternion_wxyz)
+    foot = deck_top_point(R, o, position_m, top_height_m, half_edge_m)
+    v_deck = deck_point_velocity(platform.velocity_m_s, platform.angular_velocity(), o, foot)
+    rel_v_d = np.einsum("...ji,...j->...i", R, v_deck - np.asarray(velocity_m_s, float))
+    return pos_d, quat_d, rel_v_d

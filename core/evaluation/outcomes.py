@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..deck import deck_matrix, to_deck_frame
 from ..errors import ConfigError
 from ..vehicle.contact import LandDetectorConfig
 
@@ -91,16 +92,23 @@ class TouchdownConfig:
 
 
 def record_outcomes(rec: Any, position_m: np.ndarray, platform_position_m: np.ndarray, platform_size_m: float,
-                    tip_rad: float, rows: np.ndarray) -> dict[str, np.ndarray]:
+                    tip_rad: float, rows: np.ndarray,
+                    platform_quaternion_wxyz: np.ndarray | None = None) -> dict[str, np.ndarray]:
     """Per-trial outcomes (``td_*``, (N,) arrays) of a :class:`landing.vehicle.contact.ContactRecord`
     at the end of the post-touchdown phase, the vehicle and platform then at ``position_m`` and
     ``platform_position_m`` (N, 3); only ``rows`` count as trials with a touchdown (the others:
     NaN and False). On the deck at the end: in contact, centre over the platform square, not
     tipped. Tipped: the tilt after first contact exceeded ``tip_rad``. Slid off: touched, not
-    tipped, and not in contact over the square at the end."""
+    tipped, and not in contact over the square at the end. A tilted deck
+    (``platform_quaternion_wxyz``, deck to world): the offset in the deck's plane (the record's
+    velocities and tilts already are the deck's, :class:`landing.vehicle.simulated.SimulatedVehicle`)."""
     touched = rows & rec.touched
     nan = np.full(len(touched), np.nan)
-    off_xy = position_m[:, :2] - platform_position_m[:, :2]
+    if platform_quaternion_wxyz is None:
+        off_xy = position_m[:, :2] - platform_position_m[:, :2]
+    else:
+        R = deck_matrix(platform_quaternion_wxyz)
+        off_xy = to_deck_frame(R, platform_position_m, position_m)[:, :2]
     over_deck = (np.abs(off_xy) <= platform_size_m / 2).all(axis=1)
     tipped = touched & (rec.max_tilt_rad > tip_rad)
     on_deck = touched & rec.in_contact & over_deck & ~tipped

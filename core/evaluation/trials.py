@@ -372,7 +372,7 @@ def _snapshot(out: dict[str, np.ndarray], rows: np.ndarray, paper_td: np.ndarray
     rec = veh.contact
     out["td_engine_first"][rows] = (rec.engine_first & rec.touched)[rows]
     got = record_outcomes(rec, state.position_m, plat.position_m, platform.size_xy_m,
-                          config.tip_rad(veh._box_half), rows & paper_td)
+                          config.tip_rad(veh._box_half), rows & paper_td, plat.quaternion_wxyz)
     for k, v in got.items():
         out[k][rows & paper_td] = v[rows & paper_td]
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..deck import vehicle_in_deck_frame
 from ..errors import ConfigError
 from .contact import DISARM_THRUST_N, ContactRecord, LandDetectorConfig, idle_thrust_n
 from ..types import (
@@ -30,6 +31,7 @@ from ..types import (
     Simulator,
     VehicleParams,
     VehicleState,
+    check_deck_tilt,
 )
 from .body import BodySpec
 from .disturbance import DisturbanceConfig, add_disturbance, add_ground_effect
@@ -232,6 +234,8 @@ class SimulatedVehicle:
         vs = VehicleState.at_rest(np.asarray(position_m, dtype=float).reshape(self.n, 3),
                                   np.broadcast_to(np.asarray(yaw_rad, dtype=float), (self.n,)))
         plat = self.motion.state(self.t_local)
+        if not plat.level:
+            check_deck_tilt(plat, where="the simulated vehicle's reset")
         self.sim.reset(mask, vs, plat)
         self.fc.reset(mask)
         self.observer.reset(mask)
@@ -385,9 +389,14 @@ class SimulatedVehicle:
         plat = self.motion.state(times)  # (n_phys + 1, N, 3): the prescribed platform per step
         pos_k, vel_k, acc_k = plat.position_m, plat.velocity_m_s, plat.acceleration_m_s2
         ps = PlatformState(pos_k[0], vel_k[0], acc_k[0])
+        tilted = not plat.level
+        if tilted:  # a deck with an attitude: the generic loop carries it (the fused loop is level-only)
+            check_deck_tilt(plat, where="the simulated vehicle")
+            quat_k, omega_k = _attitude_rows(plat)
+            ps.quaternion_wxyz, ps.angular_velocity_rad_s = quat_k[0], omega_k[0]
         state = self._state
         phase = self._global_steps % k_sense
-        if self._fused is not None and self._fused.applies():  # one compiled call (landing.vehicle.fastpath)
+        if self._fused is not None and not tilted and self._fused.applies():  # one compiled call (landing.vehicle.fastpath)
             self._fused.run(n_phys, phase, pos_k, vel_k, acc_k, times)
             self._global_steps += n_phys
             self.t_local += n_phys * self.dt
@@ -402,6 +411,8 @@ class SimulatedVehicle:
             ge, deck_xy, deck_top = self.ground_effect, self.platform.size_xy_m, self.platform.top_height_m
             for k in range(n_phys):
                 ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]
+                if tilted:
+                    ps.quaternion_wxyz, ps.angular_velocity_rad_s = quat_k[k], omega_k[k]
                 if phase == 0:
                     if self.wind.active:
                         self._wind_v = self.wind.step()
@@ -425,6 +436,8 @@ class SimulatedVehicle:
             return
         for k in range(n_phys):
             ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]
+            if tilted:
+                ps.quaternion_wxyz, ps.angular_velocity_rad_s = quat_k[k], omega_k[k]
             if phase == 0:
                 sense(state, ps, times[k])
             phase += 1
@@ -443,10 +456,14 @@ class SimulatedVehicle:
         if self.contact.watched.any():
             p, v, yaw = relative_state(state, plat)
             if np.isfinite(v.sum()):
-                self._contact_tick(t_local, state.position_m, state.quaternion_wxyz, v, plat.position_m,
-                                   self.sim.contacts())
+                if plat.level:
+                    self._contact_tick(t_local, state.position_m, state.quaternion_wxyz, v, plat.position_m,
+                                       self.sim.contacts())
+                else:  # the record in the deck's frame: there the deck is level at the origin
+                    pos_d, quat_d, v_d = self._in_deck(state, plat)
+                    self._contact_tick(t_local, pos_d, quat_d, v_d, np.zeros_like(pos_d), self.sim.contacts())
         if (self._fast_sense is not None and self.observer._compiled and self.estimator is None
-                and self._fast_sense(state, plat, t_local)):
+                and plat.level and self._fast_sense(state, plat, t_local)):
             return  # (the observer's compiled paths: no noise, drops or decimation in any env)
         p, v, yaw = relative_state(state, plat)
         if not (np.isfinite(p.sum()) and np.isfinite(v.sum())):
@@ -473,9 +490,12 @@ class SimulatedVehicle:
                          t_local: np.ndarray) -> None:
         td = self.touchdown
         td.engine_contact |= self.sim.contacts()
-        # cheap pre-filter: nothing of the vehicle reaches lower than its reach below the centre
-        low = state.position_m[:, 2] - self._reach_m <= plat.position_m[:, 2] + self.platform.top_height_m \
-            + self.config.touchdown_tolerance_m
+        if plat.level:
+            # cheap pre-filter: nothing of the vehicle reaches lower than its reach below the centre
+            low = state.position_m[:, 2] - self._reach_m <= plat.position_m[:, 2] + self.platform.top_height_m \
+                + self.config.touchdown_tolerance_m
+        else:  # a tilted deck: the test itself (in the deck's frame)
+            low = np.ones(self.n, dtype=bool)
         new = low & ~td.happened
         if not new.any():
             return
@@ -486,7 +506,14 @@ class SimulatedVehicle:
             td.time_s[new] = t_local[new]
             td.vehicle_position_m[new] = state.position_m[new]
             td.platform_position_m[new] = plat.position_m[new]
+            if not plat.level:  # deck minus vehicle in the deck's frame (z along its normal)
+                rel_v = self._in_deck(state, plat)[2]
             td.relative_velocity_m_s[new] = rel_v[new]
+
+    def _in_deck(self, state: VehicleState, plat: PlatformState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The vehicle in a tilted deck's frame (:func:`landing.deck.vehicle_in_deck_frame`)."""
+        return vehicle_in_deck_frame(plat, state.position_m, state.quaternion_wxyz, state.velocity_m_s,
+                                     self.platform.top_height_m, self.platform.size_xy_m / 2)
 
     def _handle_divergence(self, bad: np.ndarray, state: VehicleState, plat: PlatformState) -> None:
         """End diverged environments cleanly: park them at rest so the others keep running."""
@@ -498,3 +525,14 @@ class SimulatedVehicle:
         state_now = self.sim.vehicle_state()
         for name in ("position_m", "quaternion_wxyz", "velocity_m_s", "angular_velocity_rad_s"):
             getattr(state, name)[bad] = getattr(state_now, name)[bad]
+
+
+def _attitude_rows(plat: PlatformState) -> tuple[np.ndarray, np.ndarray]:
+    """(..., 4) quaternions and (..., 3) angular velocities of a deck with an attitude, for any
+    leading shape (the loop's (steps, N) rows); the identity / zero where one is left out."""
+    q = plat.quaternion_wxyz
+    if q is None:
+        q = np.zeros(plat.position_m.shape[:-1] + (4,))
+        q[..., 0] = 1.0
+    w = plat.angular_velocity_rad_s
+    return np.asarray(q, dtype=float), (np.zeros_like(plat.position_m) if w is None else np.asarray(w, dtype=float))

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ..deck import vehicle_in_deck_frame
 from ..rotation import rotation_into
 from ..types import PlatformGeometry, PlatformState, VehicleParams, VehicleState
 
@@ -79,7 +80,15 @@ def touchdown_test(vehicle: VehicleState, platform: PlatformState, params: Vehic
                    geometry: PlatformGeometry, tolerance_m: float = 0.005) -> np.ndarray:
     """(N,) bool: the touchdown test on any states (simulated or measured): a point of the
     collision geometry (box corner or lowest rotor-rim point) at or below the platform top
-    (+ tolerance) while over the platform square."""
+    (+ tolerance) while over the platform square.
+
+    A tilted deck (``platform`` with an attitude): the same test in the deck's frame (heights
+    along its normal, the square in its plane); a level deck: the world-frame test, as before."""
+    if not platform.level:
+        pos_d, quat_d, _ = vehicle_in_deck_frame(platform, vehicle.position_m, vehicle.quaternion_wxyz,
+                                                 vehicle.velocity_m_s, geometry.top_height_m, geometry.size_xy_m / 2)
+        vehicle = VehicleState(pos_d, quat_d, vehicle.velocity_m_s, vehicle.angular_velocity_rad_s)
+        platform = PlatformState(np.zeros_like(pos_d), np.zeros_like(pos_d), np.zeros_like(pos_d))
     return _touchdown_kernel(np.ascontiguousarray(vehicle.position_m, dtype=float),
                              np.ascontiguousarray(vehicle.quaternion_wxyz, dtype=float),
                              np.ascontiguousarray(platform.position_m, dtype=float), geometry.size_xy_m / 2,

@@ -23,11 +23,11 @@ from typing import Any, Iterable
 import numba
 import numpy as np
 
-from landing import BodyWrench, PlatformGeometry, PlatformState, PluginError, VehicleParams, VehicleState
+from landing import BodyWrench, PlatformGeometry, PlatformState, PluginError, VehicleParams, VehicleState, check_deck_tilt
 from landing.frames import enu_to_ned, flu_to_frd
 
 from . import model
-from .contact import SLIP_SPEED_M_S, contact_constants, platform_contact
+from .contact import SLIP_SPEED_M_S, contact_constants, platform_contact, tilted_platform_contact
 from .frames import (
     FT_M,
     LBF_FT_N_M,
@@ -270,10 +270,22 @@ class JsbsimSimulator:
         if self._cached is None:
             self.vehicle_state()
         st, geo = self._cached, self._platform
-        platform_contact(st.position_m, st.quaternion_wxyz, st.velocity_m_s, st.angular_velocity_rad_s,
-                         np.asarray(platform.position_m, dtype=float), np.asarray(platform.velocity_m_s, dtype=float),
-                         geo.size_xy_m / 2, geo.top_height_m, self._box_half, self._k, self._c, self._friction,
-                         SLIP_SPEED_M_S, self._c_force, self._c_torque, self._c_normal, self._c_touch)
+        if platform.level:
+            platform_contact(st.position_m, st.quaternion_wxyz, st.velocity_m_s, st.angular_velocity_rad_s,
+                             np.asarray(platform.position_m, dtype=float), np.asarray(platform.velocity_m_s, dtype=float),
+                             geo.size_xy_m / 2, geo.top_height_m, self._box_half, self._k, self._c, self._friction,
+                             SLIP_SPEED_M_S, self._c_force, self._c_torque, self._c_normal, self._c_touch)
+        else:
+            check_deck_tilt(platform, where="sim_jsbsim")
+            f = np.ascontiguousarray
+            q = platform.attitude_wxyz()
+            q = q / np.linalg.norm(q, axis=1, keepdims=True)
+            tilted_platform_contact(st.position_m, st.quaternion_wxyz, st.velocity_m_s, st.angular_velocity_rad_s,
+                                    f(platform.position_m, dtype=float), f(platform.velocity_m_s, dtype=float),
+                                    f(q, dtype=float), f(platform.angular_velocity(), dtype=float),
+                                    geo.size_xy_m / 2, geo.top_height_m, self._box_half, self._k, self._c,
+                                    self._friction, SLIP_SPEED_M_S, self._c_force, self._c_torque, self._c_normal,
+                                    self._c_touch)
         if not self._c_touch.any():
             return forces, torques
         nr = forces.shape[1]
