@@ -196,7 +196,7 @@ def check_deck_tilt(platform: PlatformState, *, where: str = "the simulator") ->
         return
     tilt = deck_tilt_deg(platform.quaternion_wxyz)
     worst = float(np.max(tilt)) if tilt.size else 0.0
-    if not worst <= MAX_DECK_TILT_DEG:  # also catches NaN
+    if not worst <= MAX_DECK_TILT_DEG + 1e-9:  # rounding of a deck at the limit; also catches NaN
         raise ConfigError(
             f"deck tilt {worst:.1f} deg reached {where}: the simulators' contacts are tested up to "
             f"MAX_DECK_TILT_DEG = {MAX_DECK_TILT_DEG:g} deg; reduce the motion's roll/pitch amplitude"

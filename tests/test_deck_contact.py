@@ -217,3 +217,52 @@ def test_a_tilt_beyond_the_tested_limit_is_refused_in_one_line(sim_name: str) ->
         sim.step(MOTORS_OFF, deck.state(0.0))
     assert "\n" not in str(err.value)
     sim.close()
+
+
+class TiltedDeckMotion:
+    """A static deck tilted ``tilt_deg`` about world x (a roll), as a vectorised motion for the
+    loop: ``state(t)`` for times of any shape (..., N)."""
+
+    def __init__(self, tilt_deg: float) -> None:
+        h = math.radians(tilt_deg) / 2
+        self.q = np.array([math.cos(h), math.sin(h), 0.0, 0.0])
+
+    def state(self, t_s: np.ndarray) -> PlatformState:
+        t = np.asarray(t_s, float)
+        z = np.zeros(t.shape + (3,))
+        return PlatformState(z, z.copy(), z.copy(), np.broadcast_to(self.q, t.shape + (4,)).copy(), z.copy())
+
+
+@pytest.mark.parametrize("sim_name", SIMULATORS)
+def test_the_loop_judges_a_touchdown_on_a_tilted_deck_in_the_decks_frame(sim_name: str) -> None:
+    from landing.types import Setpoints
+    from landing.vehicle.contact import LandDetectorConfig
+    from landing.vehicle.simulated import SimulatedVehicle
+
+    sim = make_sim(sim_name)
+    tilt = 10.0
+    veh = SimulatedVehicle(sim, TiltedDeckMotion(tilt), vehicle=V, platform=P, agent_rate_hz=20.0)
+    y = 0.3  # uphill: the tilted top is y tan(10 deg) = 5 cm above the level one here
+    plane = P.top_height_m / math.cos(math.radians(tilt)) + y * math.tan(math.radians(tilt))
+    veh.reset(np.ones(1, bool), np.array([[0.0, y, plane + V.collision_bottom_m + 0.15]]))
+    veh.watch(np.ones(1, bool), LandDetectorConfig())
+    sp = Setpoints.hold(1)
+    sp.thrust_n = np.zeros(1)  # motors off: it falls
+    for _ in range(40):
+        veh.advance(sp)
+        if veh.touchdown.happened[0]:
+            break
+    td, rec = veh.touchdown, veh.contact
+    assert td.happened[0] and rec.touched[0]
+    # the vehicle is level, the deck tilted: 10 degrees relative to the deck (0 on a level one)
+    assert rec.tilt_rad[0] == pytest.approx(math.radians(tilt), abs=math.radians(1.0))
+    # it falls straight down at ~1.7 m/s: into the deck along its normal cos(10 deg) of that,
+    # along the deck sin(10 deg) of it
+    speed = math.sqrt(2 * G * 0.15)
+    assert rec.v_down_m_s[0] == pytest.approx(speed * math.cos(math.radians(tilt)), rel=0.1)
+    assert rec.v_horizontal_m_s[0] == pytest.approx(speed * math.sin(math.radians(tilt)), rel=0.2)
+    assert td.relative_velocity_m_s[0, 2] == pytest.approx(speed * math.cos(math.radians(tilt)), rel=0.1)
+    # latched where the tilted top is: the lowest box corner within one sensing tick's fall of it
+    low = td.vehicle_position_m[0, 2] - V.collision_bottom_m - (V.collision_box_m[1] / 2) * math.sin(math.radians(tilt))
+    assert abs(low - plane) < speed * 0.01 + 0.005 + V.collision_bottom_m * (1 - math.cos(math.radians(tilt)))
+    sim.close()
