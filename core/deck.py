@@ -17,8 +17,16 @@ import numpy as np
 
 from .rotation import quat_to_matrix
 
-__all__ = ["deck_matrix", "to_deck_frame", "to_world_frame", "deck_point_velocity", "deck_top_point",
-           "deck_normal", "relative_attitude", "vehicle_in_deck_frame"]
+__all__ = [
+    "deck_matrix",
+    "deck_normal",
+    "deck_point_velocity",
+    "deck_top_point",
+    "relative_attitude",
+    "to_deck_frame",
+    "to_world_frame",
+    "vehicle_in_deck_frame",
+]
 
 
 def deck_matrix(quaternion_wxyz: np.ndarray) -> np.ndarray:

@@ -18,10 +18,9 @@ from __future__ import annotations
 
 import math
 
+import landing
 import numpy as np
 import pytest
-
-import landing
 from landing.errors import ConfigError, MissingDependencyError
 from landing.registry import build_registry
 from landing.rotation import quat_to_matrix
@@ -34,6 +33,7 @@ V = landing.HUMMINGBIRD
 P = landing.PlatformGeometry()
 REST_M = P.top_height_m + V.collision_bottom_m  # deck-frame height of a resting vehicle's centre
 ENGINE_SLACK_M = 0.0005
+TILT_AXIS = (math.cos(0.5), math.sin(0.5), 0.0)  # a horizontal axis off both deck edges
 SIMULATORS = sorted(build_registry().names("simulator"))
 
 
@@ -55,7 +55,7 @@ class Deck:
     """A test deck: a fixed tilt about a horizontal axis, a heave ``A sin(2 pi f t)`` and an
     optional roll oscillation ``roll_deg sin(2 pi f t)`` about x on top of the tilt."""
 
-    def __init__(self, tilt_deg: float = 10.0, axis=(math.cos(0.5), math.sin(0.5), 0.0), heave_m: float = 0.0,
+    def __init__(self, tilt_deg: float = 10.0, axis=TILT_AXIS, heave_m: float = 0.0,
                  roll_deg: float = 0.0, freq_hz: float = 1.0) -> None:
         self.q0 = axis_angle(axis, tilt_deg)
         self.heave_m, self.roll_rad, self.w = heave_m, math.radians(roll_deg), 2 * math.pi * freq_hz
