@@ -180,7 +180,7 @@ def test_the_geometric_touchdown_agrees_with_the_engines_contact_on_a_tilted_dec
     deck = Deck(tilt_deg=10.0)
     place_on(sim, deck, xy_deck=(0.1, 0.35))
     t, state, geometric = first_contact(sim, deck)
-    k = int(round(t / DT))
+    k = round(t / DT)
     first_geometric = geometric.index(True) if True in geometric else None
     assert first_geometric is not None and abs(first_geometric - k) <= 1, (sim_name, first_geometric, k)
     # the world-frame (level) test on the same state disagrees: it would not have fired
@@ -195,16 +195,20 @@ def test_a_vehicle_resting_on_a_rolling_heaving_deck_is_carried(sim_name: str) -
     deck = Deck(tilt_deg=5.0, heave_m=0.05, roll_deg=8.0, freq_hz=0.5)
     xy = (0.1, 0.2)
     place_on(sim, deck, xy_deck=xy, gap_m=0.0, carried=True)
-    steps = int(2.0 / DT)
-    for k in range(steps):
+    slip = sink = 0.0
+    for k in range(int(2.0 / DT)):
         sim.step(MOTORS_OFF, deck.state(k * DT))
-    ps = deck.state(steps * DT)
-    R = quat_to_matrix(ps.quaternion_wxyz)[0]
-    local = R.T @ (sim.vehicle_state().position_m[0] - ps.position_m[0])
-    # on the deck (not flung off, not sunk in) and where it was put, to the engines' creep
-    # (JSBSim's regularised friction creeps at up to SLIP_SPEED_M_S * tangential / normal load)
-    assert abs(local[2] - REST_M) < 0.005, (sim_name, local)
-    assert np.hypot(local[0] - xy[0], local[1] - xy[1]) < 0.03, (sim_name, local)
+        ps = deck.state((k + 1) * DT)
+        R = quat_to_matrix(ps.quaternion_wxyz)[0]
+        local = R.T @ (sim.vehicle_state().position_m[0] - ps.position_m[0])
+        slip = max(slip, math.hypot(local[0] - xy[0], local[1] - xy[1]))
+        sink = max(sink, abs(local[2] - REST_M))
+    # on the deck all along (not flung off, not sunk in) and where it was put, to the engines'
+    # creep: JSBSim's regularised friction creeps (about 11 mm here), MuJoCo's soft contact ~5 mm,
+    # Bullet < 1 mm; a deck whose rotation did not reach the contact (no omega x r in the
+    # surface velocity) lets the vehicle slip ~5 cm over this roll
+    assert sink < 0.005, (sim_name, sink)
+    assert slip < 0.02, (sim_name, slip)
     sim.close()
 
 
