@@ -275,6 +275,13 @@ class RelativeState:
             low-pass of the differentiated relative velocity.
         yaw_rad: (N,) relative yaw (vehicle yaw minus platform yaw).
         time_s: (N,) time stamp of the sample.
+        deck_velocity_normal_m_s: (N,) a tilted deck's relative velocity along its normal,
+            deck (its material point under the vehicle) minus vehicle, positive when the
+            vehicle closes on the deck; None while every deck sampled so far was level.
+        deck_roll_rad, deck_pitch_rad: (N,) the deck's attitude seen from the stability frame
+            (ZYX Euler angles of yaw^-1 * deck); None as above. Delivered with the same drops
+            and latency as the rest of the sample; velocity noise reaches the normal velocity
+            where the observer adds it to the vertical axis (``noise_vertical``).
     """
 
     position_m: np.ndarray
@@ -282,6 +289,9 @@ class RelativeState:
     acceleration_m_s2: np.ndarray
     yaw_rad: np.ndarray
     time_s: np.ndarray
+    deck_velocity_normal_m_s: np.ndarray | None = None
+    deck_roll_rad: np.ndarray | None = None
+    deck_pitch_rad: np.ndarray | None = None
 
 
 @dataclass

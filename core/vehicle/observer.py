@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import ConfigError
 from ..types import PlatformState, RelativeState, VehicleState
 
-__all__ = ["FilterReset", "ObserverConfig", "Observer", "relative_state"]
+__all__ = ["FilterReset", "ObserverConfig", "Observer", "relative_state", "deck_observation"]
 
 
 class FilterReset(enum.Enum):
@@ -154,6 +154,27 @@ def relative_state(vehicle: VehicleState, platform: PlatformState) -> tuple[np.n
     return p, v, yaw
 
 
+def deck_observation(vehicle: VehicleState, platform: PlatformState, top_height_m: float,
+                     half_edge_m: float) -> np.ndarray:
+    """(N, 3) what the observer adds for a tilted deck: the relative velocity along the deck's
+    normal (deck minus vehicle, the deck's material point under the vehicle: positive when the
+    vehicle closes on it) and the deck's roll and pitch seen from the stability frame (the
+    vehicle's yaw): the rotations about its x, then its y axis, ``Ry(pitch) Rx(roll)``, that
+    turn its vertical into the deck's normal (so they do not depend on the deck's own yaw)."""
+    from ..deck import deck_matrix, vehicle_in_deck_frame
+    from ..rotation import yaw_of
+
+    _, _, rel_v_d = vehicle_in_deck_frame(platform, vehicle.position_m, vehicle.quaternion_wxyz,
+                                          vehicle.velocity_m_s, top_height_m, half_edge_m)
+    yaw = yaw_of(np.asarray(vehicle.quaternion_wxyz, dtype=float))
+    n = deck_matrix(platform.attitude_wxyz())[..., :, 2]
+    c, s = np.cos(yaw), np.sin(yaw)
+    nx, ny = c * n[:, 0] + s * n[:, 1], -s * n[:, 0] + c * n[:, 1]  # the normal in the stability frame
+    roll = np.arcsin(np.clip(-ny, -1.0, 1.0))
+    pitch = np.arctan2(nx, n[:, 2])
+    return np.stack([rel_v_d[:, 2], roll, pitch], axis=1)
+
+
 @numba.njit(cache=True)
 def _filter_kernel(v, valid, t, prev_v, prev_t, accel, zero_next, cutoff_rad_s):
     for i in range(v.shape[0]):
@@ -237,6 +258,19 @@ class Observer:
         self._reserved_delay = max(self._reserved_delay, int(samples))
         self._refresh()
 
+    def _deck_on(self) -> None:
+        """Start carrying a tilted deck's observation (:func:`deck_observation`): its own
+        delay line beside the main one, and the fields of ``latest`` / ``observed``."""
+        n, cap = self.n, self._ring[0].shape[0]
+        self._deck_ring = np.zeros((cap, n, 3))
+        for st in (self.latest, self.observed):
+            st.deck_velocity_normal_m_s, st.deck_roll_rad, st.deck_pitch_rad = np.zeros(n), np.zeros(n), np.zeros(n)
+
+    def _deliver_deck(self, st: RelativeState, rows: np.ndarray, values: np.ndarray) -> None:
+        st.deck_velocity_normal_m_s[rows] = values[rows, 0]
+        st.deck_roll_rad[rows] = values[rows, 1]
+        st.deck_pitch_rad[rows] = values[rows, 2]
+
     def _grow_ring(self, cap: int) -> None:
         """Room for ``cap`` samples in the delay line; the counted ones are kept, in order."""
         n = self.n
@@ -248,6 +282,12 @@ class Observer:
             for age in range(count):
                 for new, old in zip(ring, self._ring):
                     new[count - 1 - age] = old[(head - age) % old_cap]
+        deck = getattr(self, "_deck_ring", None)
+        if deck is not None:
+            grown = np.zeros((cap, n, 3))
+            for age in range(count):
+                grown[count - 1 - age] = deck[(head - age) % deck.shape[0]]
+            self._deck_ring = grown
         self._ring, self._ring_i[0] = ring, count - 1
 
     def param(self, name: str) -> np.ndarray:
@@ -301,13 +341,20 @@ class Observer:
             self._zero_next[mask] = 1
             self._accel[mask] = 0.0
 
-    def sample(self, p: np.ndarray, v: np.ndarray, yaw: np.ndarray, t_s: float | np.ndarray) -> RelativeState:
-        """One sensing tick from noise-free relative p, v (N, 3) and yaw (N,) at time t_s.
+    def sample(self, p: np.ndarray, v: np.ndarray, yaw: np.ndarray, t_s: float | np.ndarray,
+               deck: np.ndarray | None = None) -> RelativeState:
+        """One sensing tick from noise-free relative p, v (N, 3) and yaw (N,) at time t_s;
+        ``deck``: (N, 3) a tilted deck's normal relative velocity, roll and pitch
+        (:func:`deck_observation`), or None (level: the sample is exactly as before).
 
         Returns the sample delivered now (after drops and delay): the newest observation.
         """
         cfg, n, prm = self.config, self.n, self._params
         t = t_s.copy() if isinstance(t_s, np.ndarray) and t_s.shape == (n,) else np.full(n, t_s, dtype=float)
+        if deck is not None and getattr(self, "_deck_ring", None) is None:
+            self._deck_on()
+        if deck is not None and self._plain:
+            self._deliver_deck(self.latest, slice(None), deck)
         if self._plain:
             # fast path: no noise, drops or delay -> the filter writes straight into `latest`
             lt = self.latest
@@ -343,6 +390,12 @@ class Observer:
         cap = rp.shape[0]
         h = int(self._ring_i[0] + 1) % cap
         rp[h], rv[h], ra[h], ryaw[h], rt[h], rvalid[h] = p, v, self._accel, yaw, t, valid
+        deck_ring = getattr(self, "_deck_ring", None)
+        if deck_ring is not None:
+            deck_row = np.zeros((n, 3)) if deck is None else np.array(deck, dtype=float)
+            if cfg.noise_vertical and prm["noise_velocity_m_s"].any():  # the normal is the deck's vertical
+                deck_row[:, 0] += self.rng.normal(0.0, prm["noise_velocity_m_s"], n)
+            deck_ring[h] = deck_row
         count = min(int(self._ring_i[1]) + 1, self._max_delay + 1)
         self._ring_i[:] = h, count
         lt = self.latest
@@ -356,6 +409,8 @@ class Observer:
                 dst[keep] = src[j][keep]
             lt.yaw_rad[keep] = ryaw[j][keep]
             lt.time_s[keep] = rt[j][keep]
+            if deck_ring is not None:
+                self._deliver_deck(lt, keep, deck_ring[j])
         if cfg.average_samples > 1:
             self._average()
         return lt
@@ -389,3 +444,6 @@ class Observer:
         ob.acceleration_m_s2[:] = lt.acceleration_m_s2
         ob.yaw_rad[:] = lt.yaw_rad
         ob.time_s[:] = lt.time_s
+        if lt.deck_roll_rad is not None:
+            for name in ("deck_velocity_normal_m_s", "deck_roll_rad", "deck_pitch_rad"):
+                getattr(ob, name)[:] = getattr(lt, name)

@@ -37,7 +37,7 @@ from .body import BodySpec
 from .disturbance import DisturbanceConfig, add_disturbance, add_ground_effect
 from .estimator import Estimator, SensingConfig
 from .flight import FlightControllerConfig, RotorsConfig
-from .observer import Observer, ObserverConfig, relative_state
+from .observer import Observer, ObserverConfig, deck_observation, relative_state
 from .stack import FlightStack, build_flight_controller
 from .touchdown import Touchdown, touchdown_test
 from .wind import Wind
@@ -323,11 +323,18 @@ class SimulatedVehicle:
         """Overwrite the masked rows of the observation with the current noise-free relative
         state (acceleration 0): a first observation without a settle interval."""
         mask = np.asarray(mask, dtype=bool)
-        p, v, yaw = relative_state(self._state, self.platform_state())
+        plat = self.platform_state()
+        p, v, yaw = relative_state(self._state, plat)
+        deck = None if plat.level else deck_observation(self._state, plat, self.platform.top_height_m,
+                                                         self.platform.size_xy_m / 2)
+        if deck is not None and self.observer.latest.deck_roll_rad is None:
+            self.observer._deck_on()
         lt, ob = self.observer.latest, self.observer.observed
         for st in (lt,) if ob is lt else (lt, ob):  # the delivered observation and its average
             st.position_m[mask], st.velocity_m_s[mask], st.acceleration_m_s2[mask] = p[mask], v[mask], 0.0
             st.yaw_rad[mask], st.time_s[mask] = yaw[mask], self.t_local[mask]
+            if deck is not None:
+                self.observer._deliver_deck(st, mask, deck)
 
     def begin_episode(self, mask: np.ndarray) -> None:
         """The loop read the first observation s_0 of the masked environments (end of reset)."""
@@ -475,7 +482,9 @@ class SimulatedVehicle:
             p, v_read, yaw = relative_state(*self.estimator.step(state, plat))
         else:
             v_read = v
-        self.observer.sample(p, v_read, yaw, t_local)
+        deck = None if plat.level else deck_observation(state, plat, self.platform.top_height_m,
+                                                         self.platform.size_xy_m / 2)
+        self.observer.sample(p, v_read, yaw, t_local, deck)
         sp = self.setpoints
         self.fc.update_pids(sp.v_z_m_s, -v_read[:, 2], sp.yaw_rel_rad, yaw, 1.0 / self.config.sensing_rate_hz)
         if sp.thrust_n is not None:
