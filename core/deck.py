@@ -13,9 +13,12 @@ numbers stay bit for bit what they were.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
-from .rotation import quat_to_matrix
+from .rotation import quat_to_matrix, rotation_into
 
 __all__ = [
     "deck_matrix",
@@ -97,3 +100,41 @@ def vehicle_in_deck_frame(platform, position_m: np.ndarray, quaternion_wxyz: np.
     v_deck = deck_point_velocity(platform.velocity_m_s, platform.angular_velocity(), o, foot)
     rel_v_d = np.einsum("...ji,...j->...i", R, v_deck - np.asarray(velocity_m_s, float))
     return pos_d, quat_d, rel_v_d
+
+
+@numba.njit(cache=True)
+def pose_deck_geoms(rows, quat, omega, origin, velocity, vehicle_pos, geom_quat, geom_pos, site_quat, site_pos,
+                    geom_ids, site_ids, centre, top_z, half_edge, platform_qvel):
+    """Turn platform geoms about their bodies' origins for an engine whose platform body only
+    slides (MuJoCo's, both for its ``step`` and for the fused loop, so both give the same numbers).
+
+    For each row i of ``rows``: the geom ``geom_ids[i]`` and site ``site_ids[i]`` get the deck's
+    rotation ``quat[i]`` (normalised here) and the position ``R centre[i]`` in the body frame; the
+    platform's sliding velocity ``platform_qvel[i]`` becomes the velocity of the deck's material
+    point under ``vehicle_pos[i]`` (its foot on the deck top, clipped to the square):
+    ``velocity[i] + omega[i] x r`` (``omega`` world frame, r from the origin ``origin[i]``).
+    """
+    R = np.empty((3, 3))
+    for i in rows:
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        rotation_into(w, x, y, z, R)
+        g, s = geom_ids[i], site_ids[i]
+        geom_quat[g, 0], geom_quat[g, 1], geom_quat[g, 2], geom_quat[g, 3] = w, x, y, z
+        site_quat[s, 0], site_quat[s, 1], site_quat[s, 2], site_quat[s, 3] = w, x, y, z
+        for j in range(3):
+            c = R[j, 0] * centre[i, 0] + R[j, 1] * centre[i, 1] + R[j, 2] * centre[i, 2]
+            geom_pos[g, j] = c
+            site_pos[s, j] = c
+        ex = vehicle_pos[i, 0] - origin[i, 0]
+        ey = vehicle_pos[i, 1] - origin[i, 1]
+        ez = vehicle_pos[i, 2] - origin[i, 2]
+        lx = min(max(R[0, 0] * ex + R[1, 0] * ey + R[2, 0] * ez, -half_edge), half_edge)
+        ly = min(max(R[0, 1] * ex + R[1, 1] * ey + R[2, 1] * ez, -half_edge), half_edge)
+        rx = R[0, 0] * lx + R[0, 1] * ly + R[0, 2] * top_z
+        ry = R[1, 0] * lx + R[1, 1] * ly + R[1, 2] * top_z
+        rz = R[2, 0] * lx + R[2, 1] * ly + R[2, 2] * top_z
+        platform_qvel[i, 0] = velocity[i, 0] + omega[i, 1] * rz - omega[i, 2] * ry
+        platform_qvel[i, 1] = velocity[i, 1] + omega[i, 2] * rx - omega[i, 0] * rz
+        platform_qvel[i, 2] = velocity[i, 2] + omega[i, 0] * ry - omega[i, 1] * rx

@@ -32,7 +32,7 @@ import numpy as np
 
 from .kernels import _interval_kernel, _out_of_reach, _sense_kernel
 
-__all__ = ["CompiledStep"]
+__all__ = ["CompiledStep", "DeckPose"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,8 @@ class CompiledStep:
         contact_force_n: optional (N,) view of the engine's vehicle-platform normal force (N) of
             the step just taken, valid after ``step2`` (feature ``contact_force``; MuJoCo: the
             platforms' touch sensors): the loop adds it to the contact record every step.
+        deck_pose: optional :class:`DeckPose`, how the loop tilts the engine's decks each step
+            (a simulator without it flies a tilted deck in the generic loop).
 
     Engine contacts are still read through ``Simulator.contacts``, and only at the sensing
     ticks where they can matter: some vehicle reaches low enough to touch its platform and has
@@ -81,6 +83,33 @@ class CompiledStep:
     skip_contacts: Any = None
     contact_margin_m: float = 0.0
     contact_force_n: Any = None
+    deck_pose: Any = None
+
+
+@dataclass(frozen=True)
+class DeckPose:
+    """Views of an engine's platform geoms for a tilted deck in the fused loop: each step writes
+    the deck's rotation and the rotated box centre into the geoms and touch sites, and the deck's
+    material velocity under the vehicle into the platform's sliding velocity
+    (:func:`landing.deck.pose_deck_geoms`, what the simulator's own ``step`` does).
+
+    Attributes:
+        geom_quat, geom_pos, site_quat, site_pos: the engine's (ngeom, 4), (ngeom, 3), (nsite, 4),
+            (nsite, 3) body-frame poses (MuJoCo: ``model.geom_quat`` ...).
+        geom_ids, site_ids: (N,) the platform box geom and touch site of each environment.
+        centre_m: (N, 3) each box's centre in its body frame while level.
+        prepare: ``f()`` called before the first tilted step (MuJoCo: geoms no longer "in the
+            body's frame").
+    """
+
+    geom_quat: np.ndarray
+    geom_pos: np.ndarray
+    site_quat: np.ndarray
+    site_pos: np.ndarray
+    geom_ids: np.ndarray
+    site_ids: np.ndarray
+    centre_m: np.ndarray
+    prepare: Any
 
 
 def _delay_line(obs: Any) -> tuple[Any, ...]:
@@ -120,6 +149,17 @@ class FusedLoop:
             np.abs(veh.external_force_world_n).max(initial=0.0)) / body.mass_kg
         self._contact_margin = 0.05 + float(compiled.contact_margin_m)
         self._no_force = np.zeros(n)
+        dp = compiled.deck_pose
+        self._rows = np.arange(n, dtype=np.int64)
+        # a level deck passes placeholders of the tilted arguments' types (one compiled signature)
+        self._deck = (dp.geom_quat, dp.geom_pos, dp.site_quat, dp.site_pos, dp.geom_ids, dp.site_ids, dp.centre_m) \
+            if dp is not None else (np.zeros((1, 4)), np.zeros((1, 3)), np.zeros((1, 4)), np.zeros((1, 3)),
+                                    np.zeros(1, dtype=np.int64), np.zeros(1, dtype=np.int64), np.zeros((1, 3)))
+        self._level_q, self._level_w = np.zeros((1, n, 4)), np.zeros((1, n, 3))
+
+    def carries_tilt(self) -> bool:
+        """The simulator hands out its decks' geoms (:class:`DeckPose`): a tilted deck flies here too."""
+        return self.c.deck_pose is not None
 
     def applies(self) -> bool:
         """The kernel covers this configuration: the same simulator, the RotorS emulation as
@@ -137,12 +177,18 @@ class FusedLoop:
         return bool(self.veh.observer._compiled)
 
     def run(self, n_phys: int, phase: int, pos_k: np.ndarray, vel_k: np.ndarray, acc_k: np.ndarray,
-            times: np.ndarray) -> None:
+            times: np.ndarray, quat_k: np.ndarray | None = None, omega_k: np.ndarray | None = None) -> None:
         """``n_phys`` physics steps from sensing phase ``phase``; the platform rows and episode
-        times of every step are given ((n_phys + 1, N, ...) arrays)."""
+        times of every step are given ((n_phys + 1, N, ...) arrays); ``quat_k`` / ``omega_k``: a
+        tilted deck's attitude rows (then every sensing tick is Python's, the physics fused)."""
         veh, c = self.veh, self.c
         stack, obs, td, sp = veh.fc, veh.observer, veh.touchdown, veh.setpoints
         fc = stack.controller
+        tilted = quat_k is not None
+        if tilted:
+            c.deck_pose.prepare()
+        else:
+            quat_k, omega_k = self._level_q, self._level_w
         spa = self._sp
         spa[:, 0] = sp.v_z_m_s
         spa[:, 1] = sp.yaw_rel_rad
@@ -150,7 +196,7 @@ class FusedLoop:
         spa[:, 3] = np.nan if sp.yaw_rate_rad_s is None else sp.yaw_rate_rad_s
         self._fc_i[:] = fc._step_count, fc.config.attitude_decimation, 0
         vz, yw = stack.v_z_pid.gains, stack.yaw_pid.gains
-        sense_here = self.compiled_sensing()
+        sense_here = self.compiled_sensing() and not tilted
         lt = obs.latest
         pos, rel_p, rel_v = self._buf
         k, k_sense, skip, ready = 0, veh.config.physics_per_sensing, False, False
@@ -163,7 +209,7 @@ class FusedLoop:
         watching = bool(rec.watched.any())
         has_force = rec.forces and watching and c.contact_force_n is not None
         force_n = c.contact_force_n if has_force else self._no_force
-        if c.skip_contacts is not None:
+        if c.skip_contacts is not None and not tilted:
             c.skip_contacts(_out_of_reach(c.qpos_vehicle, c.qvel_vehicle, c.offsets_m, pos_k, veh.platform.top_height_m,
                                           veh._reach_m, n_phys * self.sim.timestep_s, self._fall_m_s2,
                                           self._contact_margin))
@@ -184,7 +230,8 @@ class FusedLoop:
                 self._wind_ticked, veh._air_v, veh._drag_c, veh.external_force_world_n, veh.external_torque_body_nm,
                 veh._mean_rotor_m, *self._w, self._quat_c, self._omega_c, self._vel_c, *_delay_line(obs),
                 rec.watched, has_force, force_n, rec.peak_step_force_n, rec.impulse_n_s, self.sim.timestep_s,
-                rec.first_time_s, veh.land_config.impulse_window_s, rec.force_integral_n_s)
+                rec.first_time_s, veh.land_config.impulse_window_s, rec.force_integral_n_s,
+                tilted, quat_k, omega_k, self._rows, *self._deck)
             if k_stop >= n_phys:
                 break
             if k_stop < 0:  # the engine's contacts for this tick, then the tick in the kernel
@@ -201,6 +248,8 @@ class FusedLoop:
 
                 ps = PlatformState(pos_k[0], vel_k[0], acc_k[0])
             ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k_stop], vel_k[k_stop], acc_k[k_stop]
+            if tilted:
+                ps.quaternion_wxyz, ps.angular_velocity_rad_s = quat_k[k_stop], omega_k[k_stop]
             veh._sense(veh.sim.vehicle_state(), ps, times[k_stop])
             self._fc_i[2] = 0
             k, skip, ready = k_stop, True, False

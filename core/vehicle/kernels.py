@@ -12,6 +12,7 @@ import math
 import numba
 import numpy as np
 
+from ..deck import pose_deck_geoms
 from ..rotation import rotation_into
 from .disturbance import _add_disturbance_kernel
 from .flight import _attitude_motor_kernel
@@ -186,7 +187,9 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
                      disturbed, wind_before, wind_after, wind_ticked, air, drag_c, f_ext, tau_ext, mean_r,
                      w_rotor_f, w_rotor_t, w_f_body, w_t_body, w_f_world, w_t_world, quat_c, omega_c, vel_c,
                      delayed, ring_p, ring_v, ring_a, ring_yaw, ring_t, ring_valid, ring_i, delay, max_delay,
-                     watched, has_force, force_n, peak_n, impulse_n_s, dt_s, first_t, window_s, integral_n_s):
+                     watched, has_force, force_n, peak_n, impulse_n_s, dt_s, first_t, window_s, integral_n_s,
+                     tilted, deck_q_k, deck_w_k, deck_rows, geom_quat, geom_pos, site_quat, site_pos, deck_geoms,
+                     deck_sites, deck_centre):
     """Physics steps ``k_start .. n_phys - 1`` of one interval with their sensing ticks.
 
     Returns the step index k at which Python must take over the sensing tick (a tick with
@@ -201,6 +204,10 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
     generic loop steps the wind, ``wind_after`` from then on; ``wind_ticked[0]`` records it) and
     the disturbance is folded into every form of the wrench (``w_*``, views of ``fc_out``) by the
     generic path's own kernel.
+    ``tilted``: the decks have an attitude (``deck_q_k``, ``deck_w_k``: (n_phys + 1, N, 4 / 3)
+    rows); every step poses the engine's platform geoms with it (:func:`landing.deck.pose_deck_geoms`,
+    the same as the simulator's own step), and Python takes every sensing tick (``sense_here``
+    is False then: the compiled tick is the level deck's).
     ``watched`` rows (the contact record, :mod:`landing.vehicle.contact`) return for their engine contacts
     at every low tick, first contact or not; with ``has_force`` the engine's normal force
     ``force_n`` of every step goes into their ``peak_n``, ``integral_n_s`` and, until ``window_s`` after their
@@ -265,6 +272,13 @@ def _interval_kernel(step1, step2, mptr, dptr, k_start, n_phys, phase, k_sense, 
             for j in range(3):
                 plat_q[i, j] = plat_pos_k[k, i, j]
                 plat_qd[i, j] = plat_vel_k[k, i, j]
+        if tilted:
+            for i in range(n):
+                for j in range(3):
+                    veh_pos[i, j] = qpos[i, j] - offsets[i, j]
+            pose_deck_geoms(deck_rows, deck_q_k[k], deck_w_k[k], plat_pos_k[k], plat_vel_k[k], veh_pos, geom_quat,
+                            geom_pos, site_quat, site_pos, deck_geoms, deck_sites, deck_centre, td_f[1], td_f[0],
+                            plat_qd)
         step1(mptr, dptr)
         for i in range(n):
             for j in range(6):

@@ -397,14 +397,18 @@ class SimulatedVehicle:
         pos_k, vel_k, acc_k = plat.position_m, plat.velocity_m_s, plat.acceleration_m_s2
         ps = PlatformState(pos_k[0], vel_k[0], acc_k[0])
         tilted = not plat.level
-        if tilted:  # a deck with an attitude: the generic loop carries it (the fused loop is level-only)
+        if tilted:  # a deck with an attitude: carried through the loops (the fused one: physics only)
             check_deck_tilt(plat, where="the simulated vehicle")
             quat_k, omega_k = _attitude_rows(plat)
             ps.quaternion_wxyz, ps.angular_velocity_rad_s = quat_k[0], omega_k[0]
         state = self._state
         phase = self._global_steps % k_sense
-        if self._fused is not None and not tilted and self._fused.applies():  # one compiled call (landing.vehicle.fastpath)
-            self._fused.run(n_phys, phase, pos_k, vel_k, acc_k, times)
+        if (self._fused is not None and (not tilted or self._fused.carries_tilt())
+                and self._fused.applies()):  # one compiled call (landing.vehicle.fastpath)
+            if tilted:
+                self._fused.run(n_phys, phase, pos_k, vel_k, acc_k, times, quat_k, omega_k)
+            else:
+                self._fused.run(n_phys, phase, pos_k, vel_k, acc_k, times)
             self._global_steps += n_phys
             self.t_local += n_phys * self.dt
             self._state = sim.vehicle_state()

@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from landing.deck import deck_matrix, deck_point_velocity, deck_top_point
+from landing.deck import pose_deck_geoms
 from landing.errors import ArtifactError, ConfigError, PluginError
 from landing.types import BodyWrench, PlatformState, VehicleState, check_deck_tilt
-from landing.vehicle.fastpath import CompiledStep
+from landing.vehicle.fastpath import CompiledStep, DeckPose
 
 __all__ = ["MujocoSimulator"]
 
@@ -81,6 +81,7 @@ class MujocoSimulator:
         self._deck_half_m = float(model.geom_size[self._deck_geoms[0], 0]) if n else 0.0
         self._deck_top_m = float(2 * model.geom_size[self._deck_geoms[0], 2]) if n else 0.0
         self._tilted = False
+        self._unframed = False
         # mj_step split in two so that the wrench is rotated with the attitude of *this* step:
         # after a plain mj_step, d.xmat still holds the pre-integration attitude.
         self._step1 = mujoco.mj_step1
@@ -200,27 +201,30 @@ class MujocoSimulator:
         for the other contact points (the vehicle's half diagonal, about 0.2 m).
         """
         check_deck_tilt(platform, where="sim_mujoco")
+        self._unframe_decks()
+        rows_idx = np.arange(self.n_envs)[rows]
+        f = np.ascontiguousarray
+        pose_deck_geoms(rows_idx, f(platform.attitude_wxyz(), dtype=float), f(platform.angular_velocity(), dtype=float),
+                        f(platform.position_m, dtype=float), f(platform.velocity_m_s, dtype=float),
+                        self._qpos_veh[:, 0:3] - self.env_offsets_m, self._m.geom_quat, self._m.geom_pos,
+                        self._m.site_quat, self._m.site_pos, self._deck_geoms, self._deck_sites, self._deck_centre,
+                        self._deck_top_m, self._deck_half_m, self._qvel_plat)
         m = self._m
-        geoms, sites = self._deck_geoms[rows], self._deck_sites[rows]
-        q = platform.attitude_wxyz()[rows]
-        R = deck_matrix(q)
-        centre = np.einsum("nij,nj->ni", R, self._deck_centre[rows])
+        self._tilted = bool(np.any(m.geom_quat[self._deck_geoms, 1:]))
+
+    def _fused_tilt(self) -> None:
+        """The fused loop is about to tilt the decks (:class:`landing.vehicle.fastpath.DeckPose`)."""
+        self._unframe_decks()
+        self._tilted = True
+
+    def _unframe_decks(self) -> None:
         # MuJoCo copies the body's rotation to a geom compiled "in the body's frame"
         # (geom_sameframe): such a geom would ignore geom_quat, so mark it as a general frame
-        m.geom_sameframe[geoms] = 0
-        m.site_sameframe[sites] = 0
-        m.geom_quat[geoms] = q / np.linalg.norm(q, axis=1, keepdims=True)
-        m.geom_pos[geoms] = centre
-        m.site_quat[sites] = m.geom_quat[geoms]
-        m.site_pos[sites] = centre
-        if platform.angular_velocity_rad_s is not None:
-            o = np.asarray(platform.position_m, float)[rows]
-            veh = self._qpos_veh[rows, 0:3] - self.env_offsets_m[rows]
-            foot = deck_top_point(R, o, veh, self._deck_top_m, self._deck_half_m)
-            self._qvel_plat[rows] = deck_point_velocity(np.asarray(platform.velocity_m_s, float)[rows],
-                                                        np.asarray(platform.angular_velocity_rad_s, float)[rows],
-                                                        o, foot)
-        self._tilted = bool(np.any(m.geom_quat[self._deck_geoms, 1:]))
+        # (once, at the first tilt: a never tilted model stays as compiled)
+        if not self._unframed:
+            self._m.geom_sameframe[self._deck_geoms] = 0
+            self._m.site_sameframe[self._deck_sites] = 0
+            self._unframed = True
 
     def vehicle_state(self) -> VehicleState:
         """Current vehicle states (fresh arrays, env-local world ENU; angular velocity body FLU)."""
@@ -275,7 +279,9 @@ class MujocoSimulator:
         return CompiledStep(self._c_steps[0], self._c_steps[1], self._m._address, self._d._address,
                             self._qpos_veh, self._qvel_veh, self._qpos_plat, self._qvel_plat,
                             self._xfrc_veh, self.env_offsets_m, self.skip_contacts, self._contact_margin_m,
-                            self._touch)
+                            self._touch, DeckPose(self._m.geom_quat, self._m.geom_pos, self._m.site_quat,
+                                                  self._m.site_pos, self._deck_geoms, self._deck_sites,
+                                                  self._deck_centre, self._fused_tilt))
 
     def engine_step(self) -> Any:
         """A zero-argument callable doing one bare ``mj_step`` of the whole model (the engine's
