@@ -6,10 +6,9 @@ from __future__ import annotations
 
 import math
 
+import landing
 import numpy as np
 import pytest
-
-import landing
 from landing.errors import ConfigError
 from landing.registry import build_registry
 from landing.types import PlatformGeometry, PlatformState, Setpoints
