@@ -69,6 +69,23 @@ def deck_top_point(R: np.ndarray, origin_m: np.ndarray, point_m: np.ndarray, top
     return origin_m + to_world_frame(R, local)
 
 
+def floor_drop_m(platform, top_height_m: float, half_edge_m: float) -> np.ndarray | None:
+    """(N,) how far the deck's lowest top point lies below a level deck's top on the ground
+    (>= 0), or None where no deck does (every level deck at ground height: callers keep their
+    numbers). The fly zone's floor (the minimum altitude) moves down by it, so that a vehicle
+    meeting a deck in its heave trough or on its low side is not ended as too low."""
+    z = np.asarray(platform.position_m, dtype=float)[:, 2]
+    if platform.quaternion_wxyz is None:
+        if not (z < 0.0).any():
+            return None
+        return np.maximum(0.0, -z)
+    R = deck_matrix(platform.quaternion_wxyz)
+    corners = np.array([[sx * half_edge_m, sy * half_edge_m, top_height_m] for sx in (-1, 1) for sy in (-1, 1)])
+    lowest = z + np.min(np.einsum("nij,kj->nki", R, corners)[..., 2], axis=1)
+    drop = np.maximum(0.0, top_height_m - lowest)
+    return drop if drop.any() else None
+
+
 def relative_attitude(deck_wxyz: np.ndarray, body_wxyz: np.ndarray) -> np.ndarray:
     """(..., 4) the body's attitude relative to the deck, q_deck^-1 * q_body (w first; unit inputs)."""
     a = np.asarray(deck_wxyz, float)

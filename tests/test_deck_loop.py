@@ -95,3 +95,27 @@ def test_a_deck_beyond_the_tested_tilt_stops_the_loop_in_one_line() -> None:
     with pytest.raises(ConfigError, match="MAX_DECK_TILT_DEG") as err:
         _fly(False, RollingDeck(tilt_deg=landing.MAX_DECK_TILT_DEG - 2.0, roll_deg=5.0))
     assert "\n" not in str(err.value)
+
+
+def test_the_fly_zones_floor_follows_a_deck_below_the_level_top() -> None:
+    from landing.case import get_case
+    from landing.deck import floor_drop_m
+    from landing.learning.reward import End, basis_end
+
+    top, half = 0.305, 0.5
+    z = np.zeros((2, 3))
+    assert floor_drop_m(PlatformState(z, z, z), top, half) is None  # level on the ground: as before
+    heave = z.copy()
+    heave[:, 2] = [-0.2, 0.1]
+    assert floor_drop_m(PlatformState(heave, z, z), top, half) == pytest.approx([0.2, 0.0])
+    tilted = RollingDeck(tilt_deg=10.0, roll_deg=0.0, heave_m=0.0).state(np.zeros(2))
+    low_edge = top * math.cos(math.radians(10)) - half * math.sin(math.radians(10))
+    drop = floor_drop_m(tilted, top, half)
+    assert drop == pytest.approx([top - low_edge] * 2)
+    # a vehicle sitting on the tilted deck's low edge is under the training's minimum altitude
+    # (0.3 m) yet not too low: it is on the deck
+    case = get_case("simulation-rpm1.6")
+    pos = np.array([[0.0, -0.45, low_edge + 0.06]] * 2)
+    args = (case, np.zeros(2, dtype=np.int64), pos, np.zeros(2, bool), np.ones(2, bool), np.zeros(2, bool))
+    assert (basis_end(*args) == End.MIN_ALTITUDE).all()
+    assert (basis_end(*args, drop) == End.TOUCHDOWN).all()

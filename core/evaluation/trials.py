@@ -29,6 +29,7 @@ from ..vehicle.contact import box_lowest_and_tilt
 from ..vehicle.observer import PAPER_NOISE
 from ..vehicle.simulated import SimulatedVehicle, VehicleConfig
 from ..vehicle.touchdown import Touchdown
+from ..deck import floor_drop_m
 from .outcomes import TouchdownConfig, judge, record_outcomes, touchdown_summary
 
 __all__ = ["EvalConfig", "evaluate", "NOISE_LEVELS", "trial_seed", "diverged_note"]
@@ -218,8 +219,10 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
                                          np.broadcast_to(sp_now.v_z_m_s, (n,))], axis=1).astype(float))
             pos_now = state.position_m
             live = (end == End.NONE) & (steps <= max_steps)
+            drop = floor_drop_m(plat, platform.top_height_m, platform.size_xy_m / 2)  # None: level on the ground
+            floor = case.h_min_eval_m if drop is None else case.h_min_eval_m - drop
             reason = np.select(
-                [veh.diverged, veh.touchdown.happened, pos_now[:, 2] < case.h_min_eval_m,
+                [veh.diverged, veh.touchdown.happened, pos_now[:, 2] < floor,
                  (np.abs(pos_now[:, 0]) >= case.x_max_m) | (np.abs(pos_now[:, 1]) >= case.x_max_m)],
                 [End.DIVERGED, End.TOUCHDOWN, End.MIN_ALTITUDE, End.FLY_ZONE], End.NONE)
             new = live & (reason != End.NONE)

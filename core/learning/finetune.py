@@ -132,7 +132,8 @@ class FineTuner:
         if td.happened.any():
             err = td.vehicle_position_m[:, :2] - td.platform_position_m[:, :2]
             on = td.happened & (np.abs(err) <= c.platform_size_m / 2).all(axis=1)
-        failed = (veh.diverged | (td.happened & ~on) | (pos[:, 2] < c.h_min_eval_m)
+        drop = veh.floor_drop_m()
+        failed = (veh.diverged | (td.happened & ~on) | (pos[:, 2] < c.h_min_eval_m - (0.0 if drop is None else drop))
                   | (np.abs(pos[:, 0]) >= c.x_max_m) | (np.abs(pos[:, 1]) >= c.x_max_m)
                   | (self.n_step >= self.max_steps))
         end = np.where(on, End.SUCCESS, np.where(failed, End.FLY_ZONE, End.NONE))  # FLY_ZONE: the failure reward

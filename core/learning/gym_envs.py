@@ -205,7 +205,7 @@ class Basis1DEnv(gym.Env):
         success = basis_success(c, self._counter, new, self.latest)
         td = self.veh.touchdown
         end = basis_end(c, self._n, self.veh.vehicle_state().position_m, success,
-                        td.happened | td.engine_contact, self.veh.diverged)
+                        td.happened | td.engine_contact, self.veh.diverged, self.veh.floor_drop_m())
         r = self.reward_fn(p, v, sp.pitch_rad / c.theta_max_rad, self._state[:, 0], new[:, 0], end, np.ones(1, bool))
         self._state = new
         code = End(int(end[0]))
@@ -303,7 +303,8 @@ class _Landing2D:
         td = self.veh.touchdown
         offset = td.vehicle_position_m[:, :2] - td.platform_position_m[:, :2]
         inside = (np.abs(offset) <= c.platform_size_m / 2).all(1)
-        low, out = pos[:, 2] < c.h_min_eval_m, (np.abs(pos[:, :2]) >= c.x_max_m).any(1)
+        drop = self.veh.floor_drop_m()
+        low, out = pos[:, 2] < c.h_min_eval_m - (0.0 if drop is None else drop), (np.abs(pos[:, :2]) >= c.x_max_m).any(1)
         diverged = np.asarray(self.veh.diverged, dtype=bool)
         terminated = td.happened | diverged | low | out
         truncated = ~terminated & (self.steps >= self.max_steps)

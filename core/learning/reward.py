@@ -126,12 +126,16 @@ def _basis_end_kernel(n_step, n_ep, pos, success, touchdown, diverged, x_max, h_
 
 
 def basis_end(case: TrainingCase, n_step: np.ndarray, position_m: np.ndarray, success: np.ndarray,
-              touchdown: np.ndarray, diverged: np.ndarray) -> np.ndarray:
+              touchdown: np.ndarray, diverged: np.ndarray, floor_drop_m: np.ndarray | None = None) -> np.ndarray:
     """End codes of the 1D basis task, checked in the authors' order (METHOD.md 5.6): timeout,
     fly-zone exit in x then y (the vehicle's absolute position), success, minimum altitude,
-    platform contact. A diverged simulation ends first."""
+    platform contact. A diverged simulation ends first. ``floor_drop_m`` (N,): the minimum
+    altitude moves down by it (a deck below the level one's top: :func:`landing.deck.floor_drop_m`)."""
     out = np.zeros(len(n_step), dtype=np.int64)
     f = np.ascontiguousarray
+    if floor_drop_m is not None:
+        position_m = np.array(position_m, dtype=float)
+        position_m[:, 2] += floor_drop_m
     _basis_end_kernel(f(n_step, dtype=np.int64), case.steps_per_train_episode, f(position_m, dtype=float),
                       f(success, dtype=np.bool_), f(touchdown, dtype=np.bool_), f(diverged, dtype=np.bool_),
                       case.x_max_m, case.h_min_train_m, out)

@@ -365,7 +365,7 @@ class Trainer:
         latest = np.array([self.latest_step(g) for g in self.group])
         success = basis_success(c, self.counter, new_state, latest)
         end = basis_end(c, self.n_step, veh.vehicle_state().position_m, success,
-                        veh.touchdown.happened | veh.touchdown.engine_contact, veh.diverged)
+                        veh.touchdown.happened | veh.touchdown.engine_contact, veh.diverged, veh.floor_drop_m())
         end = np.where(ready, end, End.NONE)
         r = self.reward(p_x, v_x, h, prev_step, step_new, end, ready)
         done = end != End.NONE

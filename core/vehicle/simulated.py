@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..deck import vehicle_in_deck_frame
+from ..deck import floor_drop_m, vehicle_in_deck_frame
 from ..errors import ConfigError
 from .contact import DISARM_THRUST_N, ContactRecord, LandDetectorConfig, idle_thrust_n
 from ..types import (
@@ -371,6 +371,11 @@ class SimulatedVehicle:
 
     def platform_state(self) -> PlatformState:
         return self.motion.state(self.t_local)
+
+    def floor_drop_m(self) -> np.ndarray | None:
+        """(N,) how far the fly zone's floor moves down now (the deck's lowest top point below a
+        level deck's top on the ground), None for level decks on the ground (:func:`landing.deck.floor_drop_m`)."""
+        return floor_drop_m(self.platform_state(), self.platform.top_height_m, self.platform.size_xy_m / 2)
 
     def advance(self, setpoints: Setpoints | None = None, duration_s: float | None = None) -> None:
         """Hold ``setpoints`` and simulate one agent interval (or ``duration_s``) for all N."""
