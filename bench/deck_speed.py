@@ -14,9 +14,8 @@ import argparse
 import math
 import time
 
-import numpy as np
-
 import landing
+import numpy as np
 from landing.registry import build_registry
 from landing.types import PlatformState, Setpoints
 from landing.vehicle.simulated import SimulatedVehicle
