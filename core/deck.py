@@ -105,18 +105,50 @@ def vehicle_in_deck_frame(platform, position_m: np.ndarray, quaternion_wxyz: np.
     The deck's velocity is its material point's under the vehicle (the foot of the vehicle's
     centre on the deck top, :func:`deck_top_point`): ``v_o + omega x r``, what the vehicle meets
     at contact. In this frame a tilted deck is a level deck at the origin, so every level-deck
-    formula (touchdown test, contact outcomes) applies unchanged.
+    formula (touchdown test, contact outcomes) applies unchanged. (One compiled pass: the
+    sensing tick calls it for every environment.)
     """
-    q = np.asarray(platform.attitude_wxyz(), float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    R = quat_to_matrix(q)
-    o = np.asarray(platform.position_m, float)
-    pos_d = to_deck_frame(R, o, position_m)
-    quat_d = relative_attitude(q, quaternion_wxyz)
-    foot = deck_top_point(R, o, position_m, top_height_m, half_edge_m)
-    v_deck = deck_point_velocity(platform.velocity_m_s, platform.angular_velocity(), o, foot)
-    rel_v_d = np.einsum("...ji,...j->...i", R, v_deck - np.asarray(velocity_m_s, float))
-    return pos_d, quat_d, rel_v_d
+    f = np.ascontiguousarray
+    pos = f(position_m, dtype=float)
+    n = pos.shape[0]
+    out = (np.empty((n, 3)), np.empty((n, 4)), np.empty((n, 3)))
+    _in_deck_kernel(pos, f(quaternion_wxyz, dtype=float), f(velocity_m_s, dtype=float),
+                    f(platform.position_m, dtype=float), f(platform.velocity_m_s, dtype=float),
+                    f(platform.attitude_wxyz(), dtype=float), f(platform.angular_velocity(), dtype=float),
+                    float(top_height_m), float(half_edge_m), *out)
+    return out
+
+
+@numba.njit(cache=True)
+def _in_deck_kernel(pos, quat, vel, origin, v_o, q_deck, w_deck, top_z, half_edge, out_pos, out_quat, out_rel_v):
+    R = np.empty((3, 3))
+    for i in range(pos.shape[0]):
+        w, x, y, z = q_deck[i, 0], q_deck[i, 1], q_deck[i, 2], q_deck[i, 3]
+        norm = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        rotation_into(w, x, y, z, R)
+        ex, ey, ez = pos[i, 0] - origin[i, 0], pos[i, 1] - origin[i, 1], pos[i, 2] - origin[i, 2]
+        lx = R[0, 0] * ex + R[1, 0] * ey + R[2, 0] * ez
+        ly = R[0, 1] * ex + R[1, 1] * ey + R[2, 1] * ez
+        lz = R[0, 2] * ex + R[1, 2] * ey + R[2, 2] * ez
+        out_pos[i, 0], out_pos[i, 1], out_pos[i, 2] = lx, ly, lz
+        # q_deck^-1 * q_body
+        a, b, c, d = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        out_quat[i, 0] = w * a + x * b + y * c + z * d
+        out_quat[i, 1] = w * b - x * a - y * d + z * c
+        out_quat[i, 2] = w * c + x * d - y * a - z * b
+        out_quat[i, 3] = w * d - x * c + y * b - z * a
+        # the deck's material point under the vehicle: its foot on the top, clipped to the square
+        fx, fy = min(max(lx, -half_edge), half_edge), min(max(ly, -half_edge), half_edge)
+        rx = R[0, 0] * fx + R[0, 1] * fy + R[0, 2] * top_z
+        ry = R[1, 0] * fx + R[1, 1] * fy + R[1, 2] * top_z
+        rz = R[2, 0] * fx + R[2, 1] * fy + R[2, 2] * top_z
+        dvx = v_o[i, 0] + w_deck[i, 1] * rz - w_deck[i, 2] * ry - vel[i, 0]
+        dvy = v_o[i, 1] + w_deck[i, 2] * rx - w_deck[i, 0] * rz - vel[i, 1]
+        dvz = v_o[i, 2] + w_deck[i, 0] * ry - w_deck[i, 1] * rx - vel[i, 2]
+        out_rel_v[i, 0] = R[0, 0] * dvx + R[1, 0] * dvy + R[2, 0] * dvz
+        out_rel_v[i, 1] = R[0, 1] * dvx + R[1, 1] * dvy + R[2, 1] * dvz
+        out_rel_v[i, 2] = R[0, 2] * dvx + R[1, 2] * dvy + R[2, 2] * dvz
 
 
 @numba.njit(cache=True)

@@ -161,17 +161,19 @@ def deck_observation(vehicle: VehicleState, platform: PlatformState, top_height_
     vehicle closes on it) and the deck's roll and pitch seen from the stability frame (the
     vehicle's yaw): the rotations about its x, then its y axis, ``Ry(pitch) Rx(roll)``, that
     turn its vertical into the deck's normal (so they do not depend on the deck's own yaw)."""
-    from ..deck import deck_matrix, vehicle_in_deck_frame
+    from ..deck import vehicle_in_deck_frame
     from ..rotation import yaw_of
 
     _, _, rel_v_d = vehicle_in_deck_frame(platform, vehicle.position_m, vehicle.quaternion_wxyz,
                                           vehicle.velocity_m_s, top_height_m, half_edge_m)
     yaw = yaw_of(np.asarray(vehicle.quaternion_wxyz, dtype=float))
-    n = deck_matrix(platform.attitude_wxyz())[..., :, 2]
+    q = np.asarray(platform.attitude_wxyz(), dtype=float)
+    w, x, y, z = (q[:, k] / np.sqrt(np.sum(q * q, axis=1)) for k in range(4))
+    n0, n1, n2 = 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)  # R e_z, the normal
     c, s = np.cos(yaw), np.sin(yaw)
-    nx, ny = c * n[:, 0] + s * n[:, 1], -s * n[:, 0] + c * n[:, 1]  # the normal in the stability frame
+    nx, ny = c * n0 + s * n1, -s * n0 + c * n1  # the normal in the stability frame
     roll = np.arcsin(np.clip(-ny, -1.0, 1.0))
-    pitch = np.arctan2(nx, n[:, 2])
+    pitch = np.arctan2(nx, n2)
     return np.stack([rel_v_d[:, 2], roll, pitch], axis=1)
 
 
