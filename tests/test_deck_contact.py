@@ -267,6 +267,14 @@ def test_the_loop_judges_a_touchdown_on_a_tilted_deck_in_the_decks_frame(sim_nam
     assert rec.v_horizontal_m_s[0] == pytest.approx(speed * math.sin(math.radians(tilt)), rel=0.2)
     assert td.relative_velocity_m_s[0, 2] == pytest.approx(speed * math.cos(math.radians(tilt)), rel=0.1)
     # latched where the tilted top is: the lowest box corner within one sensing tick's fall of it
+    # the success test's offset is the one in the deck's plane (the world's x, y differ by centimetres)
+    from landing.deck import deck_matrix, to_deck_frame
+
+    in_plane = to_deck_frame(deck_matrix(TiltedDeckMotion(tilt).q[None]), td.platform_position_m[:1],
+                             td.vehicle_position_m[:1])[0, :2]
+    assert td.on_tilted_deck[0]
+    np.testing.assert_allclose(td.offset_xy_m()[0], in_plane, atol=1e-12)
+    assert abs(in_plane[1] - td.vehicle_position_m[0, 1]) > 0.05
     low = td.vehicle_position_m[0, 2] - V.collision_bottom_m - (V.collision_box_m[1] / 2) * math.sin(math.radians(tilt))
     assert abs(low - plane) < speed * 0.01 + 0.005 + V.collision_bottom_m * (1 - math.cos(math.radians(tilt)))
     sim.close()

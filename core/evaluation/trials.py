@@ -181,7 +181,8 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         park_steps = None if (park_after_s is None or record) else max(1, int(round(park_after_s * controller.rate_hz)))
         td = veh.touchdown
         kept = {k: getattr(td, k).copy() for k in ("happened", "time_s", "vehicle_position_m", "platform_position_m",
-                                                  "relative_velocity_m_s", "engine_contact")}
+                                                  "relative_velocity_m_s", "engine_contact", "deck_offset_m",
+                                                  "on_tilted_deck")}
         park_pos = np.tile([0.0, 0.0, max(z0, case.z_init_eval_m) + 2.0], (n, 1))
         watching = touchdown is not None
         post_s = touchdown.post_touchdown_s if watching else 0.0
@@ -257,10 +258,10 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         for k, v in kept.items():  # the touchdown record: parked trials' as they were parked
             v[~parked] = getattr(td, k)[~parked]
         td = Touchdown(kept["happened"], kept["time_s"], kept["vehicle_position_m"], kept["platform_position_m"],
-                       kept["relative_velocity_m_s"], kept["engine_contact"])
+                       kept["relative_velocity_m_s"], kept["engine_contact"], kept["deck_offset_m"],
+                       kept["on_tilted_deck"])
         at_td = end == End.TOUCHDOWN
-        err_xy = np.where(at_td[:, None], td.vehicle_position_m[:, :2] - td.platform_position_m[:, :2],
-                          end_pos[:, :2] - end_plat[:, :2])
+        err_xy = np.where(at_td[:, None], td.offset_xy_m(), end_pos[:, :2] - end_plat[:, :2])
         success = at_td & (np.abs(err_xy) <= platform.size_xy_m / 2).all(axis=1)
         paper_steps = min(steps, max_steps)  # the post-touchdown phase adds none to the paper's figures
         # a trial's own set-points: up to the interval it ended in (its episode clock also counts the

@@ -130,7 +130,7 @@ class FineTuner:
         td = veh.touchdown
         on = np.zeros(self.n, dtype=bool)
         if td.happened.any():
-            err = td.vehicle_position_m[:, :2] - td.platform_position_m[:, :2]
+            err = td.offset_xy_m()
             on = td.happened & (np.abs(err) <= c.platform_size_m / 2).all(axis=1)
         drop = veh.floor_drop_m()
         failed = (veh.diverged | (td.happened & ~on) | (pos[:, 2] < c.h_min_eval_m - (0.0 if drop is None else drop))

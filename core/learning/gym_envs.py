@@ -301,7 +301,7 @@ class _Landing2D:
         self.steps += 1
         pos = self.veh.vehicle_state().position_m
         td = self.veh.touchdown
-        offset = td.vehicle_position_m[:, :2] - td.platform_position_m[:, :2]
+        offset = td.offset_xy_m()
         inside = (np.abs(offset) <= c.platform_size_m / 2).all(1)
         drop = self.veh.floor_drop_m()
         low, out = pos[:, 2] < c.h_min_eval_m - (0.0 if drop is None else drop), (np.abs(pos[:, :2]) >= c.x_max_m).any(1)

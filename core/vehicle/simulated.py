@@ -150,7 +150,7 @@ class SimulatedVehicle:
         self._agent_steps = 0
         self.settle_intervals = max(1, int(round(config.settle_s * agent_rate_hz)))
         self.touchdown = Touchdown(np.zeros(n, bool), np.full(n, np.nan), np.zeros((n, 3)), np.zeros((n, 3)),
-                                   np.zeros((n, 3)), np.zeros(n, bool))
+                                   np.zeros((n, 3)), np.zeros(n, bool), np.zeros((n, 2)), np.zeros(n, bool))
         self.diverged = np.zeros(n, dtype=bool)
         # first contact and what follows, for the watched environments (landing.vehicle.contact)
         self.contact = ContactRecord(n)
@@ -250,6 +250,7 @@ class SimulatedVehicle:
         td.happened[mask] = False
         td.time_s[mask] = np.nan
         td.engine_contact[mask] = False
+        td.on_tilted_deck[mask] = False
         self.diverged[mask] = False
         self.contact.reset(mask)
         cleared = mask & self._land_override  # the land detector's thrust override ends with its episode
@@ -525,7 +526,9 @@ class SimulatedVehicle:
             td.vehicle_position_m[new] = state.position_m[new]
             td.platform_position_m[new] = plat.position_m[new]
             if not plat.level:  # deck minus vehicle in the deck's frame (z along its normal)
-                rel_v = self._in_deck(state, plat)[2]
+                pos_d, _, rel_v = self._in_deck(state, plat)
+                td.deck_offset_m[new] = pos_d[new, :2]
+                td.on_tilted_deck[new] = True
             td.relative_velocity_m_s[new] = rel_v[new]
 
     def _in_deck(self, state: VehicleState, plat: PlatformState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

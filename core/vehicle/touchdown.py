@@ -31,6 +31,18 @@ class Touchdown:
     platform_position_m: np.ndarray
     relative_velocity_m_s: np.ndarray
     engine_contact: np.ndarray  # the simulator reported a contact at some tick of the episode
+    # a touchdown on a tilted deck: the vehicle centre's offset from the deck centre in the deck's
+    # plane (N, 2), and which rows it holds (N,) (None: no such record kept)
+    deck_offset_m: np.ndarray | None = None
+    on_tilted_deck: np.ndarray | None = None
+
+    def offset_xy_m(self) -> np.ndarray:
+        """(N, 2) the vehicle centre's offset from the platform centre at touchdown: in the
+        deck's plane for a touchdown on a tilted deck, else in the world's x and y."""
+        world = self.vehicle_position_m[:, :2] - self.platform_position_m[:, :2]
+        if self.on_tilted_deck is None or not self.on_tilted_deck.any():
+            return world
+        return np.where(self.on_tilted_deck[:, None], self.deck_offset_m, world)
 
 
 @numba.njit(cache=True)
