@@ -119,3 +119,29 @@ def test_the_fly_zones_floor_follows_a_deck_below_the_level_top() -> None:
     args = (case, np.zeros(2, dtype=np.int64), pos, np.zeros(2, bool), np.ones(2, bool), np.zeros(2, bool))
     assert (basis_end(*args) == End.MIN_ALTITUDE).all()
     assert (basis_end(*args, drop) == End.TOUCHDOWN).all()
+
+
+def test_a_checkpoint_of_a_vehicle_on_a_tilted_deck_restores_into_a_fresh_build(tmp_path, monkeypatch) -> None:
+    from landing import snapshot
+
+    monkeypatch.chdir(tmp_path)
+
+    def build():
+        geometry = PlatformGeometry()
+        sim = build_registry().build("simulator", "mujoco", None, n_envs=1, vehicle=landing.HUMMINGBIRD,
+                                     platform=geometry, timestep_s=0.002, gravity_m_s2=9.8, seed=0)
+        veh = SimulatedVehicle(sim, RollingDeck(), vehicle=landing.HUMMINGBIRD, platform=geometry, agent_rate_hz=20.0)
+        veh.reset(np.ones(1, bool), np.array([[0.0, 0.0, 0.8]]), 0.0, Setpoints.hold(1, -0.5))
+        return veh
+
+    a = build()
+    for _ in range(10):
+        a.advance()
+    arrays, rest = snapshot.capture(a)
+    b = build()
+    snapshot.restore(b, arrays, rest)
+    for _ in range(10):
+        a.advance()
+        b.advance()
+    np.testing.assert_array_equal(a.vehicle_state().position_m, b.vehicle_state().position_m)
+    np.testing.assert_array_equal(a.observation.deck_roll_rad, b.observation.deck_roll_rad)

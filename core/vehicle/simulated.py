@@ -144,6 +144,8 @@ class SimulatedVehicle:
         self.fc = FlightStack(vehicle, n, self.dt, config.flight, config.gravity_m_s2, flight_controller,
                               true_vehicle=true_vehicle, rotors=config.rotors)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
+        if not motion.state(np.zeros(n)).level:  # a tilting deck's observation from the start (a
+            self.observer._deck_on()              # checkpoint's state then has the same shape)
         self.setpoints = Setpoints.hold(n)
         self.t_local = np.zeros(n)  # episode clock of each env (s)
         self._global_steps = 0
