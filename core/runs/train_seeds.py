@@ -20,7 +20,7 @@ from typing import Any, Callable
 
 from .. import snapshot
 from ..artifacts import RUN_FORMAT_VERSION, EpisodeLog, RunDir, atomic_write_text, read_json, write_json
-from ..errors import ArtifactError, LandingWarning
+from ..errors import ArtifactError, ConfigError, LandingWarning
 from ..learning.training import SeedBatching, SeedProgress, Trainer
 from ..locks import hold_folder
 from ..tables import dump_toml
@@ -102,11 +102,13 @@ def _train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     Resuming a training whose seeds have all finished writes nothing and returns its summary.
     ``after``: run the method's post-curriculum phase (fine-tuning) as well."""
     rd = RunDir(out, create=True)
-    if resume and not rd.progress.exists() and not (out / PER_SEED_DIR).exists():
+    trains_itself = getattr(registry.get("agent", cfg.component("agent")[0]).factory, "trains_itself", False)
+    checkpoints = [rd.progress, out / PER_SEED_DIR, *(out.glob(f"{SELF_CHECKPOINT}*") if trains_itself else [])]
+    if resume and not any(p.exists() for p in checkpoints):
         warnings.warn(f"{out} has no checkpoint (killed before its first one): its training starts from the "
                       f"beginning with its config.toml", LandingWarning, stacklevel=2)
         resume = False
-    if getattr(registry.get("agent", cfg.component("agent")[0]).factory, "trains_itself", False):
+    if trains_itself:
         if on_phase is not None:
             on_phase("training", steps=1)  # one phase: no curriculum
         return _train_self(registry, cfg, out, resume, on_progress)
@@ -123,6 +125,8 @@ def _train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
     agent_name, agent_cfg = cfg.component("agent")
     agent_comp = registry.get("agent", agent_name)
     progress: list[SeedProgress] | None = None
+    sim_name, _ = cfg.component("sim")
+    exact = _exact_resume(registry.get("simulator", sim_name).features, cfg)
     if resume:
         state = read_json(rd.progress, "checkpoint")
         if not isinstance(state, dict):
@@ -133,6 +137,15 @@ def _train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         if state.get("seeds") != seeds:
             raise ArtifactError(f"{rd.progress}: checkpoint has seeds {state.get('seeds')}, config asks {seeds}")
         progress = _checkpoint_progress(rd, state)
+        if not exact and cfg.vehicle.fc == "rotors" and not all(p.finished for p in progress):
+            # no engine state to checkpoint (PyBullet, JSBSim), but the training is deterministic:
+            # training again from the beginning gives the uninterrupted run's result
+            warnings.warn(f"{out}: {sim_name} has no engine-state checkpoint, so --resume trains again from the "
+                          f"beginning (the result equals an uninterrupted training; the time already spent is "
+                          f"spent again)", LandingWarning, stacklevel=2)
+            progress, resume = None, False
+    if resume:
+        assert progress is not None
         agents = [agent_comp.factory.load(rd.tables(s), expect={"case": case.name,
                                                                 "shape": [*disc.state_shape, case.n_actions]})
                   for s in seeds]
@@ -152,22 +165,11 @@ def _train(registry: Any, cfg: RunConfig, out: Path, resume: bool = False,
         log = EpisodeLog(rd.episodes, episode_fields(cfg))
         wall_before = 0.0
     n = cfg.seeds * cfg.train.envs_per_seed
-    sim_name, _ = cfg.component("sim")
     plat_name, plat_cfg = cfg.component("platform")
     sim = simulator_factory(registry, cfg, case)(n)
-    exact = _exact_resume(sim, cfg)
-    if resume and not exact and cfg.vehicle.fc == "rotors":
-        # no engine state to checkpoint (PyBullet, JSBSim), but the training is deterministic:
-        # training again from the beginning gives the uninterrupted run's result
-        warnings.warn(f"{out}: {sim_name} has no engine-state checkpoint, so --resume trains again from the "
-                      f"beginning (the result equals an uninterrupted training; the time already spent is spent "
-                      f"again)", LandingWarning, stacklevel=2)
-        log.close()
-        agents = [agent_comp.build(agent_cfg, case=case, discretizer=disc, seed=s) for s in seeds]
-        for a in agents:
-            a.meta.update(_agent_meta(cfg, disc))
-        log = EpisodeLog(rd.episodes, episode_fields(cfg))
-        progress, state, wall_before, resume = None, {}, 0.0, False
+    if exact and not (hasattr(sim, "get_state") and hasattr(sim, "set_state")):
+        raise ConfigError(f"simulator {sim_name} announces the feature 'state' but has no get_state/set_state; "
+                          f"fix the plugin (docs/PLUGINS.md, simulator features)")
     motion = registry.build("platform_motion", plat_name, plat_cfg, n_envs=n, case=case)
     vehicle = SimulatedVehicle(sim, motion, vehicle=cfg.body, platform=PlatformGeometry(size_xy_m=case.platform_size_m),
                                agent_rate_hz=case.f_ag_hz, config=cfg.vehicle,
@@ -334,6 +336,9 @@ def _train_per_seed(registry: Any, cfg: RunConfig, out: Path, resume: bool,
     return _train_summary(wall, progress, agents, cfg, extra)
 
 
+SELF_CHECKPOINT = "training_"  # + seed + ".pt": a self-training agent's mid-training checkpoint
+
+
 def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
                 on_progress: Callable[[list[SeedProgress], float], None] | None) -> dict[str, Any]:
     """An agent that runs its own training loop (``factory.trains_itself``: deep RL agents,
@@ -342,8 +347,9 @@ def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
     curve_path, on_progress)`` where ``make_env(n)`` is a natively batched
     :class:`landing.learning.gym_envs.LandingVectorEnv` core of n environments; then the agent
     is saved as ``seed_<s>.npz`` / ``.json``, and ``progress.json`` records the seed finished.
-    The seeds train one after another; a resumed run keeps the seeds that finished and trains the
-    others from the beginning (no mid-training checkpoint)."""
+    The seeds train one after another; the agent writes its mid-training checkpoint to
+    ``training_<seed>.pt`` (removed once the seed's policy is saved), from which a resumed run goes
+    on; a resumed run keeps the seeds that finished."""
     from ..learning.gym_envs import _Landing2D
 
     rd = RunDir(out, create=True)
@@ -357,8 +363,10 @@ def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
     make_sim = simulator_factory(registry, cfg, case)
     state = read_json(rd.progress, "checkpoint") if resume and rd.progress.exists() else None
     done = {int(p["seed"]): p for p in (state or {}).get("progress", []) if p.get("finished")}
-    if state is None:
+    if not resume:
         atomic_write_text(rd.config, dump_toml(cfg.to_toml_dict()))
+        for stale in rd.path.glob(f"{SELF_CHECKPOINT}*"):  # a fresh training never goes on from an old one
+            stale.unlink()
     records: list[dict[str, Any]] = list((state or {}).get("seeds_record", []))
     t_all = time.perf_counter()
 
@@ -385,9 +393,12 @@ def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
                                     successes=deque(last[-100:]))
                 on_progress([*progress, live], time.perf_counter() - t_all)
 
-        rec = agent.learn(make_env, seed=s, curve_path=rd.path / f"curve_{s}.csv", on_progress=tick)
+        ckpt = rd.path / f"{SELF_CHECKPOINT}{s}.pt"
+        rec = agent.learn(make_env, seed=s, curve_path=rd.path / f"curve_{s}.csv", on_progress=tick,
+                          checkpoint_path=ckpt, resume=resume)
         agent.save(rd.tables(s))
-        wall = time.perf_counter() - t0
+        ckpt.unlink(missing_ok=True)
+        wall = float(rec.get("learn_wall_s", time.perf_counter() - t0))  # a resumed seed's includes the time before
         records = [r for r in records if r.get("seed") != s] + [{"seed": s, "wall_s": wall, **rec}]
         p = SeedProgress(seed=s, total_episodes=int(rec.get("episodes", 0)), finished=True,
                          sim_time_s=float(rec.get("env_steps", 0)) / case.f_ag_hz, wall_per_step_s=[wall])
@@ -405,11 +416,12 @@ def _train_self(registry: Any, cfg: RunConfig, out: Path, resume: bool,
                       for p in progress]}
 
 
-def _exact_resume(sim: Any, cfg: RunConfig) -> bool:
-    """Whether the whole training state can be checkpointed: the simulator exposes its engine
-    state (``get_state``/``set_state``: MuJoCo) and the flight controller is the core's own
-    RotorS emulation (numpy state; a firmware in the loop is a process of its own)."""
-    return hasattr(sim, "get_state") and hasattr(sim, "set_state") and cfg.vehicle.fc == "rotors"
+def _exact_resume(sim_features: frozenset[str], cfg: RunConfig) -> bool:
+    """Whether the whole training state can be checkpointed: the simulator announces the
+    feature ``state`` (``get_state``/``set_state`` of its engine: MuJoCo) and the flight
+    controller is the core's own RotorS emulation (numpy state; a firmware in the loop is a
+    process of its own)."""
+    return "state" in sim_features and cfg.vehicle.fc == "rotors"
 
 
 def _train_summary(wall: float, progress: list[SeedProgress], agents: list[Any], cfg: RunConfig,
