@@ -78,3 +78,17 @@ def test_a_level_deck_leaves_the_observation_as_it_was() -> None:
     obs = Observer(ObserverConfig(), 1, np.random.default_rng(0))
     obs.sample(np.ones((1, 3)), np.ones((1, 3)), np.zeros(1), 0.0)
     assert obs.latest.deck_roll_rad is None and obs.latest.deck_velocity_normal_m_s is None
+
+
+@pytest.mark.parametrize("vertical", [False, True])
+def test_velocity_noise_reaches_the_normal_velocity_only_with_noise_vertical(vertical: bool) -> None:
+    n = 400
+    obs = Observer(ObserverConfig(noise_velocity_m_s=0.25, noise_vertical=vertical), n, np.random.default_rng(5))
+    deck = np.zeros((n, 3))
+    deck[:, 0] = 1.0
+    obs.sample(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n), 0.0, deck)
+    spread = np.std(obs.latest.deck_velocity_normal_m_s)
+    if vertical:
+        assert spread == pytest.approx(0.25, rel=0.15)
+    else:
+        assert spread == 0.0 and (obs.latest.deck_velocity_normal_m_s == 1.0).all()
