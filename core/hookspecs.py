@@ -51,6 +51,12 @@ def landing_register_simulators(register: Register) -> None:
     simulated air moves the vehicle). Without ``contact`` the core takes the geometric
     touchdown test as the first contact; without ``contact_force`` the peak force and impulse
     of a touchdown are missing (docs/PLUGINS.md).
+
+    A :class:`landing.PlatformState` with an attitude (``quaternion_wxyz``, deck to world, and
+    ``angular_velocity_rad_s``, world frame) tilts and turns the platform about its origin: the
+    simulator poses its platform so that contacts happen on the tilted top and a resting vehicle
+    is carried with ``v_o + omega x r``, and refuses a tilt beyond ``landing.MAX_DECK_TILT_DEG``
+    (``landing.check_deck_tilt``). docs/PLUGINS.md, "a tilted, heaving, rotating deck".
     """
 
 

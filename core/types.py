@@ -350,7 +350,8 @@ class Simulator(Protocol):
 
         ``wrench`` is held constant over the step; ``platform`` is the prescribed platform
         state at the start of the step, which the platform body must follow (and carry a
-        vehicle resting on it).
+        vehicle resting on it), tilted and turning when it has an attitude (refused beyond
+        :data:`MAX_DECK_TILT_DEG`).
         """
 
     def vehicle_state(self) -> VehicleState:
