@@ -21,7 +21,7 @@ import numpy as np
 from landing import BodyWrench, PlatformGeometry, PlatformState, VehicleParams, VehicleState, check_deck_tilt
 from landing.deck import deck_matrix
 from landing.errors import LandingError
-from landing.rotation import rotate, wxyz_to_xyzw, xyzw_to_wxyz
+from landing.rotation import rotate, rotation_into, wxyz_to_xyzw, xyzw_to_wxyz
 
 from ._urdf import vehicle_urdf
 
@@ -246,28 +246,23 @@ class PybulletSimulator:
             # that a level world keeps its numbers)
             for body in self._platforms:
                 pb.setCollisionFilterPair(self._ground, body, -1, -1, 0, physicsClientId=cid)
-        q = platform.attitude_wxyz()[rows]
-        R = deck_matrix(q)
-        half_up = np.array([0.0, 0.0, self._top_m / 2])
-        arm = R @ half_up
-        o = np.asarray(platform.position_m, dtype=float)[rows]
-        omega = platform.angular_velocity()[rows]
-        com = (o + self._offset[rows] + arm).tolist()
-        vel = (np.asarray(platform.velocity_m_s, dtype=float)[rows] + np.cross(omega, arm)).tolist()
-        orn = wxyz_to_xyzw(q / np.linalg.norm(q, axis=1, keepdims=True)).tolist()
-        w = omega.tolist()
-        corners = np.array([[sx * self._half_m, sy * self._half_m, self._top_m] for sx in (-1, 1) for sy in (-1, 1)])
+        rows = np.asarray(rows)
+        f = np.ascontiguousarray
+        buf = np.empty((self.n_envs, 16))
         lift = self._plat_lift.copy()
-        lift[rows] = np.max(np.einsum("nij,kj->nki", R, corners)[..., 2], axis=1) - self._top_m
+        _pack_tilted(rows, f(platform.attitude_wxyz(), dtype=float), f(platform.angular_velocity(), dtype=float),
+                     f(platform.position_m, dtype=float), f(platform.velocity_m_s, dtype=float),
+                     f(platform.acceleration_m_s2, dtype=float), self._offset, self._top_m, self._half_m,
+                     self._gravity, self._platform_mass_kg, buf, lift)
         self._plat_lift = lift
-        if drive:
-            accel = np.asarray(platform.acceleration_m_s2, dtype=float)[rows] + self._gravity
-            f_link = np.einsum("nji,nj->ni", R, self._platform_mass_kg * accel).tolist()
-        for k, i in enumerate(np.asarray(rows).tolist()):
-            pb.resetBasePositionAndOrientation(self._platforms[i], com[k], orn[k], physicsClientId=cid)
-            pb.resetBaseVelocity(self._platforms[i], vel[k], w[k], physicsClientId=cid)
+        table = buf.tolist()
+        link = pb.LINK_FRAME
+        for i in rows.tolist():
+            row = table[i]
+            pb.resetBasePositionAndOrientation(self._platforms[i], row[0:3], row[3:7], physicsClientId=cid)
+            pb.resetBaseVelocity(self._platforms[i], row[7:10], row[10:13], physicsClientId=cid)
             if drive:
-                pb.applyExternalForce(self._platforms[i], -1, f_link[k], _ZERO3, pb.LINK_FRAME, physicsClientId=cid)
+                pb.applyExternalForce(self._platforms[i], -1, row[13:16], _ZERO3, link, physicsClientId=cid)
         self._tilted = bool(np.any(self._plat_lift != 0.0)) or not platform.level
 
     def _step_tilted(self, wrench: BodyWrench, platform: PlatformState) -> None:
@@ -422,6 +417,38 @@ def _pack_step(force, torque, ppos, pvel, accel, com, gravity, mass, out):
             out[i, 6 + j] = ppos[i, j] + com[i, j]
             out[i, 9 + j] = pvel[i, j]
             out[i, 12 + j] = mass * (accel[i, j] + gravity[j])
+
+
+@numba.njit(cache=True)
+def _pack_tilted(rows, quat, omega, origin, velocity, accel, offset, top, half, gravity, mass, out, lift):
+    """Per row of a tilted deck: the platform body's centre of mass ``o + R (0, 0, h/2)`` (grid
+    offset added), orientation (x, y, z, w), velocity ``v_o + omega x R (0, 0, h/2)``, angular
+    velocity, and its drive force in the link frame ``R^T m (a + g)``; ``lift``: the top's highest
+    corner above the level top."""
+    R = np.empty((3, 3))
+    for i in rows:
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        norm = np.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        rotation_into(w, x, y, z, R)
+        ax, ay, az = R[0, 2] * top / 2, R[1, 2] * top / 2, R[2, 2] * top / 2
+        out[i, 0] = origin[i, 0] + offset[i, 0] + ax
+        out[i, 1] = origin[i, 1] + offset[i, 1] + ay
+        out[i, 2] = origin[i, 2] + offset[i, 2] + az
+        out[i, 3], out[i, 4], out[i, 5], out[i, 6] = x, y, z, w
+        out[i, 7] = velocity[i, 0] + omega[i, 1] * az - omega[i, 2] * ay
+        out[i, 8] = velocity[i, 1] + omega[i, 2] * ax - omega[i, 0] * az
+        out[i, 9] = velocity[i, 2] + omega[i, 0] * ay - omega[i, 1] * ax
+        out[i, 10], out[i, 11], out[i, 12] = omega[i, 0], omega[i, 1], omega[i, 2]
+        fx, fy, fz = (mass * (accel[i, 0] + gravity[0]), mass * (accel[i, 1] + gravity[1]),
+                      mass * (accel[i, 2] + gravity[2]))
+        for j in range(3):
+            out[i, 13 + j] = R[0, j] * fx + R[1, j] * fy + R[2, j] * fz
+        high = -1e300
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                high = max(high, R[2, 0] * sx * half + R[2, 1] * sy * half + R[2, 2] * top)
+        lift[i] = high - top
 
 
 @numba.njit(cache=True)
