@@ -22,6 +22,9 @@ __all__ = [
     "PlatformGeometry",
     "VehicleState",
     "PlatformState",
+    "MAX_DECK_TILT_DEG",
+    "deck_tilt_deg",
+    "check_deck_tilt",
     "BodyWrench",
     "RelativeState",
     "Setpoints",
@@ -170,6 +173,36 @@ class VehicleState:
                             self.velocity_m_s.copy(), self.angular_velocity_rad_s.copy())
 
 
+#: The largest deck tilt (angle between the deck's normal and world z) the simulators' contacts are
+#: tested for (tests/test_deck_contact.py drops vehicles on decks tilted up to it in every
+#: simulator). A PlatformState beyond it is refused by the simulators and the loop; motion configs
+#: validate against the same constant.
+MAX_DECK_TILT_DEG = 30.0
+
+
+def deck_tilt_deg(quaternion_wxyz: np.ndarray) -> np.ndarray:
+    """(N,) the tilt of decks with (N, 4) deck-to-world rotations: the angle, in degrees, between
+    the deck's normal and world z (yaw does not count)."""
+    q = np.asarray(quaternion_wxyz, dtype=float)
+    norm2 = np.sum(q * q, axis=-1)
+    # the world z component of R @ [0, 0, 1] for a unit quaternion: 1 - 2 (x^2 + y^2)
+    nz = 1.0 - 2.0 * (q[..., 1] ** 2 + q[..., 2] ** 2) / np.where(norm2 > 0.0, norm2, 1.0)
+    return np.degrees(np.arccos(np.clip(nz, -1.0, 1.0)))
+
+
+def check_deck_tilt(platform: PlatformState, *, where: str = "the simulator") -> None:
+    """Raise ConfigError (one line, naming the limit) when a deck tilts beyond MAX_DECK_TILT_DEG."""
+    if platform.quaternion_wxyz is None:
+        return
+    tilt = deck_tilt_deg(platform.quaternion_wxyz)
+    worst = float(np.max(tilt)) if tilt.size else 0.0
+    if not worst <= MAX_DECK_TILT_DEG + 1e-9:  # rounding of a deck at the limit; also catches NaN
+        raise ConfigError(
+            f"deck tilt {worst:.1f} deg reached {where}: the simulators' contacts are tested up to "
+            f"MAX_DECK_TILT_DEG = {MAX_DECK_TILT_DEG:g} deg; reduce the motion's roll/pitch amplitude"
+        )
+
+
 @dataclass
 class PlatformState:
     """Kinematic state of N platforms: (N, 3) arrays, world frame (ENU), origin on the ground.
@@ -242,6 +275,13 @@ class RelativeState:
             low-pass of the differentiated relative velocity.
         yaw_rad: (N,) relative yaw (vehicle yaw minus platform yaw).
         time_s: (N,) time stamp of the sample.
+        deck_velocity_normal_m_s: (N,) a tilted deck's relative velocity along its normal,
+            deck (its material point under the vehicle) minus vehicle, positive when the
+            vehicle closes on the deck; None while every deck sampled so far was level.
+        deck_roll_rad, deck_pitch_rad: (N,) the deck's attitude seen from the stability frame
+            (ZYX Euler angles of yaw^-1 * deck); None as above. Delivered with the same drops
+            and latency as the rest of the sample; velocity noise reaches the normal velocity
+            where the observer adds it to the vertical axis (``noise_vertical``).
     """
 
     position_m: np.ndarray
@@ -249,6 +289,9 @@ class RelativeState:
     acceleration_m_s2: np.ndarray
     yaw_rad: np.ndarray
     time_s: np.ndarray
+    deck_velocity_normal_m_s: np.ndarray | None = None
+    deck_roll_rad: np.ndarray | None = None
+    deck_pitch_rad: np.ndarray | None = None
 
 
 @dataclass
@@ -307,7 +350,8 @@ class Simulator(Protocol):
 
         ``wrench`` is held constant over the step; ``platform`` is the prescribed platform
         state at the start of the step, which the platform body must follow (and carry a
-        vehicle resting on it).
+        vehicle resting on it), tilted and turning when it has an attitude (refused beyond
+        :data:`MAX_DECK_TILT_DEG`).
         """
 
     def vehicle_state(self) -> VehicleState:
