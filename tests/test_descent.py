@@ -100,8 +100,15 @@ def test_the_law_is_an_option_of_the_robust_method_and_the_paper_always_flies_it
     assert law.attitude_mean_samples == 2 and law.flare
     assert law.touchdown_height_m == pytest.approx(landing.PlatformGeometry().top_height_m
                                                    + robust.body.collision_bottom_m)
-    # off by default (it costs the robust agents landings on the fast decks, RESULTS.md)
-    assert setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust"}})) is PAPER_LAW
+    # the flare is off by default (it costs the robust agents landings on the fast decks, RESULTS.md);
+    # the robust method's own law is the capture with the mean of two ("the capture")
+    default = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust"}}))
+    assert default.captures and default.attitude_mean_samples == 2 and not default.flare
+    assert not default.levels and not default.gated and not default.sets_vertical
+    off = {"capture": False, "attitude_mean_samples": 1}
+    assert setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust",
+                                                                      "method_options": off}})) is PAPER_LAW
+    assert setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "ensemble"}})) is PAPER_LAW
     paper = load_run_config(registry, {}, {}, {"train": {"method": "paper", "method_options": opts}})
     assert setpoint_law(paper) is PAPER_LAW
     with pytest.raises(ConfigError, match="attitude_mean_samples"):
@@ -205,14 +212,14 @@ def test_the_level_off_limits_the_tilt_below_its_height_and_keeps_the_agents_ind
 
 
 def test_level_off_and_gate_are_options_of_the_robust_method_only(registry):
-    opts = {"level_off": True, "landing_gate": True}
+    opts = {"level_off": True, "landing_gate": True, "attitude_mean_samples": 1}
     law = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": opts}}))
     assert law.levels and law.gated and law.attitude_mean_samples == 1 and not law.flare
     assert law.level_height_m == 0.1 and math.degrees(law.level_tilt_rad) == pytest.approx(14.0)
     fast = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {
         "landing_gate": True, "gate_approach_s": 14.0}}}))
     assert fast.v_descent_m_s == pytest.approx((fast.touchdown_height_m * -1 + 2.5 - 0.2) / 14.0)
-    assert not fast.levels and fast.sets_vertical
+    assert not fast.levels and fast.sets_vertical and fast.captures  # the robust method's capture stays on
     # the gate opens in time for the paper's 0.1 m/s below it, whatever the approach above
     assert fast.gate_until_s == pytest.approx(23.0 - 0.2 / 0.1 - 0.5)
     paper = load_run_config(registry, {}, {}, {"train": {"method": "paper", "method_options": opts}})
@@ -290,10 +297,11 @@ def test_the_capture_flies_the_pis_cascade_below_its_height_and_the_agent_above(
     assert out.pitch_rad[0] / out.roll_rad[0] == pytest.approx(-(2.0 + 3.0) / 3.0)
 
 
-def test_the_capture_is_an_option_of_the_methods_beyond_the_paper(registry):
-    law = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust",
+def test_the_capture_is_the_robust_methods_and_an_option_of_the_others_beyond_the_paper(registry):
+    law = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "ensemble",
                                                                     "method_options": {"capture": True}}}))
     assert law.captures and law.capture_height_m == 0.4 and not law.levels and not law.gated
+    assert law.attitude_mean_samples == 1  # the ensemble method's own: only the robust one averages
     assert math.degrees(law.capture_velocity_gain_rad_per_m_s) == pytest.approx(12.0)
     paper = load_run_config(registry, {}, {}, {"train": {"method": "paper", "method_options": {"capture": True}}})
     assert setpoint_law(paper) is PAPER_LAW

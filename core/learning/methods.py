@@ -122,8 +122,9 @@ class MethodConfig:
             members choose) or ``"mean"`` (greedy on the mean Q); default (None): the method's,
             ``vote`` for ``robust`` and ``mean`` for ``ensemble``.
         attitude_mean_samples: the 2D landing flies the mean of the agent's last K attitude
-            set-points (:class:`landing.learning.descent.SetpointLaw`); default (None): 1, the
-            paper's. Not for ``--method paper``, which always flies the paper's law.
+            set-points (:class:`landing.learning.descent.SetpointLaw`); default (None): the
+            method's, 2 for ``robust`` (with the capture), else 1, the paper's. Not for
+            ``--method paper``, which always flies the paper's law.
         flare: the 2D landing's vertical set-point follows the flare profile instead of the
             constant v_z reference; default (None): off.
         flare_height_m: where the flare begins, above the touchdown height.
@@ -140,7 +141,8 @@ class MethodConfig:
         gate_filter_s: time constant of the low-pass the gate's settled test reads (0: none).
         capture: below ``capture_height_m`` above the touchdown height the attitude set-point
             is the capture law's (the PI baseline's proportional cascade on the observed relative
-            state) instead of the agent's (docs/METHOD_VERTICAL.md section 7); default (None): off.
+            state) instead of the agent's (docs/METHOD_VERTICAL.md section 7); default (None): the
+            method's, on for ``robust``, off for the others.
         capture_height_m: where the capture takes over (default 0.4 m: 4 s at the paper's descent).
         capture_velocity_gain_deg_per_m_s: the capture's k_v (default 12; the PI's inner loop has 8,
             chosen on the ``--seed 0`` agent's cells, docs/METHOD_VERTICAL.md section 7).
@@ -235,17 +237,20 @@ class MethodConfig:
 
 
 def setpoint_law(cfg: Any) -> SetpointLaw:
-    """The run's :class:`~landing.learning.descent.SetpointLaw`: the paper's unless
-    ``[train.method_options]`` asks for the attitude mean or the flare (an option of every
-    method but ``paper``; measured to cost the robust agents landings on the fast platforms,
-    docs/RESULTS.md "Touchdown quality", so off by default); the touchdown height from the run's
-    body and the deck."""
+    """The run's :class:`~landing.learning.descent.SetpointLaw`: ``--method paper`` flies the
+    paper's; ``robust`` (the default of ``landing run``) the capture and the mean of two unless
+    ``[train.method_options]`` says otherwise (docs/RESULTS.md "Touchdown quality: the
+    capture"); the other methods the paper's unless asked. The flare, level-off and gate are
+    options (measured to cost landings on the fast platforms); the touchdown height from the
+    run's body and the deck."""
     tc = cfg.train
     mc = tc.method_options
     if tc.method is Method.PAPER:
         return PAPER_LAW
-    k = mc.attitude_mean_samples if mc.attitude_mean_samples is not None else 1
-    flare, level, gate, capture = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate), bool(mc.capture)
+    robust = tc.method is Method.ROBUST  # its law: the capture and the mean of two (RESULTS.md, "the capture")
+    k = mc.attitude_mean_samples if mc.attitude_mean_samples is not None else (2 if robust else 1)
+    capture = mc.capture if mc.capture is not None else robust
+    flare, level, gate = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate)
     if k == 1 and not flare and not level and not gate and not capture:
         return PAPER_LAW
     return SetpointLaw.derived(cfg.case, attitude_mean_samples=k, flare=flare,
