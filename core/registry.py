@@ -103,6 +103,8 @@ class Registry:
                 f"unknown {KIND_LABELS[kind]} '{name}' (available: {available})") from None
 
     def build(self, kind: str, name: str, config: Any = None, **context: Any) -> Any:
+        if kind == "platform_motion":  # a motion may compose another one (a deck on a horizontal motion)
+            context.setdefault("registry", self)
         return self.get(kind, name).build(config, **context)
 
     def require(self, kind: str, name: str, feature: str) -> Component:

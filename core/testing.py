@@ -308,12 +308,28 @@ def _check_carried(component: Any, case: TrainingCase, config: Any, vehicle: Veh
         veh.sim.close()
 
 
-def check_platform_motion(component: Any, case: TrainingCase | None = None, config: Any = None) -> dict[str, float]:
-    """Velocity and acceleration are the time derivatives of position (central differences),
-    shapes are (..., N, 3), and a reset redraws the phase of the masked envs only."""
+#: the deck tilt the simulators' contacts are tested for (mirrors the simulators' limit)
+MAX_DECK_TILT_DEG = 30.0
+
+
+def check_platform_motion(component: Any, case: TrainingCase | None = None, config: Any = None, *,
+                          registry: Any = None, max_tilt_deg: float = MAX_DECK_TILT_DEG) -> dict[str, float]:
+    """The platform-motion contract (docs/PLUGINS.md, "Platform motions").
+
+    Every motion: shapes (..., N, 3) for times (..., N); velocity and acceleration are the time
+    derivatives of position (central differences, z included); a ``reset(mask, rng)`` leaves the
+    unmasked environments exactly as they were. A 6-DoF motion (``quaternion_wxyz`` given) also:
+    unit quaternions of shape (..., N, 4); ``angular_velocity_rad_s`` (world frame) equal to
+    2 dq/dt q* (central differences); the deck's tilt (its normal from world z) within
+    ``max_tilt_deg``. A level motion (both None) passes as before. ``registry`` goes into the
+    factory's context (a motion that composes another one builds it there).
+    """
     case = case or get_case("simulation-rpm1.6")
     n = 3
-    motion = component.build(config, n_envs=n, case=case)
+    context: dict[str, Any] = {"n_envs": n, "case": case}
+    if registry is not None:
+        context["registry"] = registry
+    motion = component.build(config, **context)
     rng = np.random.default_rng(0)
     if hasattr(motion, "reset"):
         motion.reset(np.ones(n, bool), rng)
@@ -327,7 +343,63 @@ def check_platform_motion(component: Any, case: TrainingCase | None = None, conf
     _require(dv < 1e-5, f"velocity differs from d(position)/dt by {dv:.3g} m/s")
     _require(da < 1e-5, f"acceleration differs from d(velocity)/dt by {da:.3g} m/s^2")
     _require(bool(np.all(np.isfinite(s.position_m))), "non-finite platform position")
-    return {"velocity_error_m_s": dv, "acceleration_error_m_s2": da}
+    out = {"velocity_error_m_s": dv, "acceleration_error_m_s2": da}
+    if s.quaternion_wxyz is None:
+        _require(s.angular_velocity_rad_s is None or not np.any(s.angular_velocity_rad_s),
+                 "angular_velocity_rad_s is non-zero but quaternion_wxyz is None (a level deck cannot rotate)")
+    else:
+        out.update(_check_attitude(s, sp, sm, h, n, max_tilt_deg))
+    if hasattr(motion, "reset"):
+        out.update(_check_reset(motion, t, s, n))
+    return out
+
+
+def _check_attitude(s: PlatformState, sp: PlatformState, sm: PlatformState, h: float, n: int,
+                    max_tilt_deg: float) -> dict[str, float]:
+    q = np.asarray(s.quaternion_wxyz, dtype=float)
+    _require(q.shape == (401, n, 4), f"quaternion_wxyz shape {q.shape}, expected (401, {n}, 4)")
+    _require(bool(np.all(np.isfinite(q))), "non-finite deck quaternion")
+    norm = float(np.abs(np.linalg.norm(q, axis=-1) - 1.0).max())
+    _require(norm < 1e-9, f"deck quaternions are not unit: |q| differs from 1 by {norm:.3g}")
+    qp, qm = np.asarray(sp.quaternion_wxyz, dtype=float), np.asarray(sm.quaternion_wxyz, dtype=float)
+    qm = np.where((np.sum(qp * qm, -1) < 0)[..., None], -qm, qm)  # q and -q are one rotation
+    dq = (qp - qm) / (2 * h)
+    # omega (world) = 2 dq/dt * conj(q), the vector part
+    w, v = q[..., :1], -q[..., 1:]
+    dw, dvec = dq[..., :1], dq[..., 1:]
+    omega_fd = 2 * (dw * v + w * dvec + np.cross(dvec, v))
+    if s.angular_velocity_rad_s is None:
+        spin = float(np.abs(omega_fd).max())
+        _require(spin < 1e-6, f"the deck rotates ({spin:.3g} rad/s from d(quaternion)/dt) but "
+                              f"angular_velocity_rad_s is None")
+        dw_err = spin
+    else:
+        omega = np.asarray(s.angular_velocity_rad_s, dtype=float)
+        _require(omega.shape == (401, n, 3), f"angular_velocity_rad_s shape {omega.shape}, expected (401, {n}, 3)")
+        dw_err = float(np.abs(omega_fd - omega).max())
+        _require(dw_err < 1e-5, f"angular velocity differs from 2 dq/dt q* (world frame) by {dw_err:.3g} rad/s")
+    cos_tilt = 1.0 - 2.0 * (q[..., 1] ** 2 + q[..., 2] ** 2)  # z of the deck normal R e_z
+    tilt = float(np.degrees(np.arccos(np.clip(cos_tilt, -1.0, 1.0))).max())
+    _require(tilt <= max_tilt_deg + 1e-9, f"the deck tilts {tilt:.2f} deg, beyond the {max_tilt_deg:g} deg "
+                                          f"the simulators' contacts are tested for")
+    return {"angular_velocity_error_rad_s": dw_err, "max_tilt_deg": tilt}
+
+
+def _check_reset(motion: Any, t: np.ndarray, before: PlatformState, n: int) -> dict[str, float]:
+    mask = np.zeros(n, bool)
+    mask[1] = True
+    motion.reset(mask, np.random.default_rng(1))
+    after = motion.state(t)
+    keep = ~mask
+    for name in ("position_m", "velocity_m_s", "acceleration_m_s2", "quaternion_wxyz", "angular_velocity_rad_s"):
+        a, b = getattr(before, name), getattr(after, name)
+        if a is None and b is None:
+            continue
+        _require(a is not None and b is not None, f"reset() changed whether {name} is given")
+        _require(bool(np.array_equal(np.asarray(a)[:, keep], np.asarray(b)[:, keep])),
+                 f"reset(mask) changed {name} of an environment outside the mask")
+    moved = float(np.abs(np.asarray(after.position_m)[:, mask] - np.asarray(before.position_m)[:, mask]).max())
+    return {"reset_change_m": moved}
 
 
 def check_discretizer(component: Any, case: TrainingCase | None = None, config: Any = None) -> dict[str, int]:

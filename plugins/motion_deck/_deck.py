@@ -1,0 +1,134 @@
+"""The deck: a level horizontal motion plus heave, roll and pitch as sums of sines.
+
+:class:`Deck` is what the factories return. Heave, roll and pitch are each a sum of sines
+A sin(w t + p) per environment (arrays (N, 3, K): the degrees of freedom heave, roll, pitch
+and K components, zero amplitudes pad), evaluated analytically with their derivatives. The
+deck's attitude is R = Rz(bow) Ry(pitch) Rx(roll) (ZYX Euler angles of the deck frame: x
+forward, y left, z up, in the world ENU frame), so its world angular velocity is
+Rz(bow) (roll' cos(pitch), pitch', -roll' sin(pitch)).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from landing import ConfigError, PlatformState
+from landing.rotation import quat_from_euler
+
+__all__ = ["Deck", "SineSet"]
+
+
+class SineSet:
+    """Per-environment sums of sines for heave (m), roll (rad) and pitch (rad).
+
+    ``draw(mask, rng)`` (None: nothing random) redraws the masked environments' amplitudes,
+    frequencies and phases at a reset; ``params`` are the config keys settable per
+    environment, ``apply(mask, **values)`` recomputes the masked environments from them.
+    """
+
+    def __init__(self, n_envs: int, components: int, draw: Callable[[np.ndarray, np.random.Generator], None],
+                 params: dict[str, float], apply: Callable[..., None],
+                 check: Callable[[str, float, float], None]) -> None:
+        self.amp = np.zeros((n_envs, 3, components))
+        self.w = np.zeros((n_envs, 3, components))
+        self.ph = np.zeros((n_envs, 3, components))
+        self._draw, self._apply, self._check = draw, apply, check
+        self.values = {k: np.full(n_envs, float(v)) for k, v in params.items()}
+
+    def reset(self, mask: np.ndarray, rng: np.random.Generator) -> None:
+        self._draw(mask, rng)
+
+    def set(self, mask: np.ndarray, **values: np.ndarray) -> None:
+        for key, v in values.items():
+            lo, hi = float(np.min(v)), float(np.max(v))
+            self._check(key, lo, hi)
+        for key, v in values.items():
+            self.values[key][mask] = v
+        self._apply(mask)
+
+    def check(self, key: str, low: float, high: float) -> None:
+        self._check(key, low, high)
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(value, rate, second derivative), each (..., N, 3) at times (..., N)."""
+        arg = self.w * t[..., None, None] + self.ph
+        s, c = np.sin(arg), np.cos(arg)
+        return ((self.amp * s).sum(-1), (self.amp * self.w * c).sum(-1),
+                -(self.amp * self.w * self.w * s).sum(-1))
+
+
+class Deck:
+    """A :class:`landing.PlatformMotion` with attitude: horizontal motion + heave, roll, pitch.
+
+    The platform origin is at (x, y) of the horizontal motion and at height
+    ``base_height_m`` + heave; the deck rotates about it.
+    """
+
+    def __init__(self, horizontal: Any, sines: SineSet, base_height_m: float, bow_rad: float = 0.0) -> None:
+        self.horizontal, self.sines = horizontal, sines
+        self.base_height_m, self.bow_rad = float(base_height_m), float(bow_rad)
+        self._cb, self._sb = np.cos(bow_rad), np.sin(bow_rad)
+        self._own = tuple(sines.values)
+        self._theirs = tuple(getattr(horizontal, "randomizable", ()))
+        clash = sorted(set(self._own) & set(self._theirs))
+        if clash:  # a key must name one parameter
+            raise ConfigError(f"platform motion: the horizontal motion's key '{clash[0]}' clashes with the deck's; "
+                              f"choose another horizontal motion")
+
+    @property
+    def randomizable(self) -> tuple[str, ...]:
+        """Config keys :meth:`set_params` accepts: the deck's, then the horizontal motion's."""
+        return self._own + self._theirs
+
+    def param(self, key: str) -> np.ndarray:
+        if key in self._own:
+            return self.sines.values[key].copy()
+        return np.asarray(self.horizontal.param(key))
+
+    def set_params(self, mask: np.ndarray, **values: np.ndarray) -> None:
+        """Give the masked environments other config values from now on (deck or horizontal keys)."""
+        mask = np.asarray(mask, dtype=bool)
+        bad = sorted(set(values) - set(self.randomizable))
+        if bad:
+            raise ConfigError(f"platform motion: '{bad[0]}' cannot be set per environment "
+                              f"(settable: {', '.join(self.randomizable) or 'none'})")
+        own = {k: np.broadcast_to(np.asarray(v, dtype=float), (int(mask.sum()),)) if np.ndim(v) == 0 else
+               np.asarray(v, dtype=float) for k, v in values.items() if k in self._own}
+        theirs = {k: v for k, v in values.items() if k not in self._own}
+        if own:
+            self.sines.set(mask, **own)
+        if theirs:
+            self.horizontal.set_params(mask, **theirs)
+
+    def check_param(self, key: str, low: float, high: float) -> None:
+        """Raise a ConfigError if some value of ``key`` in [low, high] is out of the deck's limits."""
+        if key in self._own:
+            self.sines.check(key, low, high)
+        elif hasattr(self.horizontal, "check_param"):
+            self.horizontal.check_param(key, low, high)
+
+    def reset(self, mask: np.ndarray, rng: np.random.Generator) -> None:
+        """Redraw the masked environments: the horizontal motion's phase, then the deck's."""
+        if hasattr(self.horizontal, "reset"):
+            self.horizontal.reset(mask, rng)
+        self.sines.reset(np.asarray(mask, dtype=bool), rng)
+
+    def state(self, t_s: np.ndarray) -> PlatformState:
+        t = np.asarray(t_s, dtype=float)
+        t = np.broadcast_to(t, t.shape[:-1] + (self.sines.amp.shape[0],)) if t.ndim else np.full(
+            self.sines.amp.shape[0], float(t))
+        h = self.horizontal.state(t)
+        x, xd, xdd = self.sines.evaluate(t)
+        pos, vel, acc = (np.array(np.broadcast_to(a, t.shape + (3,)), dtype=float)
+                         for a in (h.position_m, h.velocity_m_s, h.acceleration_m_s2))
+        pos[..., 2] += self.base_height_m + x[..., 0]
+        vel[..., 2] += xd[..., 0]
+        acc[..., 2] += xdd[..., 0]
+        roll, pitch = x[..., 1], x[..., 2]
+        droll, dpitch = xd[..., 1], xd[..., 2]
+        quat = quat_from_euler(roll, pitch, np.full_like(roll, self.bow_rad))
+        ox, oy, oz = droll * np.cos(pitch), dpitch, -droll * np.sin(pitch)
+        omega = np.stack([self._cb * ox - self._sb * oy, self._sb * ox + self._cb * oy, oz], -1)
+        return PlatformState(pos, vel, acc, quat, omega)
