@@ -15,12 +15,18 @@ a distribution::
     direction_deg = {uniform = [0.0, 360.0]}
     [train.randomize.motion]          # the platform motion's own parameters
     speed_m_s = {uniform = [0.4, 1.6]}
+    sea_state = {integers = [2, 4]}   # e.g. the ship deck's (its wave phases: new every episode)
 
 Distributions: ``uniform = [low, high]``, ``normal = [mean, std]``, ``scale = [low, high]``
 (a uniform factor on the nominal value), ``scale_normal = [mean, std]`` (a normal factor),
 ``integers = [low, high]`` (inclusive). Draws come from a stream of their own per training
 seed (or per evaluation batch), so the paper's streams are untouched and a randomized run is
 reproducible; every draw is recorded (the episode log, the evaluation JSON). Off by default.
+
+A motion takes per-environment values through ``set_params(mask, **values)`` (the keys in its
+``randomizable``); one with ``check_param(key, low, high)`` has every distribution's range
+checked against its limits when the randomizer is built (a normal distribution's range is
+unbounded), so a draw beyond them is a ConfigError before anything flies.
 """
 
 from __future__ import annotations
@@ -108,6 +114,15 @@ def _draw(rng: np.random.Generator, kind: str, a: float, b: float, nominal: np.n
     return nominal * factor
 
 
+def _support(kind: str, a: float, b: float, nominal: np.ndarray) -> tuple[float, float]:
+    """The range of values a distribution draws (a normal one: unbounded)."""
+    if kind in ("uniform", "integers"):
+        return a, b
+    if kind == "scale":
+        return float(np.min(nominal)) * a, float(np.max(nominal)) * b
+    return -math.inf, math.inf
+
+
 class Randomizer:
     """Draws and applies a :class:`RandomizeConfig` to the masked environments of a vehicle."""
 
@@ -126,6 +141,10 @@ class Randomizer:
             bad = sorted(set(config.motion) - set(names))
             if bad:
                 raise ConfigError(f"unknown key 'randomize.motion.{bad[0]}' (this motion draws: {', '.join(names)})")
+            check = getattr(veh.motion, "check_param", None)
+            for group, key, (kind, a, b) in self.items:
+                if group == "motion" and check is not None:  # the motion's limits, before anything flies
+                    check(key, *_support(kind, a, b, np.asarray(veh.motion.param(key), dtype=float)))
         self.keys = [f"{g}.{k}" for g, k, _ in self.items]
         for group, key, (kind, _a, b) in self.items:
             if (group, key) == ("observer", "delay_samples") and kind == "integers":

@@ -8,7 +8,8 @@ CLI (``--scenarios``): a comma-separated list of
   - a scenario defined in the run file's ``[[eval.scenarios]]``;
   - a registered motion with its defaults (``circle``) or with parameters
     ``MOTION:KEY=VALUE[:KEY=VALUE...]`` (``circle:radius_m=1.5:speed_m_s=0.5``); values are
-    TOML scalars (numbers, true/false, quoted or bare strings).
+    TOML scalars (numbers, true/false, quoted or bare strings); a dotted key fills a sub-table
+    (``ship:horizontal=rpm:horizontal_config.speed_m_s=1.2``).
 
 TOML::
 
@@ -31,7 +32,7 @@ from .case import Scenario, TrainingCase
 from .errors import ConfigError
 
 __all__ = ["parse_scenario_list", "resolve_scenario", "scenario_from_table", "motion_config",
-           "apply_vehicle_tables"]
+           "apply_vehicle_tables", "parse_component", "parse_pairs"]
 
 
 def _scalar(text: str, where: str) -> Any:
@@ -41,6 +42,38 @@ def _scalar(text: str, where: str) -> Any:
         if text and all(c.isalnum() or c in "-_." for c in text):
             return text  # a bare word: a string
         raise ConfigError(f"{where}: value {text!r} is not a number, true/false or string") from None
+
+
+def parse_pairs(pairs: list[str], where: str, example: str) -> dict[str, Any]:
+    """``KEY=VALUE`` items as a table; a dotted key fills a sub-table (``horizontal_config.speed_m_s=1.2``)."""
+    params: dict[str, Any] = {}
+    for pair in pairs:
+        key, eq, value = pair.partition("=")
+        key = key.strip()
+        if not eq or not key or any(not part for part in key.split(".")):
+            raise ConfigError(f"{where}: '{pair}' must be KEY=VALUE (e.g. {example})")
+        *parents, leaf = key.split(".")
+        node = params
+        for part in parents:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{where}: '{part}' is given both as a value and as a table")
+        if leaf in node:
+            raise ConfigError(f"{where}: '{key}' is given twice")
+        node[leaf] = _scalar(value.strip(), f"{where}, {key}")
+    return params
+
+
+def parse_component(text: str, where: str) -> tuple[str, dict[str, Any]]:
+    """``NAME`` or ``NAME:KEY=VALUE,KEY=VALUE`` (``:`` also separates pairs, as in --scenarios)."""
+    name, colon, rest = text.partition(":")
+    name = name.strip()
+    if not name:
+        raise ConfigError(f"{where}: '{text}' needs a component name before ':' (e.g. ship:sea_state=4)")
+    if not colon:
+        return name, {}
+    pairs = [p for p in rest.replace(":", ",").split(",")]
+    return name, parse_pairs(pairs, f"{where} '{text}'", f"{name}:key=value,key=value")
 
 
 def motion_config(registry: Any, motion: str, params: dict[str, Any], where: str) -> Any:
@@ -64,13 +97,7 @@ def resolve_scenario(registry: Any, case: TrainingCase, item: str,
         return defined[item]
     if ":" in item:
         motion, *pairs = item.split(":")
-        params: dict[str, Any] = {}
-        for pair in pairs:
-            key, eq, value = pair.partition("=")
-            if not eq or not key:
-                raise ConfigError(f"scenario '{item}': '{pair}' must be KEY=VALUE "
-                                  f"(e.g. {motion}:radius_m=1.5:speed_m_s=0.5)")
-            params[key.strip()] = _scalar(value.strip(), f"scenario '{item}', {key}")
+        params = parse_pairs(pairs, f"scenario '{item}'", f"{motion}:radius_m=1.5:speed_m_s=0.5")
         _check_motion(registry, motion, item, case, defined)
         motion_config(registry, motion, params, f"scenario '{item}'")
         return Scenario(item, motion, tuple(params.items()))

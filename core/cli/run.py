@@ -21,7 +21,9 @@ def _common_run_options(f: Callable[..., Any]) -> Callable[..., Any]:
         click.option("--sim", default=None, help="Simulator (default mujoco)."),
         click.option("--agent", default=None, help="Agent (default dq)."),
         click.option("--controller", default=None, help="Controller to compare against (e.g. pi)."),
-        click.option("--platform", default=None, help="Training platform motion (default rpm)."),
+        click.option("--platform", default=None, metavar="NAME[:KEY=VALUE,...]",
+                     help="Training platform motion (default rpm) and its settings over the run file's, e.g. "
+                          "ship:sea_state=3,horizontal=rpm,horizontal_config.speed_m_s=1.2."),
         click.option("--case", "case_name", default=None, help="Training case preset (default simulation-rpm1.6)."),
         click.option("--config", type=click.Path(dir_okay=False), default=None, help="TOML run file."),
         click.option("--seed", type=int, default=None, help="First seed (default 0)."),

@@ -150,11 +150,19 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         if table and not isinstance(next(iter(table.values())), dict):
             raise ConfigError(f"[{slot}.{next(iter(table))}] must be a table of the component's settings, "
                               f"got {next(iter(table.values()))!r}")
-        name = choices.get(slot) or (next(iter(table)) if table else defaults.get(slot))
+        cli_params: dict[str, Any] = {}
+        choice = choices.get(slot)
+        if choice and slot == "platform" and ":" in choice:  # --platform NAME:KEY=VALUE,KEY=VALUE
+            from ..scenarios import parse_component
+
+            choice, cli_params = parse_component(choice, "--platform")
+        name = choice or (next(iter(table)) if table else defaults.get(slot))
         if name is None:
             continue
         comp = registry.get(kind, name)
         section = table.get(name, {}) if table and next(iter(table)) == name else {}
+        if cli_params:  # the command line's keys over the file's table of the same component
+            section = deep_merge(section, cli_params)
         components[slot] = (name, from_dict(comp.config_type, section, f"{slot}.{name}"))
     top = {}
     for key in ("seed", "seeds", "validation_trials"):

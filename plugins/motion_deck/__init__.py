@@ -221,7 +221,8 @@ class ShipConfig:
 
 def _sea_state(v: Any) -> None:
     states = sorted(_waves.SEA_STATES)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or v != int(v) or int(v) not in _waves.SEA_STATES:
+    if (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v != int(v)
+            or int(v) not in _waves.SEA_STATES):
         raise ConfigError(f"platform motion ship: sea_state = {v!r} is outside the spectrum's table: WMO sea states "
                           f"{states[0]}..{states[-1]} (Price & Bishop 1974 / STANAG 4194)")
 
@@ -272,7 +273,8 @@ def ship_bounds(cfg: ShipConfig, hs: float, t0: float, speed: float, heading_rad
 
 
 # --------------------------------------------------------------------------- the fly zone
-def _base_height(owner: str, cfg: Any, case: landing.TrainingCase, heave_m: float, tilt_deg: float) -> float:
+def _base_height(owner: str, cfg: Any, case: landing.TrainingCase, heave_m: float, tilt_deg: float,
+                 heave_what: str = "heave") -> float:
     """The origin's height: the config's, or the lowest keeping the deck above the ground; then the
     deck's highest point must stay START_CLEARANCE_M below the case's start heights."""
     geom = PlatformGeometry(size_xy_m=case.platform_size_m)
@@ -287,10 +289,10 @@ def _base_height(owner: str, cfg: Any, case: landing.TrainingCase, heave_m: floa
     start = min(case.z_init_train_m, case.z_init_eval_m)
     limit = start - START_CLEARANCE_M
     if base + high_rel > limit + 1e-9:
-        raise ConfigError(f"platform motion {owner}: the deck reaches {base + high_rel:.2f} m (heave bound "
+        raise ConfigError(f"platform motion {owner}: the deck reaches {base + high_rel:.2f} m ({heave_what}: "
                           f"{heave_m:.2f} m), above the fly zone's limit {limit:.2f} m (the case's start height "
                           f"{start:g} m - {START_CLEARANCE_M:g} m); lower the heave or raise case_overrides "
-                          f"z_init_eval_m / z_init_train_m")
+                          f"z_init_eval_m and z_init_train_m to at least {base + high_rel + START_CLEARANCE_M:.2f}")
     return base
 
 
@@ -350,13 +352,14 @@ def make_stewart(config: StewartConfig, *, n_envs: int, case: landing.TrainingCa
             (np.radians(cfg.pitch_amplitudes_deg), np.asarray(cfg.pitch_periods_s, float)))
     k = max(1, max(len(a) for a, _ in dofs))
     base = _base_height("stewart", cfg, case, cfg.amplitude_scale * float(dofs[0][0].sum()),
-                        cfg.peak_tilt_deg(cfg.amplitude_scale))
+                        cfg.peak_tilt_deg(cfg.amplitude_scale), "peak heave (sum of amplitudes)")
 
     def check(key: str, low: float, high: float) -> None:
         _number("stewart", key, low, 0.0, 100.0)
         _number("stewart", key, high, 0.0, 100.0)
         _tilt_limit("stewart", cfg.peak_tilt_deg(high), f"the peak tilt with amplitude_scale = {high:g}")
-        _base_height("stewart", with_base(cfg, base), case, high * float(dofs[0][0].sum()), cfg.peak_tilt_deg(high))
+        _base_height("stewart", with_base(cfg, base), case, high * float(dofs[0][0].sum()), cfg.peak_tilt_deg(high),
+                     f"peak heave with amplitude_scale = {high:g}")
 
     def apply(mask: np.ndarray) -> None:
         scale = sines.values["amplitude_scale"][mask][:, None]
@@ -379,17 +382,15 @@ def make_ship(config: ShipConfig, *, n_envs: int, case: landing.TrainingCase, re
     cfg, k = config, config.components
     hs, t0 = cfg.wave(cfg.sea_state)
     heave, tilt = ship_bounds(cfg, hs, t0, cfg.forward_speed_m_s, math.radians(cfg.wave_heading_deg))
-    base = _base_height("ship", cfg, case, heave, tilt)
+    base = _base_height("ship", cfg, case, heave, tilt, f"3-sigma heave at sea state {cfg.sea_state}")
     quantile = (np.arange(k)[None, :] + 0.5) / k * np.ones((n_envs, 1))
     wave_phase = np.zeros((n_envs, k))
 
     def check(key: str, low: float, high: float) -> None:
         if key == "sea_state":
-            lo, hi = math.ceil(low - 1e-9), math.floor(high + 1e-9)
             for v in (low, high):
-                if round(v) not in _waves.SEA_STATES:
-                    _sea_state(v)
-            states = [s for s in range(lo, hi + 1)]
+                _sea_state(float(v))
+            states = list(range(int(low), int(high) + 1))
             combos = [(cfg.wave(s), cfg.forward_speed_m_s, cfg.wave_heading_deg, f"sea state {s}") for s in states]
         elif key == "wave_heading_deg":
             _number("ship", key, low, -360.0, 360.0)
@@ -404,7 +405,7 @@ def make_ship(config: ShipConfig, *, n_envs: int, case: landing.TrainingCase, re
         for (h, t), v, head, what in combos:
             hv, tl = ship_bounds(cfg, h, t, v, math.radians(head))
             _tilt_limit("ship", tl, f"the 3-sigma tilt at {what}")
-            _base_height("ship", with_base(cfg, base), case, hv, tl)
+            _base_height("ship", with_base(cfg, base), case, hv, tl, f"3-sigma heave at {what}")
 
     def apply(mask: np.ndarray) -> None:
         idx = np.flatnonzero(mask)
