@@ -189,3 +189,17 @@ def test_phase_range_follows_the_case_episode_length():
     m.reset(np.ones(n, bool), np.random.default_rng(6))
     assert m.phase_s.max() < 229 / 11.46 and m.phase_s.max() > 229 / 11.46 - 0.05
 
+
+
+# ------------------------------------------------------------------ every registered motion
+
+
+@pytest.mark.parametrize("name", build_registry().names("platform_motion"))
+def test_every_registered_motion_meets_the_contract(name):
+    """landing.testing.check_platform_motion on each motion the registry holds (third parties'
+    included): derivatives, shapes, reset(mask) and, for a deck with an attitude, the 6-DoF rules."""
+    from landing.testing import check_platform_motion
+
+    reg = build_registry()
+    out = check_platform_motion(reg.get("platform_motion", name), registry=reg)
+    assert out["velocity_error_m_s"] < 1e-5

@@ -25,7 +25,6 @@ table.
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
 from dataclasses import dataclass, field
@@ -313,34 +312,33 @@ def _build_horizontal(owner: str, cfg: Any, n_envs: int, case: landing.TrainingC
 
 
 # --------------------------------------------------------------------------- factories
+# Each environment's origin height follows its own parameters (a sea state drawn per episode
+# lifts its own deck); a value of a key is checked (tilt, ground, fly zone) before it is used.
 def make_incline(config: InclineConfig, *, n_envs: int, case: landing.TrainingCase, registry: Any = None,
                  **_: object) -> Deck:
     horizontal = _build_horizontal("incline", config, n_envs, case, registry)
     cfg = config
 
-    def tilt_of(roll: Any, pitch: Any) -> float:
-        return math.degrees(_tilt(math.radians(float(np.max(np.abs(roll)))), math.radians(float(np.max(np.abs(pitch))))))
-
-    tilt = tilt_of(cfg.roll_deg, cfg.pitch_deg)
-    base = _base_height("incline", cfg, case, 0.0, tilt)
+    def limits(roll_deg: float, pitch_deg: float) -> float:
+        tilt = math.degrees(_tilt(math.radians(roll_deg), math.radians(pitch_deg)))
+        _tilt_limit("incline", tilt, f"the static tilt with roll_deg = {roll_deg:g}, pitch_deg = {pitch_deg:g}")
+        return _base_height("incline", cfg, case, 0.0, tilt)
 
     def check(key: str, low: float, high: float) -> None:
-        _number("incline", key, low, -90.0, 90.0)
-        _number("incline", key, high, -90.0, 90.0)
-        worst = max(abs(low), abs(high))
-        new = tilt_of(worst, cfg.pitch_deg if key == "roll_deg" else cfg.roll_deg)
-        _tilt_limit("incline", new, f"the static tilt with {key} = {worst:g}")
-        _base_height("incline", with_base(cfg, base), case, 0.0, new)
+        for v in (low, high):
+            _number("incline", key, v, -90.0, 90.0)
+            limits(*((v, cfg.pitch_deg) if key == "roll_deg" else (cfg.roll_deg, v)))
 
     def apply(mask: np.ndarray) -> None:
-        sines.amp[mask, 1, 0] = np.radians(sines.values["roll_deg"][mask])
-        sines.amp[mask, 2, 0] = np.radians(sines.values["pitch_deg"][mask])
+        roll, pitch = sines.values["roll_deg"][mask], sines.values["pitch_deg"][mask]
+        sines.amp[mask, 1, 0], sines.amp[mask, 2, 0] = np.radians(roll), np.radians(pitch)
+        sines.base[mask] = [limits(r, p) for r, p in zip(roll, pitch)]
 
     sines = SineSet(n_envs, 1, lambda mask, rng: None, {"roll_deg": cfg.roll_deg, "pitch_deg": cfg.pitch_deg},
                     apply, check)
     sines.ph[:] = np.pi / 2  # A sin(0 t + pi / 2) = A: a constant angle
     apply(np.ones(n_envs, bool))
-    return Deck(horizontal, sines, base)
+    return Deck(horizontal, sines)
 
 
 def make_stewart(config: StewartConfig, *, n_envs: int, case: landing.TrainingCase, registry: Any = None,
@@ -351,71 +349,78 @@ def make_stewart(config: StewartConfig, *, n_envs: int, case: landing.TrainingCa
             (np.radians(cfg.roll_amplitudes_deg), np.asarray(cfg.roll_periods_s, float)),
             (np.radians(cfg.pitch_amplitudes_deg), np.asarray(cfg.pitch_periods_s, float)))
     k = max(1, max(len(a) for a, _ in dofs))
-    base = _base_height("stewart", cfg, case, cfg.amplitude_scale * float(dofs[0][0].sum()),
-                        cfg.peak_tilt_deg(cfg.amplitude_scale), "peak heave (sum of amplitudes)")
+
+    def limits(scale: float) -> float:
+        _tilt_limit("stewart", cfg.peak_tilt_deg(scale), f"the peak tilt (sum of amplitudes) with amplitude_scale "
+                                                         f"= {scale:g}")
+        return _base_height("stewart", cfg, case, scale * float(dofs[0][0].sum()), cfg.peak_tilt_deg(scale),
+                            f"peak heave (sum of amplitudes) with amplitude_scale = {scale:g}")
 
     def check(key: str, low: float, high: float) -> None:
-        _number("stewart", key, low, 0.0, 100.0)
-        _number("stewart", key, high, 0.0, 100.0)
-        _tilt_limit("stewart", cfg.peak_tilt_deg(high), f"the peak tilt with amplitude_scale = {high:g}")
-        _base_height("stewart", with_base(cfg, base), case, high * float(dofs[0][0].sum()), cfg.peak_tilt_deg(high),
-                     f"peak heave with amplitude_scale = {high:g}")
+        for v in (low, high):
+            _number("stewart", key, v, 0.0, 100.0)
+        limits(high)  # the bounds grow with the scale
 
     def apply(mask: np.ndarray) -> None:
-        scale = sines.values["amplitude_scale"][mask][:, None]
+        scale = sines.values["amplitude_scale"][mask]
         for i, (a, _p) in enumerate(dofs):
-            sines.amp[mask, i, :len(a)] = scale * a
+            sines.amp[mask, i, :len(a)] = scale[:, None] * a
+        sines.base[mask] = [limits(v) for v in scale]
 
     def draw(mask: np.ndarray, rng: np.random.Generator) -> None:
         sines.ph[mask] = rng.uniform(0.0, 2 * np.pi, (int(mask.sum()), 3, k))
 
     sines = SineSet(n_envs, k, draw, {"amplitude_scale": cfg.amplitude_scale}, apply, check)
-    for i, (a, p) in enumerate(dofs):
+    for i, (_a, p) in enumerate(dofs):
         sines.w[:, i, :len(p)] = 2 * np.pi / p
     apply(np.ones(n_envs, bool))
-    return Deck(horizontal, sines, base)
+    return Deck(horizontal, sines)
 
 
 def make_ship(config: ShipConfig, *, n_envs: int, case: landing.TrainingCase, registry: Any = None,
               **_: object) -> Deck:
     horizontal = _build_horizontal("ship", config, n_envs, case, registry)
     cfg, k = config, config.components
-    hs, t0 = cfg.wave(cfg.sea_state)
-    heave, tilt = ship_bounds(cfg, hs, t0, cfg.forward_speed_m_s, math.radians(cfg.wave_heading_deg))
-    base = _base_height("ship", cfg, case, heave, tilt, f"3-sigma heave at sea state {cfg.sea_state}")
     quantile = (np.arange(k)[None, :] + 0.5) / k * np.ones((n_envs, 1))
     wave_phase = np.zeros((n_envs, k))
+    cache: dict[tuple[int, float, float], float] = {}
+
+    def limits(state: int, speed: float, heading_deg: float) -> float:
+        key = (state, speed, heading_deg)
+        if key not in cache:
+            what = f"sea state {state}, wave_heading_deg = {heading_deg:g}, forward_speed_m_s = {speed:g}"
+            hs, t0 = cfg.wave(state)
+            heave, tilt = ship_bounds(cfg, hs, t0, speed, math.radians(heading_deg))
+            _tilt_limit("ship", tilt, f"the 3-sigma tilt at {what}")
+            cache[key] = _base_height("ship", cfg, case, heave, tilt, f"3-sigma heave at {what}")
+        return cache[key]
 
     def check(key: str, low: float, high: float) -> None:
         if key == "sea_state":
             for v in (low, high):
                 _sea_state(float(v))
-            states = list(range(int(low), int(high) + 1))
-            combos = [(cfg.wave(s), cfg.forward_speed_m_s, cfg.wave_heading_deg, f"sea state {s}") for s in states]
-        elif key == "wave_heading_deg":
-            _number("ship", key, low, -360.0, 360.0)
-            _number("ship", key, high, -360.0, 360.0)
-            grid = np.linspace(low, high, 73)  # 5-degree steps over a full turn, at least
-            combos = [((hs, t0), cfg.forward_speed_m_s, h, f"wave_heading_deg = {h:.0f}") for h in grid]
-        else:  # forward_speed_m_s
-            _number("ship", key, low, 0.0, 30.0)
-            _number("ship", key, high, 0.0, 30.0)
-            combos = [((hs, t0), v, cfg.wave_heading_deg, f"forward_speed_m_s = {v:g}")
-                      for v in np.linspace(low, high, 16)]
-        for (h, t), v, head, what in combos:
-            hv, tl = ship_bounds(cfg, h, t, v, math.radians(head))
-            _tilt_limit("ship", tl, f"the 3-sigma tilt at {what}")
-            _base_height("ship", with_base(cfg, base), case, hv, tl, f"3-sigma heave at {what}")
+            for state in range(int(low), int(high) + 1):
+                limits(state, cfg.forward_speed_m_s, cfg.wave_heading_deg)
+            return
+        span = (-360.0, 360.0) if key == "wave_heading_deg" else (0.0, 30.0)
+        for v in (low, high):
+            _number("ship", key, v, *span)
+        for v in np.linspace(low, high, 73):  # 5-degree steps over a full turn, at least
+            if key == "wave_heading_deg":
+                limits(cfg.sea_state, cfg.forward_speed_m_s, float(v))
+            else:
+                limits(cfg.sea_state, float(v), cfg.wave_heading_deg)
 
     def apply(mask: np.ndarray) -> None:
         idx = np.flatnonzero(mask)
         if idx.size == 0:
             return
         states = np.rint(sines.values["sea_state"][idx]).astype(int)
+        speed, heading = sines.values["forward_speed_m_s"][idx], sines.values["wave_heading_deg"][idx]
+        sines.base[idx] = [limits(int(a), float(b), float(c)) for a, b, c in zip(states, speed, heading)]
         waves = np.array([cfg.wave(int(s)) for s in states]).reshape(-1, 2)
-        amp, we, h3, l3, h4, l4, h5, l5 = _ship_components(
-            cfg, waves[:, 0], waves[:, 1], sines.values["forward_speed_m_s"][idx],
-            np.radians(sines.values["wave_heading_deg"][idx]), quantile[idx])
+        amp, we, h3, l3, h4, l4, h5, l5 = _ship_components(cfg, waves[:, 0], waves[:, 1], speed,
+                                                           np.radians(heading), quantile[idx])
         eps = wave_phase[idx]
         # heave and roll respond to the elevation a cos(.), pitch to the slope, a quarter period on
         # (Jensen et al.): A sin(x + pi/2 - lag) = A cos(x - lag)
@@ -434,15 +439,9 @@ def make_ship(config: ShipConfig, *, n_envs: int, case: landing.TrainingCase, re
                                       "forward_speed_m_s": cfg.forward_speed_m_s}, apply, check)
     sines.elevation = np.zeros((n_envs, 3, k))  # type: ignore[attr-defined]
     apply(np.ones(n_envs, bool))
-    deck = Deck(horizontal, sines, base, math.radians(cfg.bow_deg))
+    deck = Deck(horizontal, sines, math.radians(cfg.bow_deg))
     deck.wave_elevation = lambda t_s: _elevation(sines, t_s)  # type: ignore[attr-defined]
     return deck
-
-
-def with_base(cfg: Any, base: float) -> Any:
-    """``cfg`` with the origin's height fixed at the built one (a per-environment value is checked
-    against the deck as built)."""
-    return dataclasses.replace(cfg, base_height_m=base)
 
 
 def _elevation(sines: SineSet, t_s: Any) -> np.ndarray:

@@ -36,6 +36,7 @@ class SineSet:
         self.ph = np.zeros((n_envs, 3, components))
         self._draw, self._apply, self._check = draw, apply, check
         self.values = {k: np.full(n_envs, float(v)) for k, v in params.items()}
+        self.base = np.zeros(n_envs)  # (N,) height of the platform origin, per environment
 
     def reset(self, mask: np.ndarray, rng: np.random.Generator) -> None:
         self._draw(mask, rng)
@@ -63,12 +64,12 @@ class Deck:
     """A :class:`landing.PlatformMotion` with attitude: horizontal motion + heave, roll, pitch.
 
     The platform origin is at (x, y) of the horizontal motion and at height
-    ``base_height_m`` + heave; the deck rotates about it.
+    :attr:`base_height_m` + heave; the deck rotates about it.
     """
 
-    def __init__(self, horizontal: Any, sines: SineSet, base_height_m: float, bow_rad: float = 0.0) -> None:
+    def __init__(self, horizontal: Any, sines: SineSet, bow_rad: float = 0.0) -> None:
         self.horizontal, self.sines = horizontal, sines
-        self.base_height_m, self.bow_rad = float(base_height_m), float(bow_rad)
+        self.bow_rad = float(bow_rad)
         self._cb, self._sb = np.cos(bow_rad), np.sin(bow_rad)
         self._own = tuple(sines.values)
         self._theirs = tuple(getattr(horizontal, "randomizable", ()))
@@ -76,6 +77,11 @@ class Deck:
         if clash:  # a key must name one parameter
             raise ConfigError(f"platform motion: the horizontal motion's key '{clash[0]}' clashes with the deck's; "
                               f"choose another horizontal motion")
+
+    @property
+    def base_height_m(self) -> np.ndarray:
+        """(N,) the platform origin's mean height per environment (m)."""
+        return self.sines.base.copy()
 
     @property
     def randomizable(self) -> tuple[str, ...]:
@@ -123,7 +129,7 @@ class Deck:
         x, xd, xdd = self.sines.evaluate(t)
         pos, vel, acc = (np.array(np.broadcast_to(a, t.shape + (3,)), dtype=float)
                          for a in (h.position_m, h.velocity_m_s, h.acceleration_m_s2))
-        pos[..., 2] += self.base_height_m + x[..., 0]
+        pos[..., 2] += self.sines.base + x[..., 0]
         vel[..., 2] += xd[..., 0]
         acc[..., 2] += xdd[..., 0]
         roll, pitch = x[..., 1], x[..., 2]
