@@ -56,12 +56,17 @@ def test_third_party_motion_passes_the_conformance_check(tmp_path):
     code = textwrap.dedent("""
         from landing.registry import build_registry
         from landing.testing import check_platform_motion
-        print(check_platform_motion(build_registry().get("platform_motion", "circle")))
+        reg = build_registry()
+        print(check_platform_motion(reg.get("platform_motion", "circle")))
+        # a deck carried by the third party's motion: its path, the deck's heave and attitude
+        from landing.plugins.motion_deck import ShipConfig
+        cfg = ShipConfig(sea_state=2, horizontal="circle", horizontal_config={"radius_m": 2.0})
+        print(check_platform_motion(reg.get("platform_motion", "ship"), config=cfg, registry=reg))
     """)
     env = dict(os.environ, PYTHONPATH=str(tmp_path))
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "velocity_error_m_s" in out.stdout
+    assert "velocity_error_m_s" in out.stdout and "angular_velocity_error_rad_s" in out.stdout
 
 
 def test_broken_plugin_names_itself(tmp_path):
@@ -109,5 +114,5 @@ def test_third_party_motion_in_a_toml_scenario_list(tmp_path):
     assert "unknown key 'circle.radius'" in bad.stderr and "radius_m, speed_m_s" in bad.stderr
     run_file.write_text('[[eval.scenarios]]\nname = "c"\nmotion = "cirle"\n')
     bad = _landing(["eval", "--controller", "pi", "--config", str(run_file)], tmp_path)
-    assert bad.returncode == 1 and "unknown platform motion 'cirle' (platform motions: circle, eight, orbit, rpm, " \
-        "static, stopgo, wander)" in bad.stderr, bad.stderr
+    assert bad.returncode == 1 and "unknown platform motion 'cirle' (platform motions: circle, eight, incline, orbit, " \
+        "rpm, ship, static, stewart, stopgo, wander)" in bad.stderr, bad.stderr
