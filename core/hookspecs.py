@@ -59,10 +59,16 @@ def landing_register_platform_motions(register: Register) -> None:
     """Register platform motions.
 
     Factory context: ``n_envs`` (int), ``case`` (:class:`landing.TrainingCase`), ``rng``
-    (numpy Generator, for a random phase). Returns a :class:`landing.PlatformMotion` whose
-    ``state(t_s)`` gives analytic position (m), velocity (m/s) and acceleration (m/s^2) of the
-    platform origin in the world frame, (N, 3) each, for (N,) times. It may expose
-    ``reset(mask, rng)`` to redraw per-episode randomness (the phase).
+    (numpy Generator, for a random phase), ``registry`` (the :class:`landing.registry.Registry`
+    building it, so a motion can compose another registered one, e.g. a deck on a horizontal
+    motion). Returns a :class:`landing.PlatformMotion` whose ``state(t_s)`` gives analytic
+    position (m), velocity (m/s) and acceleration (m/s^2) of the platform origin in the world
+    frame, (..., N, 3) each, for (..., N) times; a 6-DoF motion also gives ``quaternion_wxyz``
+    (..., N, 4), deck to world, and ``angular_velocity_rad_s`` (..., N, 3), world frame, equal
+    to 2 dq/dt q* (docs/PLUGINS.md, "Platform motions"). It may expose ``reset(mask, rng)`` to
+    redraw per-episode randomness (the phase) of the masked environments only, and
+    ``randomizable`` / ``param(key)`` / ``set_params(mask, **values)`` (and optionally
+    ``check_param(key, low, high)``) for per-episode draws of its config keys.
     """
 
 

@@ -38,7 +38,7 @@ from landing import ConfigError, PlatformGeometry
 from . import _waves
 from ._deck import Deck, SineSet
 
-__all__ = ["InclineConfig", "StewartConfig", "ShipConfig", "Spectrum", "Deck", "MAX_DECK_TILT_DEG",
+__all__ = ["InclineConfig", "StewartConfig", "ShipConfig", "Spectrum", "Deck", "MAX_DECK_TILT_DEG", "ship_bounds",
            "START_CLEARANCE_M"]
 
 # mirrors the simulators' tested contact limit (the deck tilt their contact tests cover)
