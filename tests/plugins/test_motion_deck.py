@@ -251,3 +251,20 @@ def test_platform_option_takes_the_motions_keys():
     with pytest.raises(ConfigError, match="sea_state must be an integer"):
         _platform("ship:sea_state=four")
     assert dataclasses.asdict(_platform("rpm")[1]) == dataclasses.asdict(landing.plugins.motion_basic.RpmConfig())
+
+
+def test_landing_run_platform_option_on_the_command_line():
+    import subprocess
+    import sys
+
+    def run(*args):
+        return subprocess.run([sys.executable, "-c", "from landing.cli import main; main()", "run", *args],
+                              capture_output=True, text=True, timeout=120)
+
+    ok = run("--platform", "ship:sea_state=2,components=8,horizontal=rpm", "--dry-run")
+    assert ok.returncode == 0, ok.stderr
+    assert "[platform.ship]\nsea_state = 2\n" in ok.stdout and "components = 8" in ok.stdout
+    for args, match in ((("--platform", "ship:sea_state=4"), "above the fly zone's limit 2.00 m"),
+                        (("--platform", "ship:sea_stat=4"), "unknown key 'platform.ship.sea_stat'")):
+        bad = run(*args, "--dry-run")
+        assert bad.returncode == 1 and match in bad.stderr and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
