@@ -53,11 +53,48 @@ class SineSet:
         self._check(key, low, high)
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(value, rate, second derivative), each (..., N, 3) at times (..., N)."""
-        arg = self.w * t[..., None, None] + self.ph
-        s, c = np.sin(arg), np.cos(arg)
-        return ((self.amp * s).sum(-1), (self.amp * self.w * c).sum(-1),
-                -(self.amp * self.w * self.w * s).sum(-1))
+        """(value, rate, second derivative), each (..., N, 3) at times (..., N).
+
+        A sin(w t + p) = sin(w t) A cos p + cos(w t) A sin p: one sine and cosine per frequency
+        and time (the ship's three degrees of freedom share their frequencies), the phases
+        folded into (N, 3, M) coefficients.
+        """
+        n, dofs, k = self.amp.shape
+        if np.array_equal(self.w[:, 0], self.w[:, 1]) and np.array_equal(self.w[:, 0], self.w[:, 2]):
+            w, amp, ph = self.w[:, 0], self.amp, self.ph  # (N, M), (N, 3, M)
+        else:  # each degree of freedom its own frequencies: M = 3K, block-diagonal coefficients
+            w = self.w.reshape(n, dofs * k)
+            eye = np.eye(dofs)[None, :, :, None]
+            amp = (eye * self.amp[:, None, :, :]).reshape(n, dofs, dofs * k)
+            ph = np.broadcast_to(self.ph[:, None, :, :], (n, dofs, dofs, k)).reshape(n, dofs, dofs * k)
+        p, q = amp * np.cos(ph), amp * np.sin(ph)
+        wq = w[:, None]
+        # columns: value, rate, second derivative of the 3 degrees of freedom; rows: the components
+        on_sin = np.concatenate([p, -q * wq, -p * wq * wq], 1).transpose(0, 2, 1)  # (N, M, 9)
+        on_cos = np.concatenate([q, p * wq, -q * wq * wq], 1).transpose(0, 2, 1)
+        lead = t.shape[:-1]
+        sin, cos = _sin_cos(np.moveaxis(t.reshape(-1, n), 0, 1), w)  # (N, T, M)
+        out = sin @ on_sin + cos @ on_cos  # (N, T, 9)
+        out = np.moveaxis(out, 0, 1).reshape(lead + (n, 3, dofs))
+        value, rate, second = out[..., 0, :], out[..., 1, :], out[..., 2, :]
+        return value, rate, second
+
+
+def _sin_cos(t: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sin and cos of w t for times t (N, T) and frequencies w (N, M): (N, T, M) each. Evenly
+    spaced times (a chunk of physics steps) go by rotation, e^(i w (t0 + k dt)) = e^(i w t0)
+    e^(i w dt)^k, a complex product per element instead of a sine and a cosine (rounding
+    grows with k: about 1e-14 after 400 steps)."""
+    if t.shape[1] > 8:
+        dt = (t[:, -1] - t[:, 0]) / (t.shape[1] - 1)
+        if np.all(np.abs(np.diff(t, axis=1) - dt[:, None]) <= 1e-14 * (1.0 + np.abs(t).max())):
+            factors = np.empty(t.shape + w.shape[-1:], dtype=complex)
+            factors[:, 0] = np.exp(1j * w * t[:, :1])
+            factors[:, 1:] = np.exp(1j * w * dt[:, None])[:, None, :]
+            z = np.cumprod(factors, axis=1)
+            return z.imag, z.real
+    arg = t[..., None] * w[:, None, :]
+    return np.sin(arg), np.cos(arg)
 
 
 class Deck:
