@@ -37,9 +37,16 @@ class SineSet:
         self._draw, self._apply, self._check = draw, apply, check
         self.values = {k: np.full(n_envs, float(v)) for k, v in params.items()}
         self.base = np.zeros(n_envs)  # (N,) height of the platform origin, per environment
+        self._coef: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._table: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def changed(self) -> None:
+        """Forget the folded coefficients and the offsets' table (after amp, w or ph were written)."""
+        self._coef = self._table = None
 
     def reset(self, mask: np.ndarray, rng: np.random.Generator) -> None:
         self._draw(mask, rng)
+        self.changed()
 
     def set(self, mask: np.ndarray, **values: np.ndarray) -> None:
         for key, v in values.items():
@@ -48,6 +55,7 @@ class SineSet:
         for key, v in values.items():
             self.values[key][mask] = v
         self._apply(mask)
+        self.changed()
 
     def check(self, key: str, low: float, high: float) -> None:
         self._check(key, low, high)
@@ -56,9 +64,39 @@ class SineSet:
         """(value, rate, second derivative), each (..., N, 3) at times (..., N).
 
         A sin(w t + p) = sin(w t) A cos p + cos(w t) A sin p: one sine and cosine per frequency
-        and time (the ship's three degrees of freedom share their frequencies), the phases
-        folded into (N, 3, M) coefficients.
+        (the ship's three degrees of freedom share their frequencies), the phases folded into
+        coefficients. Times that every environment shares relative to its first one (a chunk
+        of physics steps, t0_n + o_k) go by sin(w (t0 + o)) = sin(w t0) cos(w o) + cos(w t0)
+        sin(w o), with the table of w o kept while the frequencies and offsets stay.
         """
+        n, dofs, _ = self.amp.shape
+        if self._coef is None:
+            self._coef = self._fold()
+        w, on_sin, on_cos = self._coef
+        lead = t.shape[:-1]
+        tt = np.moveaxis(t.reshape(-1, n), 0, 1)  # (N, T)
+        off = tt - tt[:, :1]
+        if tt.shape[1] > 2 and np.all(np.abs(off - off[0]) <= 1e-12):
+            cos_o, sin_o = self._offsets(off[0], w)  # (N, T, M)
+            x0 = w * tt[:, :1]
+            s0, c0 = np.sin(x0)[..., None], np.cos(x0)[..., None]
+            out = cos_o @ (s0 * on_sin + c0 * on_cos) + sin_o @ (c0 * on_sin - s0 * on_cos)  # (N, T, 9)
+        else:
+            arg = tt[..., None] * w[:, None, :]
+            out = np.sin(arg) @ on_sin + np.cos(arg) @ on_cos
+        out = np.moveaxis(out, 0, 1).reshape(lead + (n, 3, dofs))
+        return out[..., 0, :], out[..., 1, :], out[..., 2, :]
+
+    def _offsets(self, o: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cached = self._table
+        if cached is None or cached[0].shape != o.shape or np.abs(cached[0] - o).max() > 1e-12:
+            arg = o[None, :, None] * w[:, None, :]
+            cached = self._table = (o.copy(), np.cos(arg), np.sin(arg))
+        return cached[1], cached[2]
+
+    def _fold(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(w (N, M), coefficients of sin(w t) and of cos(w t) (N, M, 9): value, rate, second
+        derivative of the 3 degrees of freedom)."""
         n, dofs, k = self.amp.shape
         if np.array_equal(self.w[:, 0], self.w[:, 1]) and np.array_equal(self.w[:, 0], self.w[:, 2]):
             w, amp, ph = self.w[:, 0], self.amp, self.ph  # (N, M), (N, 3, M)
@@ -69,32 +107,9 @@ class SineSet:
             ph = np.broadcast_to(self.ph[:, None, :, :], (n, dofs, dofs, k)).reshape(n, dofs, dofs * k)
         p, q = amp * np.cos(ph), amp * np.sin(ph)
         wq = w[:, None]
-        # columns: value, rate, second derivative of the 3 degrees of freedom; rows: the components
-        on_sin = np.concatenate([p, -q * wq, -p * wq * wq], 1).transpose(0, 2, 1)  # (N, M, 9)
-        on_cos = np.concatenate([q, p * wq, -q * wq * wq], 1).transpose(0, 2, 1)
-        lead = t.shape[:-1]
-        sin, cos = _sin_cos(np.moveaxis(t.reshape(-1, n), 0, 1), w)  # (N, T, M)
-        out = sin @ on_sin + cos @ on_cos  # (N, T, 9)
-        out = np.moveaxis(out, 0, 1).reshape(lead + (n, 3, dofs))
-        value, rate, second = out[..., 0, :], out[..., 1, :], out[..., 2, :]
-        return value, rate, second
-
-
-def _sin_cos(t: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """sin and cos of w t for times t (N, T) and frequencies w (N, M): (N, T, M) each. Evenly
-    spaced times (a chunk of physics steps) go by rotation, e^(i w (t0 + k dt)) = e^(i w t0)
-    e^(i w dt)^k, a complex product per element instead of a sine and a cosine (rounding
-    grows with k: about 1e-14 after 400 steps)."""
-    if t.shape[1] > 8:
-        dt = (t[:, -1] - t[:, 0]) / (t.shape[1] - 1)
-        if np.all(np.abs(np.diff(t, axis=1) - dt[:, None]) <= 1e-14 * (1.0 + np.abs(t).max())):
-            factors = np.empty(t.shape + w.shape[-1:], dtype=complex)
-            factors[:, 0] = np.exp(1j * w * t[:, :1])
-            factors[:, 1:] = np.exp(1j * w * dt[:, None])[:, None, :]
-            z = np.cumprod(factors, axis=1)
-            return z.imag, z.real
-    arg = t[..., None] * w[:, None, :]
-    return np.sin(arg), np.cos(arg)
+        on_sin = np.concatenate([p, -q * wq, -p * wq * wq], 1).transpose(0, 2, 1).copy()
+        on_cos = np.concatenate([q, p * wq, -q * wq * wq], 1).transpose(0, 2, 1).copy()
+        return w.copy(), on_sin, on_cos
 
 
 class Deck:
@@ -107,6 +122,7 @@ class Deck:
     def __init__(self, horizontal: Any, sines: SineSet, bow_rad: float = 0.0) -> None:
         self.horizontal, self.sines = horizontal, sines
         self.bow_rad = float(bow_rad)
+        sines.changed()  # the factory wrote its arrays
         self._cb, self._sb = np.cos(bow_rad), np.sin(bow_rad)
         self._own = tuple(sines.values)
         self._theirs = tuple(getattr(horizontal, "randomizable", ()))
