@@ -1,8 +1,9 @@
 """The ship deck per WMO sea state (docs/DECKS.md): the table's H_s and T_0, the default vessel's
 3-sigma heave and tilt (the bounds the limits use), the origin height that keeps the deck above
 the ground and the start height the fly zone then needs, plus the sampled deck's 4 std(heave)
-and peak tilt over 1 h (8 trials), and the hard tilt bound of
-those trials (hypot of the sums of their roll and pitch amplitudes: no time exceeds it). Deterministic (seeded); analytic, no simulator.
+and peak tilt over 1 h (8 trials), and the hard tilt bound of those trials (hypot of the sums
+of their roll and pitch amplitudes: no time exceeds it). Deterministic (seeded); analytic, no
+simulator.
 
     python bench/deck_sea_states.py [--heading 150] [--speed 5]
 """
@@ -25,7 +26,8 @@ tall = landing.get_case("simulation-rpm1.6").replace(z_init_eval_m=100.0, z_init
 print(f"wave_heading_deg {args.heading:g}, forward_speed_m_s {args.speed:g}, default hull (30 x 7 x 1.8 m, "
       f"T_roll 5 s, zeta 0.1)")
 print("| sea state | H_s (m) | T_0 (s) | 3-sigma heave (m) | 3-sigma tilt (deg) | origin height (m) | "
-      "start height needed (m) | sampled 4 std heave (m) | sampled peak tilt (deg) | hard tilt bound, max of 8 trials (deg) |")
+      "start height needed (m) | sampled 4 std heave (m) | sampled peak tilt (deg) | "
+      "hard tilt bound, max of 8 trials (deg) |")
 print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for state in sorted(SEA_STATES):
     try:
@@ -47,7 +49,8 @@ for state in sorted(SEA_STATES):
     amp = m.sines.amp  # the sum of a trial's amplitudes bounds its angles at every time
     hard = float(np.degrees(np.hypot(amp[:, 1].sum(-1), amp[:, 2].sum(-1))).max())
     top = landing.PlatformGeometry().top_height_m
-    reach = landing.get_case("simulation-rpm1.6").platform_size_m / math.sqrt(2) * math.sin(math.radians(tilt))
+    size = landing.get_case("simulation-rpm1.6").platform_size_m
+    reach = size / math.sqrt(2) * math.sin(math.radians(tilt))
     need = base + heave + top + reach + START_CLEARANCE_M
     print(f"| {state} | {hs:g} | {t0:g} | {heave:.2f} | {tilt:.1f} | {base:.2f} | {need:.2f} | "
           f"{4 * z.std(0).mean():.2f} | {peak:.1f} | {hard:.1f} |")

@@ -38,8 +38,8 @@ from landing import ConfigError, PlatformGeometry
 from . import _waves
 from ._deck import Deck, SineSet
 
-__all__ = ["InclineConfig", "StewartConfig", "ShipConfig", "Spectrum", "Deck", "MAX_DECK_TILT_DEG", "ship_bounds",
-           "START_CLEARANCE_M"]
+__all__ = ["InclineConfig", "StewartConfig", "ShipConfig", "Spectrum", "Deck", "MAX_DECK_TILT_DEG",
+           "START_CLEARANCE_M", "ship_bounds"]
 
 # mirrors the simulators' tested contact limit (the deck tilt their contact tests cover)
 MAX_DECK_TILT_DEG = 30.0
