@@ -61,6 +61,42 @@ def test_the_contract_catches_a_wrong_angular_velocity():
         check_platform_motion(comp)
 
 
+class _Rocking:
+    """A deck rocking in roll at 0.5 rad/s amplitude rate; knobs break one rule each."""
+
+    def __init__(self, scale=1.0, amplitude=0.2, reset_all=False):
+        self.scale, self.amplitude, self.reset_all = scale, amplitude, reset_all
+        self.phase = np.zeros(3)
+
+    def reset(self, mask, rng):
+        self.phase[np.ones(3, bool) if self.reset_all else mask] = rng.uniform(0, 6, 3 if self.reset_all else
+                                                                              int(mask.sum()))
+
+    def state(self, t_s):
+        t = np.asarray(t_s, float) + self.phase
+        roll = self.amplitude * np.sin(2.5 * t)
+        z = np.zeros(t.shape + (3,))
+        q = self.scale * np.stack([np.cos(roll / 2), np.sin(roll / 2), 0 * t, 0 * t], -1)
+        w = np.zeros(t.shape + (3,))
+        w[..., 0] = self.amplitude * 2.5 * np.cos(2.5 * t)
+        return landing.PlatformState(z, z.copy(), z.copy(), q, w)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({}, None),
+    ({"scale": 1.001}, "not unit"),
+    ({"amplitude": 0.6}, "the deck tilts 34.38 deg, beyond the 30 deg"),
+    ({"reset_all": True}, r"reset\(mask\) changed quaternion_wxyz of an environment outside the mask"),
+])
+def test_the_contract_catches_each_broken_rule(kwargs, match):
+    comp = SimpleNamespace(build=lambda config, **_: _Rocking(**kwargs))
+    if match is None:
+        assert check_platform_motion(comp)["max_tilt_deg"] == pytest.approx(math.degrees(0.2), abs=0.01)
+        return
+    with pytest.raises(ConformanceError, match=match):
+        check_platform_motion(comp)
+
+
 def test_incline_is_the_tilt_asked_for_on_the_horizontal_path():
     m = build("incline", InclineConfig(roll_deg=0.0, pitch_deg=12.0, horizontal="rpm"))
     rpm = build("rpm")
@@ -268,3 +304,21 @@ def test_landing_run_platform_option_on_the_command_line():
                         (("--platform", "ship:sea_stat=4"), "unknown key 'platform.ship.sea_stat'")):
         bad = run(*args, "--dry-run")
         assert bad.returncode == 1 and match in bad.stderr and len(bad.stderr.strip().splitlines()) == 1, bad.stderr
+
+
+def test_an_evaluation_draws_sea_states_per_trial_on_the_simulated_vehicle():
+    from landing import runs as runlib
+
+    data = {"eval": {"randomize": {"motion": {"sea_state": {"integers": [2, 3]}}}}}
+    cfg = load_run_config(REG, data, {"controller": "pi"}, {})
+    ev = cfg.eval.__class__(trials=3, batch=3, noise="none", vehicle=cfg.vehicle, randomize=cfg.eval.randomize)
+    ctrl = cfg.component("controller")[1]
+    a = runlib.evaluate_controller(REG, cfg, "pi", ctrl, ["ship:sea_state=2"], ev, 7)
+    draws = a["randomization"]["ship:sea_state=2"]["noiseless"]
+    assert set(draws["motion.sea_state"]) <= {2.0, 3.0} and len(draws["motion.sea_state"]) == 3
+    assert len(draws["success"]) == 3
+    bad = load_run_config(REG, {"eval": {"randomize": {"motion": {"sea_state": {"integers": [2, 4]}}}}},
+                          {"controller": "pi"}, {})
+    ev = ev.__class__(trials=2, batch=2, noise="none", vehicle=bad.vehicle, randomize=bad.eval.randomize)
+    with pytest.raises(ConfigError, match="sea state 4.*above the fly zone's limit"):
+        runlib.evaluate_controller(REG, bad, "pi", ctrl, ["ship:sea_state=2"], ev, 7)
