@@ -287,6 +287,15 @@ def test_platform_option_takes_the_motions_keys():
     with pytest.raises(ConfigError, match="sea_state must be an integer"):
         _platform("ship:sea_state=four")
     assert dataclasses.asdict(_platform("rpm")[1]) == dataclasses.asdict(landing.plugins.motion_basic.RpmConfig())
+    # the run folder's config.toml loads back to the same deck
+    import tomllib
+
+    from landing.tables import dump_toml
+
+    cfg = load_run_config(REG, {}, {"platform": "ship:sea_state=2,spectrum=jonswap,horizontal=rpm,"
+                                                "horizontal_config.speed_m_s=1.2"}, {})
+    again = load_run_config(REG, tomllib.loads(dump_toml(cfg.to_toml_dict())), {}, {})
+    assert again.component("platform") == cfg.component("platform")
 
 
 def test_landing_run_platform_option_on_the_command_line():
