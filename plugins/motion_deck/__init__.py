@@ -159,6 +159,8 @@ class ShipConfig:
         wave_heading_deg: wave direction relative to the bow, 180 head seas, 90 beam seas from
             starboard... 0 following seas (settable per environment).
         bow_deg: the ship's x axis in the world frame, degrees from +x (roll is about it).
+        deck_aft_m: the deck's distance aft of the centre of flotation (a helideck on the
+            stern): its heave adds deck_aft_m x pitch (small angles); 0 at the centre.
         length_m, beam_m, draught_m: the hull (default: a generic 30 m patrol boat).
         roll_period_s, roll_damping_ratio: its natural roll period and roll damping ratio.
         horizontal, horizontal_config, base_height_m: as for ``incline``.
@@ -173,6 +175,7 @@ class ShipConfig:
     forward_speed_m_s: float = 5.0
     wave_heading_deg: float = 150.0
     bow_deg: float = 0.0
+    deck_aft_m: float = 0.0
     length_m: float = 30.0
     beam_m: float = 7.0
     draught_m: float = 1.8
@@ -200,6 +203,7 @@ class ShipConfig:
         _number("ship", "forward_speed_m_s", self.forward_speed_m_s, 0.0, 30.0)
         _number("ship", "wave_heading_deg", self.wave_heading_deg, -360.0, 360.0)
         _number("ship", "bow_deg", self.bow_deg, -360.0, 360.0)
+        _number("ship", "deck_aft_m", self.deck_aft_m, -self.length_m / 2, self.length_m / 2)
         _number("ship", "length_m", self.length_m, 1.0, 400.0)
         _number("ship", "beam_m", self.beam_m, 0.5, 80.0)
         _number("ship", "draught_m", self.draught_m, 0.1, 30.0)
@@ -259,6 +263,11 @@ def _ship_components(cfg: ShipConfig, hs: np.ndarray, t0: np.ndarray, speed: np.
     we = np.abs(_waves.encounter(omega, sp, hd))
     h3, l3, h5, l5 = _waves.heave_pitch_rao(omega, sp, hd, cfg.length_m, cfg.beam_m, cfg.draught_m)
     h4, l4 = _waves.roll_rao(omega, sp, hd, cfg.draught_m, cfg.roll_period_s, cfg.roll_damping_ratio)
+    if cfg.deck_aft_m:  # the deck's heave: the hull's plus the pitch's at the deck, x_aft sin(pitch) ~ x_aft pitch
+        # (pitch about +y, left, takes the bow down and a deck aft up); phasors of cos(x - lag):
+        # pitch's sin(x - l5) = cos(x - l5 - pi / 2)
+        deck = h3 * np.exp(-1j * l3) + cfg.deck_aft_m * h5 * np.exp(-1j * (l5 + np.pi / 2))
+        h3, l3 = np.abs(deck), -np.angle(deck)
     return amp, we, h3, l3, h4, l4, h5, l5
 
 

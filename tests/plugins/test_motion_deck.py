@@ -173,6 +173,21 @@ def test_the_vessel_response_is_applied_per_degree_of_freedom():
     assert 0.4 < heave.std(0).min() / elev.std(0).max() < 1.0  # a small hull follows most of the sea's heave
 
 
+def test_a_deck_aft_of_the_centre_heaves_with_the_pitch_too():
+    case = CASE.replace(z_init_eval_m=20.0, z_init_train_m=20.0)
+    t = np.arange(0, 1800, 0.25)[:, None] * np.ones(2)
+    out = []
+    for aft in (0.0, 9.0):
+        m = REG.build("platform_motion", "ship", ShipConfig(sea_state=3, deck_aft_m=aft), n_envs=2, case=case)
+        m.reset(np.ones(2, bool), np.random.default_rng(4))  # the same components for both
+        x, _, _ = m.sines.evaluate(t)
+        out.append(x)
+    centre, aft = out
+    np.testing.assert_allclose(aft[..., 1:], centre[..., 1:])  # the same roll and pitch
+    expected = centre[..., 0] + 9.0 * centre[..., 2]  # z_deck = z + x_aft pitch (small angles)
+    np.testing.assert_allclose(aft[..., 0], expected, atol=1e-12)
+
+
 def _omega_of_encounter(cfg):
     omega = np.linspace(0.2, 4.0, 20001)
     we = np.abs(_waves.encounter(omega, cfg.forward_speed_m_s, math.radians(cfg.wave_heading_deg)))
