@@ -5,7 +5,7 @@ and peak tilt over 1 h (8 trials), and the hard tilt bound of those trials (hypo
 of their roll and pitch amplitudes: no time exceeds it). Deterministic (seeded); analytic, no
 simulator.
 
-    python bench/deck_sea_states.py [--heading 150] [--speed 5]
+    python bench/deck_sea_states.py [--heading 150] [--speed 5] [--aft 0]
 """
 import argparse
 import math
@@ -20,10 +20,11 @@ from landing.registry import build_registry
 ap = argparse.ArgumentParser()
 ap.add_argument("--heading", type=float, default=150.0)
 ap.add_argument("--speed", type=float, default=5.0)
+ap.add_argument("--aft", type=float, default=0.0, help="deck_aft_m: the deck's distance aft of the centre")
 args = ap.parse_args()
 reg = build_registry()
 tall = landing.get_case("simulation-rpm1.6").replace(z_init_eval_m=100.0, z_init_train_m=100.0)
-print(f"wave_heading_deg {args.heading:g}, forward_speed_m_s {args.speed:g}, default hull (30 x 7 x 1.8 m, "
+print(f"wave_heading_deg {args.heading:g}, forward_speed_m_s {args.speed:g}, deck_aft_m {args.aft:g}, default hull (30 x 7 x 1.8 m, "
       f"T_roll 5 s, zeta 0.1)")
 print("| sea state | H_s (m) | T_0 (s) | 3-sigma heave (m) | 3-sigma tilt (deg) | origin height (m) | "
       "start height needed (m) | sampled 4 std heave (m) | sampled peak tilt (deg) | "
@@ -31,7 +32,8 @@ print("| sea state | H_s (m) | T_0 (s) | 3-sigma heave (m) | 3-sigma tilt (deg) 
 print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for state in sorted(SEA_STATES):
     try:
-        cfg = ShipConfig(sea_state=state, wave_heading_deg=args.heading, forward_speed_m_s=args.speed)
+        cfg = ShipConfig(sea_state=state, wave_heading_deg=args.heading, forward_speed_m_s=args.speed,
+                         deck_aft_m=args.aft)
     except landing.ConfigError as exc:
         (_, _, hs), (_, _, t0) = SEA_STATES[state]
         print(f"| {state} | {hs} | {t0} | refused: {exc} |")
