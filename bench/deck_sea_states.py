@@ -24,8 +24,8 @@ ap.add_argument("--aft", type=float, default=0.0, help="deck_aft_m: the deck's d
 args = ap.parse_args()
 reg = build_registry()
 tall = landing.get_case("simulation-rpm1.6").replace(z_init_eval_m=100.0, z_init_train_m=100.0)
-print(f"wave_heading_deg {args.heading:g}, forward_speed_m_s {args.speed:g}, deck_aft_m {args.aft:g}, default hull (30 x 7 x 1.8 m, "
-      f"T_roll 5 s, zeta 0.1)")
+print(f"wave_heading_deg {args.heading:g}, forward_speed_m_s {args.speed:g}, deck_aft_m {args.aft:g}, "
+      f"default hull (30 x 7 x 1.8 m, T_roll 5 s, zeta 0.1)")
 print("| sea state | H_s (m) | T_0 (s) | 3-sigma heave (m) | 3-sigma tilt (deg) | origin height (m) | "
       "start height needed (m) | sampled 4 std heave (m) | sampled peak tilt (deg) | "
       "hard tilt bound, max of 8 trials (deg) |")

@@ -128,8 +128,8 @@ class Deck:
         self._theirs = tuple(getattr(horizontal, "randomizable", ()))
         clash = sorted(set(self._own) & set(self._theirs))
         if clash:  # a key must name one parameter
-            raise ConfigError(f"platform motion: the horizontal motion's key '{clash[0]}' clashes with the deck's; "
-                              f"choose another horizontal motion")
+            raise ConfigError(f"platform motion: the horizontal motion's key '{clash[0]}' clashes with the "
+                              f"deck's; choose another horizontal motion")
 
     @property
     def base_height_m(self) -> np.ndarray:
