@@ -29,6 +29,7 @@ from ..vehicle.contact import box_lowest_and_tilt
 from ..vehicle.observer import PAPER_NOISE
 from ..vehicle.simulated import SimulatedVehicle, VehicleConfig
 from ..vehicle.touchdown import Touchdown
+from ..deck import floor_drop_m
 from .outcomes import TouchdownConfig, judge, record_outcomes, touchdown_summary
 
 __all__ = ["EvalConfig", "evaluate", "NOISE_LEVELS", "trial_seed", "diverged_note"]
@@ -180,7 +181,8 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         park_steps = None if (park_after_s is None or record) else max(1, int(round(park_after_s * controller.rate_hz)))
         td = veh.touchdown
         kept = {k: getattr(td, k).copy() for k in ("happened", "time_s", "vehicle_position_m", "platform_position_m",
-                                                  "relative_velocity_m_s", "engine_contact")}
+                                                  "relative_velocity_m_s", "engine_contact", "deck_offset_m",
+                                                  "on_tilted_deck")}
         park_pos = np.tile([0.0, 0.0, max(z0, case.z_init_eval_m) + 2.0], (n, 1))
         watching = touchdown is not None
         post_s = touchdown.post_touchdown_s if watching else 0.0
@@ -218,8 +220,10 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
                                          np.broadcast_to(sp_now.v_z_m_s, (n,))], axis=1).astype(float))
             pos_now = state.position_m
             live = (end == End.NONE) & (steps <= max_steps)
+            drop = floor_drop_m(plat, platform.top_height_m, platform.size_xy_m / 2)  # None: level on the ground
+            floor = case.h_min_eval_m if drop is None else case.h_min_eval_m - drop
             reason = np.select(
-                [veh.diverged, veh.touchdown.happened, pos_now[:, 2] < case.h_min_eval_m,
+                [veh.diverged, veh.touchdown.happened, pos_now[:, 2] < floor,
                  (np.abs(pos_now[:, 0]) >= case.x_max_m) | (np.abs(pos_now[:, 1]) >= case.x_max_m)],
                 [End.DIVERGED, End.TOUCHDOWN, End.MIN_ALTITUDE, End.FLY_ZONE], End.NONE)
             new = live & (reason != End.NONE)
@@ -254,10 +258,10 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         for k, v in kept.items():  # the touchdown record: parked trials' as they were parked
             v[~parked] = getattr(td, k)[~parked]
         td = Touchdown(kept["happened"], kept["time_s"], kept["vehicle_position_m"], kept["platform_position_m"],
-                       kept["relative_velocity_m_s"], kept["engine_contact"])
+                       kept["relative_velocity_m_s"], kept["engine_contact"], kept["deck_offset_m"],
+                       kept["on_tilted_deck"])
         at_td = end == End.TOUCHDOWN
-        err_xy = np.where(at_td[:, None], td.vehicle_position_m[:, :2] - td.platform_position_m[:, :2],
-                          end_pos[:, :2] - end_plat[:, :2])
+        err_xy = np.where(at_td[:, None], td.offset_xy_m(), end_pos[:, :2] - end_plat[:, :2])
         success = at_td & (np.abs(err_xy) <= platform.size_xy_m / 2).all(axis=1)
         paper_steps = min(steps, max_steps)  # the post-touchdown phase adds none to the paper's figures
         # a trial's own set-points: up to the interval it ended in (its episode clock also counts the
@@ -372,7 +376,7 @@ def _snapshot(out: dict[str, np.ndarray], rows: np.ndarray, paper_td: np.ndarray
     rec = veh.contact
     out["td_engine_first"][rows] = (rec.engine_first & rec.touched)[rows]
     got = record_outcomes(rec, state.position_m, plat.position_m, platform.size_xy_m,
-                          config.tip_rad(veh._box_half), rows & paper_td)
+                          config.tip_rad(veh._box_half), rows & paper_td, plat.quaternion_wxyz)
     for k, v in got.items():
         out[k][rows & paper_td] = v[rows & paper_td]
 

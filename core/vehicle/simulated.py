@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..deck import floor_drop_m, vehicle_in_deck_frame
 from ..errors import ConfigError
 from .contact import DISARM_THRUST_N, ContactRecord, LandDetectorConfig, idle_thrust_n
 from ..types import (
@@ -30,12 +31,13 @@ from ..types import (
     Simulator,
     VehicleParams,
     VehicleState,
+    check_deck_tilt,
 )
 from .body import BodySpec
 from .disturbance import DisturbanceConfig, add_disturbance, add_ground_effect
 from .estimator import Estimator, SensingConfig
 from .flight import FlightControllerConfig, RotorsConfig
-from .observer import Observer, ObserverConfig, relative_state
+from .observer import Observer, ObserverConfig, deck_observation, relative_state
 from .stack import FlightStack, build_flight_controller
 from .touchdown import Touchdown, touchdown_test
 from .wind import Wind
@@ -142,13 +144,15 @@ class SimulatedVehicle:
         self.fc = FlightStack(vehicle, n, self.dt, config.flight, config.gravity_m_s2, flight_controller,
                               true_vehicle=true_vehicle, rotors=config.rotors)
         self.observer = Observer(config.observer, n, np.random.default_rng([seed, 1]))
+        if not motion.state(np.zeros(n)).level:  # a tilting deck's observation from the start (a
+            self.observer._deck_on()              # checkpoint's state then has the same shape)
         self.setpoints = Setpoints.hold(n)
         self.t_local = np.zeros(n)  # episode clock of each env (s)
         self._global_steps = 0
         self._agent_steps = 0
         self.settle_intervals = max(1, int(round(config.settle_s * agent_rate_hz)))
         self.touchdown = Touchdown(np.zeros(n, bool), np.full(n, np.nan), np.zeros((n, 3)), np.zeros((n, 3)),
-                                   np.zeros((n, 3)), np.zeros(n, bool))
+                                   np.zeros((n, 3)), np.zeros(n, bool), np.zeros((n, 2)), np.zeros(n, bool))
         self.diverged = np.zeros(n, dtype=bool)
         # first contact and what follows, for the watched environments (landing.vehicle.contact)
         self.contact = ContactRecord(n)
@@ -232,6 +236,8 @@ class SimulatedVehicle:
         vs = VehicleState.at_rest(np.asarray(position_m, dtype=float).reshape(self.n, 3),
                                   np.broadcast_to(np.asarray(yaw_rad, dtype=float), (self.n,)))
         plat = self.motion.state(self.t_local)
+        if not plat.level:
+            check_deck_tilt(plat, where="the simulated vehicle's reset")
         self.sim.reset(mask, vs, plat)
         self.fc.reset(mask)
         self.observer.reset(mask)
@@ -246,6 +252,7 @@ class SimulatedVehicle:
         td.happened[mask] = False
         td.time_s[mask] = np.nan
         td.engine_contact[mask] = False
+        td.on_tilted_deck[mask] = False
         self.diverged[mask] = False
         self.contact.reset(mask)
         cleared = mask & self._land_override  # the land detector's thrust override ends with its episode
@@ -319,11 +326,18 @@ class SimulatedVehicle:
         """Overwrite the masked rows of the observation with the current noise-free relative
         state (acceleration 0): a first observation without a settle interval."""
         mask = np.asarray(mask, dtype=bool)
-        p, v, yaw = relative_state(self._state, self.platform_state())
+        plat = self.platform_state()
+        p, v, yaw = relative_state(self._state, plat)
+        deck = None if plat.level else deck_observation(self._state, plat, self.platform.top_height_m,
+                                                         self.platform.size_xy_m / 2)
+        if deck is not None and self.observer.latest.deck_roll_rad is None:
+            self.observer._deck_on()
         lt, ob = self.observer.latest, self.observer.observed
         for st in (lt,) if ob is lt else (lt, ob):  # the delivered observation and its average
             st.position_m[mask], st.velocity_m_s[mask], st.acceleration_m_s2[mask] = p[mask], v[mask], 0.0
             st.yaw_rad[mask], st.time_s[mask] = yaw[mask], self.t_local[mask]
+            if deck is not None:
+                self.observer._deliver_deck(st, mask, deck)
 
     def begin_episode(self, mask: np.ndarray) -> None:
         """The loop read the first observation s_0 of the masked environments (end of reset)."""
@@ -361,6 +375,11 @@ class SimulatedVehicle:
     def platform_state(self) -> PlatformState:
         return self.motion.state(self.t_local)
 
+    def floor_drop_m(self) -> np.ndarray | None:
+        """(N,) how far the fly zone's floor moves down now (the deck's lowest top point below a
+        level deck's top on the ground), None for level decks on the ground (:func:`landing.deck.floor_drop_m`)."""
+        return floor_drop_m(self.platform_state(), self.platform.top_height_m, self.platform.size_xy_m / 2)
+
     def advance(self, setpoints: Setpoints | None = None, duration_s: float | None = None) -> None:
         """Hold ``setpoints`` and simulate one agent interval (or ``duration_s``) for all N."""
         if setpoints is not None:
@@ -385,10 +404,19 @@ class SimulatedVehicle:
         plat = self.motion.state(times)  # (n_phys + 1, N, 3): the prescribed platform per step
         pos_k, vel_k, acc_k = plat.position_m, plat.velocity_m_s, plat.acceleration_m_s2
         ps = PlatformState(pos_k[0], vel_k[0], acc_k[0])
+        tilted = not plat.level
+        if tilted:  # a deck with an attitude: carried through the loops (the fused one: physics only)
+            check_deck_tilt(plat, where="the simulated vehicle")
+            quat_k, omega_k = _attitude_rows(plat)
+            ps.quaternion_wxyz, ps.angular_velocity_rad_s = quat_k[0], omega_k[0]
         state = self._state
         phase = self._global_steps % k_sense
-        if self._fused is not None and self._fused.applies():  # one compiled call (landing.vehicle.fastpath)
-            self._fused.run(n_phys, phase, pos_k, vel_k, acc_k, times)
+        if (self._fused is not None and (not tilted or self._fused.carries_tilt())
+                and self._fused.applies()):  # one compiled call (landing.vehicle.fastpath)
+            if tilted:
+                self._fused.run(n_phys, phase, pos_k, vel_k, acc_k, times, quat_k, omega_k)
+            else:
+                self._fused.run(n_phys, phase, pos_k, vel_k, acc_k, times)
             self._global_steps += n_phys
             self.t_local += n_phys * self.dt
             self._state = sim.vehicle_state()
@@ -402,6 +430,8 @@ class SimulatedVehicle:
             ge, deck_xy, deck_top = self.ground_effect, self.platform.size_xy_m, self.platform.top_height_m
             for k in range(n_phys):
                 ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]
+                if tilted:
+                    ps.quaternion_wxyz, ps.angular_velocity_rad_s = quat_k[k], omega_k[k]
                 if phase == 0:
                     if self.wind.active:
                         self._wind_v = self.wind.step()
@@ -425,6 +455,8 @@ class SimulatedVehicle:
             return
         for k in range(n_phys):
             ps.position_m, ps.velocity_m_s, ps.acceleration_m_s2 = pos_k[k], vel_k[k], acc_k[k]
+            if tilted:
+                ps.quaternion_wxyz, ps.angular_velocity_rad_s = quat_k[k], omega_k[k]
             if phase == 0:
                 sense(state, ps, times[k])
             phase += 1
@@ -443,10 +475,14 @@ class SimulatedVehicle:
         if self.contact.watched.any():
             p, v, yaw = relative_state(state, plat)
             if np.isfinite(v.sum()):
-                self._contact_tick(t_local, state.position_m, state.quaternion_wxyz, v, plat.position_m,
-                                   self.sim.contacts())
+                if plat.level:
+                    self._contact_tick(t_local, state.position_m, state.quaternion_wxyz, v, plat.position_m,
+                                       self.sim.contacts())
+                else:  # the record in the deck's frame: there the deck is level at the origin
+                    pos_d, quat_d, v_d = self._in_deck(state, plat)
+                    self._contact_tick(t_local, pos_d, quat_d, v_d, np.zeros_like(pos_d), self.sim.contacts())
         if (self._fast_sense is not None and self.observer._compiled and self.estimator is None
-                and self._fast_sense(state, plat, t_local)):
+                and plat.level and self._fast_sense(state, plat, t_local)):
             return  # (the observer's compiled paths: no noise, drops or decimation in any env)
         p, v, yaw = relative_state(state, plat)
         if not (np.isfinite(p.sum()) and np.isfinite(v.sum())):
@@ -458,7 +494,9 @@ class SimulatedVehicle:
             p, v_read, yaw = relative_state(*self.estimator.step(state, plat))
         else:
             v_read = v
-        self.observer.sample(p, v_read, yaw, t_local)
+        deck = None if plat.level else deck_observation(state, plat, self.platform.top_height_m,
+                                                         self.platform.size_xy_m / 2)
+        self.observer.sample(p, v_read, yaw, t_local, deck)
         sp = self.setpoints
         self.fc.update_pids(sp.v_z_m_s, -v_read[:, 2], sp.yaw_rel_rad, yaw, 1.0 / self.config.sensing_rate_hz)
         if sp.thrust_n is not None:
@@ -473,9 +511,12 @@ class SimulatedVehicle:
                          t_local: np.ndarray) -> None:
         td = self.touchdown
         td.engine_contact |= self.sim.contacts()
-        # cheap pre-filter: nothing of the vehicle reaches lower than its reach below the centre
-        low = state.position_m[:, 2] - self._reach_m <= plat.position_m[:, 2] + self.platform.top_height_m \
-            + self.config.touchdown_tolerance_m
+        if plat.level:
+            # cheap pre-filter: nothing of the vehicle reaches lower than its reach below the centre
+            low = state.position_m[:, 2] - self._reach_m <= plat.position_m[:, 2] + self.platform.top_height_m \
+                + self.config.touchdown_tolerance_m
+        else:  # a tilted deck: the test itself (in the deck's frame)
+            low = np.ones(self.n, dtype=bool)
         new = low & ~td.happened
         if not new.any():
             return
@@ -486,7 +527,16 @@ class SimulatedVehicle:
             td.time_s[new] = t_local[new]
             td.vehicle_position_m[new] = state.position_m[new]
             td.platform_position_m[new] = plat.position_m[new]
+            if not plat.level:  # deck minus vehicle in the deck's frame (z along its normal)
+                pos_d, _, rel_v = self._in_deck(state, plat)
+                td.deck_offset_m[new] = pos_d[new, :2]
+                td.on_tilted_deck[new] = True
             td.relative_velocity_m_s[new] = rel_v[new]
+
+    def _in_deck(self, state: VehicleState, plat: PlatformState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The vehicle in a tilted deck's frame (:func:`landing.deck.vehicle_in_deck_frame`)."""
+        return vehicle_in_deck_frame(plat, state.position_m, state.quaternion_wxyz, state.velocity_m_s,
+                                     self.platform.top_height_m, self.platform.size_xy_m / 2)
 
     def _handle_divergence(self, bad: np.ndarray, state: VehicleState, plat: PlatformState) -> None:
         """End diverged environments cleanly: park them at rest so the others keep running."""
@@ -498,3 +548,14 @@ class SimulatedVehicle:
         state_now = self.sim.vehicle_state()
         for name in ("position_m", "quaternion_wxyz", "velocity_m_s", "angular_velocity_rad_s"):
             getattr(state, name)[bad] = getattr(state_now, name)[bad]
+
+
+def _attitude_rows(plat: PlatformState) -> tuple[np.ndarray, np.ndarray]:
+    """(..., 4) quaternions and (..., 3) angular velocities of a deck with an attitude, for any
+    leading shape (the loop's (steps, N) rows); the identity / zero where one is left out."""
+    q = plat.quaternion_wxyz
+    if q is None:
+        q = np.zeros(plat.position_m.shape[:-1] + (4,))
+        q[..., 0] = 1.0
+    w = plat.angular_velocity_rad_s
+    return np.asarray(q, dtype=float), (np.zeros_like(plat.position_m) if w is None else np.asarray(w, dtype=float))

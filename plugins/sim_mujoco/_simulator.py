@@ -14,9 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from landing.deck import pose_deck_geoms
 from landing.errors import ArtifactError, ConfigError, PluginError
-from landing.types import BodyWrench, PlatformState, VehicleState
-from landing.vehicle.fastpath import CompiledStep
+from landing.types import BodyWrench, PlatformState, VehicleState, check_deck_tilt
+from landing.vehicle.fastpath import CompiledStep, DeckPose
 
 __all__ = ["MujocoSimulator"]
 
@@ -71,6 +72,16 @@ class MujocoSimulator:
         for i in range(n):
             self._geom_vehicle_env[model.geom(f"vehicle{i}_box").id] = i
             self._geom_platform_env[model.geom(f"platform{i}_box").id] = i
+        # A tilted deck: the platform body only slides (3 joints, so a level deck's numbers stay
+        # what they were), and its box geom and touch site are turned about the platform origin
+        # in the body frame (model.geom_quat / geom_pos, read by every collision pass).
+        self._deck_geoms = np.array([model.geom(f"platform{i}_box").id for i in range(n)], dtype=np.int64)
+        self._deck_sites = np.array([model.site(f"platform{i}_touch").id for i in range(n)], dtype=np.int64)
+        self._deck_centre = model.geom_pos[self._deck_geoms].copy()  # (0, 0, h/2) of each box
+        self._deck_half_m = float(model.geom_size[self._deck_geoms[0], 0]) if n else 0.0
+        self._deck_top_m = float(2 * model.geom_size[self._deck_geoms[0], 2]) if n else 0.0
+        self._tilted = False
+        self._unframed = False
         # mj_step split in two so that the wrench is rotated with the attitude of *this* step:
         # after a plain mj_step, d.xmat still holds the pre-integration attitude.
         self._step1 = mujoco.mj_step1
@@ -133,6 +144,8 @@ class MujocoSimulator:
             self._qvel_veh[idx, 3:6] = np.asarray(vehicle.angular_velocity_rad_s, float)[idx]
             self._qpos_plat[idx] = np.asarray(platform.position_m, float)[idx]
             self._qvel_plat[idx] = np.asarray(platform.velocity_m_s, float)[idx]
+            if not platform.level or self._tilted:
+                self._set_deck(platform, idx)
             self._xfrc_veh[idx] = 0.0
             # The solver warm start is the only history MuJoCo keeps; clearing it makes a reset
             # environment's episode independent of its previous one.
@@ -151,10 +164,14 @@ class MujocoSimulator:
                 frame FLU) rotated here; all about the body origin (the centre of mass).
             platform: prescribed (N, 3) ``position_m`` and ``velocity_m_s`` at the start of the
                 step, written into the platform slide joints. The prescribed velocity is what
-                lets friction carry a vehicle resting on the platform.
+                lets friction carry a vehicle resting on the platform. A tilted deck
+                (``quaternion_wxyz``, ``angular_velocity_rad_s``) turns the platform box about
+                its origin (:meth:`_set_deck`).
         """
         self._qpos_plat[...] = platform.position_m
         self._qvel_plat[...] = platform.velocity_m_s
+        if not platform.level or self._tilted:
+            self._set_deck(platform, slice(None))
         if self._skipping:
             self.skip_contacts(False)
         m, d = self._m, self._d
@@ -172,6 +189,42 @@ class MujocoSimulator:
             np.matmul(self._xmat_veh, wrench.force_body_n[:, :, None], out=self._xfrc_force)
             np.matmul(self._xmat_veh, wrench.torque_body_nm[:, :, None], out=self._xfrc_torque)
         self._step2(m, d)
+
+    def _set_deck(self, platform: PlatformState, rows: Any) -> None:
+        """Tilt the platform boxes of ``rows`` to the deck attitude (a level deck: back to level).
+
+        The box and its touch site turn about the platform origin (geom pose in the body frame).
+        The slide joints only carry a translation, so the deck's rotation enters the contact
+        through the platform's velocity: it is set to the velocity of the deck's material point
+        under the vehicle (``v_o + omega x r``, r from the origin to the foot of the vehicle's
+        centre on the deck top), exact at that point and off by ``|omega|`` times the distance
+        for the other contact points (the vehicle's half diagonal, about 0.2 m).
+        """
+        check_deck_tilt(platform, where="sim_mujoco")
+        self._unframe_decks()
+        rows_idx = np.arange(self.n_envs)[rows]
+        f = np.ascontiguousarray
+        pose_deck_geoms(rows_idx, f(platform.attitude_wxyz(), dtype=float), f(platform.angular_velocity(), dtype=float),
+                        f(platform.position_m, dtype=float), f(platform.velocity_m_s, dtype=float),
+                        self._qpos_veh[:, 0:3] - self.env_offsets_m, self._m.geom_quat, self._m.geom_pos,
+                        self._m.site_quat, self._m.site_pos, self._deck_geoms, self._deck_sites, self._deck_centre,
+                        self._deck_top_m, self._deck_half_m, self._qvel_plat)
+        m = self._m
+        self._tilted = bool(np.any(m.geom_quat[self._deck_geoms, 1:]))
+
+    def _fused_tilt(self) -> None:
+        """The fused loop is about to tilt the decks (:class:`landing.vehicle.fastpath.DeckPose`)."""
+        self._unframe_decks()
+        self._tilted = True
+
+    def _unframe_decks(self) -> None:
+        # MuJoCo copies the body's rotation to a geom compiled "in the body's frame"
+        # (geom_sameframe): such a geom would ignore geom_quat, so mark it as a general frame
+        # (once, at the first tilt: a never tilted model stays as compiled)
+        if not self._unframed:
+            self._m.geom_sameframe[self._deck_geoms] = 0
+            self._m.site_sameframe[self._deck_sites] = 0
+            self._unframed = True
 
     def vehicle_state(self) -> VehicleState:
         """Current vehicle states (fresh arrays, env-local world ENU; angular velocity body FLU)."""
@@ -226,7 +279,9 @@ class MujocoSimulator:
         return CompiledStep(self._c_steps[0], self._c_steps[1], self._m._address, self._d._address,
                             self._qpos_veh, self._qvel_veh, self._qpos_plat, self._qvel_plat,
                             self._xfrc_veh, self.env_offsets_m, self.skip_contacts, self._contact_margin_m,
-                            self._touch)
+                            self._touch, DeckPose(self._m.geom_quat, self._m.geom_pos, self._m.site_quat,
+                                                  self._m.site_pos, self._deck_geoms, self._deck_sites,
+                                                  self._deck_centre, self._fused_tilt))
 
     def engine_step(self) -> Any:
         """A zero-argument callable doing one bare ``mj_step`` of the whole model (the engine's
@@ -277,6 +332,10 @@ class MujocoSimulator:
     def platform_position_m(self) -> np.ndarray:
         """(N, 3) platform origins as simulated (env-local world frame), for checks and viewers."""
         return self._qpos_plat.copy()
+
+    def platform_quaternion_wxyz(self) -> np.ndarray:
+        """(N, 4) deck attitudes as simulated (the platform boxes' rotation), for checks and viewers."""
+        return self._m.geom_quat[self._deck_geoms].copy()
 
     @property
     def mj_model(self) -> Any:

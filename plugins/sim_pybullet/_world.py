@@ -18,9 +18,10 @@ from typing import Any
 import numba
 import numpy as np
 
-from landing import BodyWrench, PlatformGeometry, PlatformState, VehicleParams, VehicleState
+from landing import BodyWrench, PlatformGeometry, PlatformState, VehicleParams, VehicleState, check_deck_tilt
+from landing.deck import deck_matrix
 from landing.errors import LandingError
-from landing.rotation import rotate, wxyz_to_xyzw
+from landing.rotation import rotate, rotation_into, wxyz_to_xyzw, xyzw_to_wxyz
 
 from ._urdf import vehicle_urdf
 
@@ -94,6 +95,10 @@ class PybulletSimulator:
         self._reach_m = float(np.linalg.norm(np.asarray(vehicle.collision_box_m, dtype=float) / 2)) + 0.05
         self._top_m = float(platform.top_height_m)
         self._plat_z = np.zeros(self.n_envs)
+        # a tilted deck's highest point above its level top (0 while level: _near as before)
+        self._plat_lift = np.zeros(self.n_envs)
+        self._half_m = float(platform.size_xy_m) / 2
+        self._tilted = False
 
     # ------------------------------------------------------------------ construction
 
@@ -172,6 +177,8 @@ class PybulletSimulator:
             pb.resetBasePositionAndOrientation(self._platforms[i], ppos[k], _IDENTITY_XYZW,
                                                physicsClientId=cid)
             pb.resetBaseVelocity(self._platforms[i], pvel[k], _ZERO3, physicsClientId=cid)
+        if not platform.level or self._tilted:
+            self._place_decks(platform, idx, drive=False)
         self._last_accel[idx] = np.asarray(platform.acceleration_m_s2, dtype=float)[idx]
         self._plat_z = self._plat_z.copy()
         self._plat_z[idx] = np.asarray(platform.position_m, dtype=float)[idx, 2]
@@ -191,6 +198,9 @@ class PybulletSimulator:
         n = self.n_envs
         self._last_accel = np.asarray(platform.acceleration_m_s2, dtype=float).reshape(n, 3)
         self._plat_z = np.asarray(platform.position_m, dtype=float).reshape(n, 3)[:, 2]
+        if not platform.level or self._tilted:
+            self._step_tilted(wrench, platform)
+            return
         # One compiled pass packs what the per-body calls take (the numpy operations per step
         # cost more than the calls at small N). The platform's drive cancels its weight and
         # gives it the prescribed acceleration, so that within the step its surface moves as
@@ -214,6 +224,58 @@ class PybulletSimulator:
             apply_force(plat, -1, row[12:15], _ZERO3, link, physicsClientId=cid)
             apply_force(vehicles[i], -1, row[0:3], _ZERO3, link, physicsClientId=cid)
             apply_torque(vehicles[i], -1, row[3:6], link, physicsClientId=cid)
+        pb.stepSimulation(physicsClientId=cid)
+        self._state = None
+        self._moved[:] = False
+
+    def _place_decks(self, platform: PlatformState, rows: np.ndarray, *, drive: bool) -> None:
+        """Pose and velocity of the platform bodies of ``rows`` for a tilted (or rotating) deck,
+        and with ``drive`` the force that cancels its weight and gives it the prescribed
+        acceleration (in the link frame, which now turns with the deck).
+
+        The body turns about the platform origin: its centre of mass (half-way up the box, the
+        point PyBullet places) is at ``o + R c`` with ``c = (0, 0, h/2)`` and moves with
+        ``v_o + omega x R c``; its angular velocity is the deck's, so the contact sees the
+        surface velocity ``v_o + omega x r`` at every contact point.
+        """
+        check_deck_tilt(platform, where="sim_pybullet")
+        pb, cid = self._pb, self._client
+        if not self._tilted:
+            # a tilted box reaches below z = 0, and Bullet lets the ground (a static plane) push
+            # on it despite the filter masks: turn that pair off (only from the first tilt on, so
+            # that a level world keeps its numbers)
+            for body in self._platforms:
+                pb.setCollisionFilterPair(self._ground, body, -1, -1, 0, physicsClientId=cid)
+        rows = np.asarray(rows)
+        f = np.ascontiguousarray
+        buf = np.empty((self.n_envs, 16))
+        lift = self._plat_lift.copy()
+        _pack_tilted(rows, f(platform.attitude_wxyz(), dtype=float), f(platform.angular_velocity(), dtype=float),
+                     f(platform.position_m, dtype=float), f(platform.velocity_m_s, dtype=float),
+                     f(platform.acceleration_m_s2, dtype=float), self._offset, self._top_m, self._half_m,
+                     self._gravity, self._platform_mass_kg, buf, lift)
+        self._plat_lift = lift
+        table = buf.tolist()
+        link = pb.LINK_FRAME
+        for i in rows.tolist():
+            row = table[i]
+            pb.resetBasePositionAndOrientation(self._platforms[i], row[0:3], row[3:7], physicsClientId=cid)
+            pb.resetBaseVelocity(self._platforms[i], row[7:10], row[10:13], physicsClientId=cid)
+            if drive:
+                pb.applyExternalForce(self._platforms[i], -1, row[13:16], _ZERO3, link, physicsClientId=cid)
+        self._tilted = bool(np.any(self._plat_lift != 0.0)) or not platform.level
+
+    def _step_tilted(self, wrench: BodyWrench, platform: PlatformState) -> None:
+        """:meth:`step` with the decks tilted (or back to level after a tilt): the platforms
+        posed by :meth:`_place_decks`, the vehicles' wrench as in the level step."""
+        n = self.n_envs
+        self._place_decks(platform, np.arange(n), drive=True)
+        pb, cid = self._pb, self._client
+        force = np.asarray(wrench.force_body_n, dtype=float).reshape(n, 3).tolist()
+        torque = np.asarray(wrench.torque_body_nm, dtype=float).reshape(n, 3).tolist()
+        for i in range(n):
+            pb.applyExternalForce(self._vehicles[i], -1, force[i], _ZERO3, pb.LINK_FRAME, physicsClientId=cid)
+            pb.applyExternalTorque(self._vehicles[i], -1, torque[i], pb.LINK_FRAME, physicsClientId=cid)
         pb.stepSimulation(physicsClientId=cid)
         self._state = None
         self._moved[:] = False
@@ -274,7 +336,10 @@ class PybulletSimulator:
         """(N,) bool: the vehicle can touch its platform (from the state after the last step or
         reset, read once and cached; far above the platform top there is nothing to query)."""
         z = self.vehicle_state().position_m[:, 2]
-        return ~(z - self._reach_m > self._plat_z + self._top_m)  # NaN: query
+        top = self._plat_z + self._top_m
+        if self._tilted:
+            top = top + self._plat_lift
+        return ~(z - self._reach_m > top)  # NaN: query
 
     def engine_step(self) -> Any:
         """A zero-argument callable doing one bare ``stepSimulation`` of the whole world (the
@@ -305,11 +370,18 @@ class PybulletSimulator:
         the engine does not report it.
         """
         pb, cid = self._pb, self._client
-        pos = np.array([pb.getBasePositionAndOrientation(b, physicsClientId=cid)[0]
-                        for b in self._platforms], dtype=float) - self._platform_com
+        poses = [pb.getBasePositionAndOrientation(b, physicsClientId=cid) for b in self._platforms]
+        pos = np.array([p for p, _ in poses], dtype=float) - self._platform_com
         vel = np.array([pb.getBaseVelocity(b, physicsClientId=cid)[0] for b in self._platforms],
                        dtype=float)
-        return PlatformState(pos, vel, self._last_accel.copy())
+        if not self._tilted:
+            return PlatformState(pos, vel, self._last_accel.copy())
+        q = xyzw_to_wxyz(np.array([o for _, o in poses], dtype=float))
+        arm = deck_matrix(q) @ np.array([0.0, 0.0, self._top_m / 2])
+        omega = np.array([pb.getBaseVelocity(b, physicsClientId=cid)[1] for b in self._platforms], dtype=float)
+        # the origin, not the centre of mass (which the engine places)
+        return PlatformState(pos + np.array([0.0, 0.0, self._top_m / 2]) - arm, vel - np.cross(omega, arm),
+                             self._last_accel.copy(), q, omega)
 
     def __repr__(self) -> str:
         return f"PybulletSimulator(n_envs={self.n_envs}, timestep_s={self.timestep_s})"
@@ -345,6 +417,38 @@ def _pack_step(force, torque, ppos, pvel, accel, com, gravity, mass, out):
             out[i, 6 + j] = ppos[i, j] + com[i, j]
             out[i, 9 + j] = pvel[i, j]
             out[i, 12 + j] = mass * (accel[i, j] + gravity[j])
+
+
+@numba.njit(cache=True)
+def _pack_tilted(rows, quat, omega, origin, velocity, accel, offset, top, half, gravity, mass, out, lift):
+    """Per row of a tilted deck: the platform body's centre of mass ``o + R (0, 0, h/2)`` (grid
+    offset added), orientation (x, y, z, w), velocity ``v_o + omega x R (0, 0, h/2)``, angular
+    velocity, and its drive force in the link frame ``R^T m (a + g)``; ``lift``: the top's highest
+    corner above the level top."""
+    R = np.empty((3, 3))
+    for i in rows:
+        w, x, y, z = quat[i, 0], quat[i, 1], quat[i, 2], quat[i, 3]
+        norm = np.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / norm, x / norm, y / norm, z / norm
+        rotation_into(w, x, y, z, R)
+        ax, ay, az = R[0, 2] * top / 2, R[1, 2] * top / 2, R[2, 2] * top / 2
+        out[i, 0] = origin[i, 0] + offset[i, 0] + ax
+        out[i, 1] = origin[i, 1] + offset[i, 1] + ay
+        out[i, 2] = origin[i, 2] + offset[i, 2] + az
+        out[i, 3], out[i, 4], out[i, 5], out[i, 6] = x, y, z, w
+        out[i, 7] = velocity[i, 0] + omega[i, 1] * az - omega[i, 2] * ay
+        out[i, 8] = velocity[i, 1] + omega[i, 2] * ax - omega[i, 0] * az
+        out[i, 9] = velocity[i, 2] + omega[i, 0] * ay - omega[i, 1] * ax
+        out[i, 10], out[i, 11], out[i, 12] = omega[i, 0], omega[i, 1], omega[i, 2]
+        fx, fy, fz = (mass * (accel[i, 0] + gravity[0]), mass * (accel[i, 1] + gravity[1]),
+                      mass * (accel[i, 2] + gravity[2]))
+        for j in range(3):
+            out[i, 13 + j] = R[0, j] * fx + R[1, j] * fy + R[2, j] * fz
+        high = -1e300
+        for sx in (-1.0, 1.0):
+            for sy in (-1.0, 1.0):
+                high = max(high, R[2, 0] * sx * half + R[2, 1] * sy * half + R[2, 2] * top)
+        lift[i] = high - top
 
 
 @numba.njit(cache=True)
