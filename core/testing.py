@@ -25,12 +25,14 @@ from .errors import PluginError
 from .rotation import quat_to_matrix
 from .types import (
     HUMMINGBIRD,
+    MAX_DECK_TILT_DEG,
     PlatformGeometry,
     PlatformState,
     RelativeState,
     Setpoints,
     VehicleParams,
     VehicleState,
+    deck_tilt_deg,
 )
 from .vehicle.rigid_body import RigidBody
 from .vehicle.simulated import SimulatedVehicle, VehicleConfig
@@ -320,10 +322,6 @@ def _check_carried(component: Any, case: TrainingCase, config: Any, vehicle: Veh
         veh.sim.close()
 
 
-#: the deck tilt the simulators' contacts are tested for (mirrors the simulators' limit)
-MAX_DECK_TILT_DEG = 30.0
-
-
 def check_platform_motion(component: Any, case: TrainingCase | None = None, config: Any = None, *,
                           registry: Any = None, max_tilt_deg: float = MAX_DECK_TILT_DEG) -> dict[str, float]:
     """The platform-motion contract (docs/PLUGINS.md, "Platform motions").
@@ -390,8 +388,7 @@ def _check_attitude(s: PlatformState, sp: PlatformState, sm: PlatformState, h: f
         _require(omega.shape == (401, n, 3), f"angular_velocity_rad_s shape {omega.shape}, expected (401, {n}, 3)")
         dw_err = float(np.abs(omega_fd - omega).max())
         _require(dw_err < 1e-5, f"angular velocity differs from 2 dq/dt q* (world frame) by {dw_err:.3g} rad/s")
-    cos_tilt = 1.0 - 2.0 * (q[..., 1] ** 2 + q[..., 2] ** 2)  # z of the deck normal R e_z
-    tilt = float(np.degrees(np.arccos(np.clip(cos_tilt, -1.0, 1.0))).max())
+    tilt = float(deck_tilt_deg(q).max())
     _require(tilt <= max_tilt_deg + 1e-9, f"the deck tilts {tilt:.2f} deg, beyond the {max_tilt_deg:g} deg "
                                           f"the simulators' contacts are tested for")
     return {"angular_velocity_error_rad_s": dw_err, "max_tilt_deg": tilt}

@@ -50,6 +50,10 @@ from ._configs import (
 )
 from ._deck import Deck, SineSet
 
+TILT_GRID_S = 0.05  # the ship's per-trial tilt check samples its window this finely
+TILT_MARGIN_DEG = 0.1  # what a peak between two samples can add (tilt rates of tens of deg/s at most)
+MAX_REDRAWS = 100
+
 __all__ = ["InclineConfig", "StewartConfig", "ShipConfig", "Spectrum", "Deck", "MAX_DECK_TILT_DEG",
            "START_CLEARANCE_M", "ship_bounds"]
 
@@ -188,17 +192,49 @@ def make_ship(config: ShipConfig, *, n_envs: int, case: landing.TrainingCase, re
         sines.ph[idx] = np.stack([eps + np.pi / 2 - l3, eps + np.pi / 2 - l4, eps - l5], 1)
         sines.elevation[idx] = np.stack([amp, we, eps + np.pi / 2], 1)
 
+    window = np.arange(0.0, max(60.0, 2 * max(case.t_max_train_s, case.t_max_eval_s) + 10.0), TILT_GRID_S)
+    counts = {"draws": 0, "redrawn": 0}
+
+    def too_steep(idx: np.ndarray) -> np.ndarray:
+        """The environments among ``idx`` whose deck would tilt beyond the limit within the window."""
+        a = sines.amp[idx]
+        hard = np.degrees(np.hypot(np.abs(a[:, 1]).sum(-1), np.abs(a[:, 2]).sum(-1)))
+        out = np.zeros(idx.size, bool)
+        for j in np.flatnonzero(hard > MAX_DECK_TILT_DEG - TILT_MARGIN_DEG):  # only where the sums could
+            i = idx[j]
+            ang = (sines.amp[i, 1:, None, :] * np.sin(sines.w[i, 1:, None, :] * window[:, None]
+                                                      + sines.ph[i, 1:, None, :])).sum(-1)  # (2, T)
+            tilt = np.degrees(np.arccos(np.clip(np.cos(ang[0]) * np.cos(ang[1]), -1.0, 1.0)))
+            out[j] = tilt.max() > MAX_DECK_TILT_DEG - TILT_MARGIN_DEG
+        return out
+
     def draw(mask: np.ndarray, rng: np.random.Generator) -> None:
-        m = int(mask.sum())
-        quantile[mask] = (np.arange(k)[None, :] + rng.uniform(0.0, 1.0, (m, k))) / k
-        wave_phase[mask] = rng.uniform(0.0, 2 * np.pi, (m, k))
-        apply(mask)
+        # a trial whose deck would tilt beyond the simulators' limit within the window is drawn
+        # again (its frequencies and phases): the tail of the sea is cut there, never flown
+        idx = np.flatnonzero(mask)
+        counts["draws"] += idx.size
+        for _ in range(MAX_REDRAWS):
+            m = idx.size
+            quantile[idx] = (np.arange(k)[None, :] + rng.uniform(0.0, 1.0, (m, k))) / k
+            wave_phase[idx] = rng.uniform(0.0, 2 * np.pi, (m, k))
+            sub = np.zeros(n_envs, bool)
+            sub[idx] = True
+            apply(sub)
+            idx = idx[too_steep(idx)]
+            if idx.size == 0:
+                return
+            counts["redrawn"] += idx.size
+        state = int(sines.values["sea_state"][idx[0]])
+        raise ConfigError(f"platform motion ship: sea state {state} tilted the deck beyond "
+                          f"{MAX_DECK_TILT_DEG:g} deg within an episode in {MAX_REDRAWS} draws in a row; lower "
+                          f"the sea state or change wave_heading_deg")
 
     sines = SineSet(n_envs, k, draw, {"sea_state": cfg.sea_state, "wave_heading_deg": cfg.wave_heading_deg,
                                       "forward_speed_m_s": cfg.forward_speed_m_s}, apply, check)
     sines.elevation = np.zeros((n_envs, 3, k))  # type: ignore[attr-defined]
     apply(np.ones(n_envs, bool))
     deck = Deck(horizontal, sines, math.radians(cfg.bow_deg))
+    deck.draw_counts = counts  # type: ignore[attr-defined]  # trials drawn, and drawn again for the tilt
     deck.wave_elevation = lambda t_s: _elevation(sines, t_s)  # type: ignore[attr-defined]
     return deck
 

@@ -11,12 +11,10 @@ from typing import Any
 import numpy as np
 
 import landing
-from landing import ConfigError, PlatformGeometry
+from landing import MAX_DECK_TILT_DEG, ConfigError, PlatformGeometry  # the simulators' tested deck tilt
 
 from . import _waves
 
-# mirrors the simulators' tested contact limit (the deck tilt their contact tests cover)
-MAX_DECK_TILT_DEG = 30.0
 #: the deck's highest point stays this far below the case's start heights (z_init_*_m)
 START_CLEARANCE_M = 0.5
 MAX_COMPONENTS = 256

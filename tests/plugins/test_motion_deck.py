@@ -188,6 +188,16 @@ def test_a_deck_aft_of_the_centre_heaves_with_the_pitch_too():
     np.testing.assert_allclose(aft[..., 0], expected, atol=1e-12)
 
 
+def test_a_trial_that_would_tilt_beyond_the_limit_is_drawn_again():
+    # beam seas, a lightly damped 9 s roll at sea state 5: 3 sigma is 28.5 deg, some trials peak above 30
+    cfg = ShipConfig(sea_state=5, wave_heading_deg=90.0, roll_damping_ratio=0.05, roll_period_s=9.0)
+    tall = CASE.replace(z_init_eval_m=100.0, z_init_train_m=100.0)
+    m = build("ship", cfg, n=40, seed=0, case=tall)
+    assert m.draw_counts["draws"] == 40 and m.draw_counts["redrawn"] > 0
+    t = np.arange(0, 56, 0.01)[:, None] * np.ones(40)
+    assert 28.0 < tilt_deg(m.state(t).quaternion_wxyz).max() <= 30.0
+
+
 def _omega_of_encounter(cfg):
     omega = np.linspace(0.2, 4.0, 20001)
     we = np.abs(_waves.encounter(omega, cfg.forward_speed_m_s, math.radians(cfg.wave_heading_deg)))
