@@ -226,8 +226,8 @@ def make_ship(config: ShipConfig, *, n_envs: int, case: landing.TrainingCase, re
             counts["redrawn"] += idx.size
         state = int(sines.values["sea_state"][idx[0]])
         raise ConfigError(f"platform motion ship: sea state {state} tilted the deck beyond "
-                          f"{MAX_DECK_TILT_DEG:g} deg within an episode in {MAX_REDRAWS} draws in a row; lower "
-                          f"the sea state or change wave_heading_deg")
+                          f"{MAX_DECK_TILT_DEG:g} deg within an episode in {MAX_REDRAWS} draws in a row; "
+                          f"lower the sea state or change wave_heading_deg")
 
     sines = SineSet(n_envs, k, draw, {"sea_state": cfg.sea_state, "wave_heading_deg": cfg.wave_heading_deg,
                                       "forward_speed_m_s": cfg.forward_speed_m_s}, apply, check)
