@@ -28,8 +28,8 @@ print(f"wave_heading_deg {args.heading:g}, forward_speed_m_s {args.speed:g}, dec
       f"default hull (30 x 7 x 1.8 m, T_roll 5 s, zeta 0.1)")
 print("| sea state | H_s (m) | T_0 (s) | 3-sigma heave (m) | 3-sigma tilt (deg) | origin height (m) | "
       "start height needed (m) | sampled 4 std heave (m) | sampled peak tilt (deg) | "
-      "hard tilt bound, max of 8 trials (deg) |")
-print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+      "hard tilt bound, max of 8 trials (deg) | trials drawn again for the tilt |")
+print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for state in sorted(SEA_STATES):
     try:
         cfg = ShipConfig(sea_state=state, wave_heading_deg=args.heading, forward_speed_m_s=args.speed,
@@ -55,4 +55,5 @@ for state in sorted(SEA_STATES):
     reach = size / math.sqrt(2) * math.sin(math.radians(tilt))
     need = base + heave + top + reach + START_CLEARANCE_M
     print(f"| {state} | {hs:g} | {t0:g} | {heave:.2f} | {tilt:.1f} | {base:.2f} | {need:.2f} | "
-          f"{4 * z.std(0).mean():.2f} | {peak:.1f} | {hard:.1f} |")
+          f"{4 * z.std(0).mean():.2f} | {peak:.1f} | {hard:.1f} | {m.draw_counts['redrawn']} of "
+          f"{m.draw_counts['draws']} |")
