@@ -4,7 +4,7 @@ Layer: learning (imports the base modules only).
 
 The paper flies the agent's pitch and roll grid values as they are chosen and holds the
 vertical velocity at ``case.v_z_ref_m_s`` (-0.1 m/s) all the way down. :class:`SetpointLaw`
-adds these, all off for ``--method paper`` and options of ``robust``:
+adds these, all off for ``--method paper``:
 
 * **attitude set-point mean** (``attitude_mean_samples`` K): the flight controller receives
   the mean of the agent's last K attitude set-points. In its final goal cell an agent reaches
@@ -31,9 +31,10 @@ adds these, all off for ``--method paper`` and options of ``robust``:
   14 deg): the agent brings the vehicle over the deck, the capture flies the last decimetres
   (a hand-over, as an autopilot's land mode takes over from a mission; section 7).
 
-The level-off, the gate and the capture are options (``[train.method_options] level_off``,
-``landing_gate``, ``capture``), off by default: measured, the level-off and the gate do not
-reach issue 21's bar and cost landings on the noisy fast decks (docs/RESULTS.md).
+The robust method (``landing run``'s default) flies the capture with the attitude mean of two
+(``[train.method_options] capture``, ``attitude_mean_samples``); the flare, the level-off and the
+gate are options (``flare``, ``level_off``, ``landing_gate``), off by default: measured, they do
+not reach issue 21's bar and cost landings on the noisy fast decks (docs/RESULTS.md).
 
 The cascaded PI baseline can fly the same vertical profile (``[controller.pi] vertical_law =
 "flare"``) and the same gate (``landing_gate``) so that the comparison stays fair.
