@@ -221,7 +221,37 @@ def test_the_shipped_robust_suite_resolves_every_cell():
     assert bodies["motor-lag-x2"][1].motor_time_constant_down_s == pytest.approx(0.05)
     assert bodies["static"] == (hb, hb)
     out = _landing("eval", "--controller", "pi", "--suite", "sturdy")
-    assert out.returncode == 1 and "unknown suite 'sturdy' (shipped: real-flight, robust, or a TOML file path)" in out.stderr
+    assert out.returncode == 1 and "unknown suite 'sturdy' (shipped: deck, real-flight, robust, or a TOML file path)" in out.stderr
+
+
+def test_the_deck_suite_builds_every_cell_and_its_start_height_holds_sea_state_4():
+    """The deck suite's cells build their motions (sea state 4 on the scenarios' 3.3 m start);
+    the same sea state from the case's 2.5 m start is refused by the fly zone, in one line."""
+    from landing.evaluation.suites import load_suite
+
+    cfg = load_run_config(REG, {"eval": {"scenarios": load_suite("deck")}}, {}, {})
+    scen = {s.name: s for s in cfg.eval_scenarios}
+    assert len(scen) == 11 and scen["ship-ss4"].start_height_m == 3.3
+    make = runlib.motion_factory(REG, cfg.case)
+    top = landing.PlatformGeometry().top_height_m
+    t = np.linspace(0.0, 60.0, 601)[:, None] * np.ones(4)
+
+    def flown(s):  # a trial's motion: its phases drawn at the episode's reset
+        m = make(s, 4)
+        m.reset(np.ones(4, bool), np.random.default_rng(3))
+        return m.state(t)
+
+    for s in cfg.eval_scenarios:
+        st = flown(s)
+        start = s.start_height_m or cfg.case.z_init_eval_m
+        assert (st.position_m[..., 2] + top < start - 0.5 + 1e-9).all(), s.name  # below the start, with its clearance
+        assert (st.position_m[..., 2] + top > 0.0).all(), s.name  # the deck's top stays above the ground
+    heave = flown(scen["ship-ss4"]).position_m[..., 2]
+    assert heave.std() > 0.2  # a sea state 4 deck heaves by decimetres
+    from landing.scenarios import resolve_scenario
+
+    with pytest.raises(landing.ConfigError, match="above the fly zone's limit 2.00 m"):
+        make(resolve_scenario(REG, cfg.case, "ship:sea_state=4"), 1)
 
 
 def test_the_readme_conditions_file_is_valid():

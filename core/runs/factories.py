@@ -63,9 +63,15 @@ def simulator_factory(registry: Any, cfg: RunConfig, case: TrainingCase,
 
 
 def motion_factory(registry: Any, case: TrainingCase) -> Callable[[Scenario, int], Any]:
+    """Builds a scenario's platform motion for n environments. A scenario with its own start
+    height (``start_height_m``) builds its motion with that start, so a deck motion checks its
+    heave against the height the trials start from (the fly zone's limit)."""
     def make(scen: Scenario, n: int) -> Any:
         config = motion_config(registry, scen.motion, scen.motion_config, f"scenario '{scen.name}'")
-        return registry.build("platform_motion", scen.motion, config, n_envs=n, case=case)
+        c = case
+        if scen.start_height_m is not None:
+            c = case.replace(z_init_eval_m=scen.start_height_m, z_init_train_m=scen.start_height_m)
+        return registry.build("platform_motion", scen.motion, config, n_envs=n, case=c)
 
     return make
 
