@@ -309,3 +309,25 @@ def test_the_capture_is_the_robust_methods_and_an_option_of_the_others_beyond_th
         load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"capture_height_m": 0}}})
     with pytest.raises(ConfigError, match="capture must be true or false, got 'yes'"):
         load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"capture": "yes"}}})
+
+
+def test_heave_tracking_descends_relative_to_a_heaving_deck():
+    """With heave tracking the vertical set-point converges to the deck's vertical speed less the
+    law's descent: the closing speed becomes the paper's 0.1 m/s whatever the deck does."""
+    law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, heave_gain=0.2)
+    assert law.tracks_heave and law.sets_vertical and not law.is_paper
+    for v_deck in (0.5, -0.4, 0.0):
+        ctrl = AgentController(Scripted([2] * 400), OneCell(), SIM, 1, law)
+        sp = landing.Setpoints.hold(1, -0.1, 0.0)
+        for _ in range(200):  # the vehicle flies its set-point: closing = v_deck - v_z
+            closing = v_deck - sp.v_z_m_s[0]
+            obs = landing.RelativeState(np.array([[0.0, 0.0, -(1.0 + law.touchdown_height_m)]]),
+                                        np.array([[0.0, 0.0, closing]]), np.zeros((1, 3)), np.zeros(1), np.zeros(1))
+            sp = ctrl(obs, sp)
+        assert sp.v_z_m_s[0] == pytest.approx(v_deck - 0.1, abs=1e-6)
+    opt = setpoint_law(load_run_config(landing.registry.build_registry(), {}, {}, {"train": {
+        "method": "robust", "method_options": {"heave_tracking": True}}}))
+    assert opt.tracks_heave and opt.heave_gain == 0.2 and opt.captures  # beside the robust law's capture
+    with pytest.raises(ConfigError, match="heave_gain"):
+        load_run_config(landing.registry.build_registry(), {}, {}, {"train": {
+            "method": "robust", "method_options": {"heave_gain": 2.0}}})

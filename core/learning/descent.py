@@ -51,6 +51,8 @@ from ..errors import ConfigError
 
 __all__ = ["PAPER_LAW", "SetpointLaw", "flare_descent_m_s", "flare_v_z", "touchdown_height_m"]
 
+HEAVE_V_MAX_M_S = 3.0  # heave tracking's vertical set-point bound (a sea state 5 deck's peak speed is ~1.5 m/s)
+
 
 def touchdown_height_m(deck_top_m: float, vehicle_half_height_m: float) -> float:
     """Height of the vehicle's centre above the ground when its lowest point touches a level deck."""
@@ -129,6 +131,11 @@ class SetpointLaw:
         capture_velocity_gain_rad_per_m_s, capture_position_gain_per_s: the law's k_v and k_p
             (defaults: the PI baseline's inner 8 deg per m/s and outer 3 /s).
         capture_tilt_rad: the largest tilt the capture commands (both angles scaled alike).
+        heave_gain: heave tracking (0: off): the vertical set-point follows the deck, each
+            agent step v_z <- v_z + g (c - c*), with c the observed closing speed (the relative
+            vertical velocity, platform minus vehicle) and c* the law's descent speed (the flare's
+            or the paper's, 0 while the gate holds): on a heaving deck the vehicle descends
+            relative to the deck, as the PI's relative z loop does (section 8).
     """
 
     attitude_mean_samples: int = 1
@@ -150,12 +157,14 @@ class SetpointLaw:
     capture_velocity_gain_rad_per_m_s: float = math.radians(8.0)
     capture_position_gain_per_s: float = 3.0
     capture_tilt_rad: float = math.radians(14.0)
+    heave_gain: float = 0.0
 
     def __post_init__(self) -> None:
         for key, hi in (("height_filter_gain", 1.0), ("level_tilt_rad", math.pi / 2), ("level_height_m", 10.0), ("gate_height_m", 10.0),
                         ("gate_position_m", 10.0), ("gate_velocity_m_s", 10.0), ("gate_until_s", 1e9), ("gate_filter_s", 10.0),
                         ("capture_height_m", 10.0), ("capture_velocity_gain_rad_per_m_s", 10.0),
-                        ("capture_position_gain_per_s", 100.0), ("capture_tilt_rad", math.pi / 2)):
+                        ("capture_position_gain_per_s", 100.0), ("capture_tilt_rad", math.pi / 2),
+                        ("heave_gain", 1.0)):
             v = getattr(self, key)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v <= hi):
                 raise ConfigError(f"{key} = {v!r} must be a number in [0, {hi:g}]")
@@ -172,7 +181,11 @@ class SetpointLaw:
     @property
     def is_paper(self) -> bool:
         return (self.attitude_mean_samples == 1 and not self.flare and not self.gated and not self.levels
-                and not self.captures)
+                and not self.captures and not self.tracks_heave)
+
+    @property
+    def tracks_heave(self) -> bool:
+        return self.heave_gain > 0
 
     @property
     def captures(self) -> bool:
@@ -204,8 +217,8 @@ class SetpointLaw:
 
     @property
     def sets_vertical(self) -> bool:
-        """The law replaces the loop's constant v_z (flare, gate or a faster approach)."""
-        return self.flare or self.gated or self.v_descent_m_s > 0.1
+        """The law replaces the loop's constant v_z (flare, gate, heave tracking or a faster approach)."""
+        return self.flare or self.gated or self.tracks_heave or self.v_descent_m_s > 0.1
 
     def height_m(self, rel_position_z_m: np.ndarray) -> np.ndarray:
         """Observed height above the touchdown height from the observation's relative z."""
@@ -274,7 +287,8 @@ class SetpointLaw:
                 level_tilt_deg: float | None = None, level_index: bool = False,
                 level_margin_deg: float = 1.0, level_height_m: float | None = None,
                 height_filter_gain: float = 0.0, gate_filter_s: float = 0.0,
-                capture_height_m: float = 0.0, capture_velocity_gain_deg_per_m_s: float = 8.0) -> SetpointLaw:
+                capture_height_m: float = 0.0, capture_velocity_gain_deg_per_m_s: float = 8.0,
+                heave_gain: float = 0.0) -> SetpointLaw:
         """The robust method's law for ``case``: v_touchdown = |v_z_ref| / 2, the flare over
         twice the paper's position noise (0.2 m: the observed height's 0.1 m noise stays inside
         it), v_descent from :func:`flare_descent_m_s` (the paper's descent time), or, with
@@ -306,6 +320,8 @@ class SetpointLaw:
             extra["level_height_m"] = h_f if level_height_m is None else level_height_m
             extra["level_index"] = level_index
             extra["height_filter_gain"] = height_filter_gain
+        if heave_gain > 0:
+            extra["heave_gain"] = heave_gain
         if capture_height_m > 0:
             extra["capture_height_m"] = capture_height_m
             extra["capture_velocity_gain_rad_per_m_s"] = math.radians(capture_velocity_gain_deg_per_m_s)
@@ -325,14 +341,20 @@ class SetpointLaw:
                  time_s: np.ndarray, height_m: np.ndarray | None = None,
                  horizontal: np.ndarray | None = None) -> np.ndarray:
         """The vertical set-point: the flare's (without a flare: -v_descent above the flare
-        height, -v_touchdown below) through the gate (``v_z_loop_m_s`` is not used: the loop
-        passes back the last set-point)."""
+        height, -v_touchdown below) through the gate; with heave tracking, the last set-point
+        ``v_z_loop_m_s`` (the loop passes it back) moved toward the closing speed that descent
+        asks for, relative to the deck."""
         z = np.asarray(rel_position_m)[:, 2]
         if self.flare:
             v_z = self.v_z(z)
         else:  # -v_descent above the flare height, -v_touchdown below (no flare: both the paper's by default)
             v_z = np.where(self.height_m(z) > self.flare_height_m, -self.v_descent_m_s, -self.v_touchdown_m_s)
-        return self.gate(v_z, rel_position_m, rel_velocity_m_s, time_s, height_m, horizontal)
+        v_z = self.gate(v_z, rel_position_m, rel_velocity_m_s, time_s, height_m, horizontal)
+        if not self.tracks_heave:
+            return v_z
+        closing = np.asarray(rel_velocity_m_s)[:, 2]  # platform minus vehicle: positive while closing
+        step = self.heave_gain * (closing - (-v_z))
+        return np.clip(np.asarray(v_z_loop_m_s, dtype=float) + step, -HEAVE_V_MAX_M_S, HEAVE_V_MAX_M_S)
 
     def filter_horizontal(self, estimate: np.ndarray, rel_position_m: np.ndarray, rel_velocity_m_s: np.ndarray,
                           dt_s: float, fresh: np.ndarray) -> np.ndarray:

@@ -146,6 +146,8 @@ class MethodConfig:
         capture_height_m: where the capture takes over (default 0.4 m: 4 s at the paper's descent).
         capture_velocity_gain_deg_per_m_s: the capture's k_v (default 12; the PI's inner loop has 8,
             chosen on the ``--seed 0`` agent's cells, docs/METHOD_VERTICAL.md section 7).
+        heave_tracking: the vertical set-point follows a heaving deck (section 8); default
+            (None): off. heave_gain: its gain per agent step (default 0.2).
     """
 
     member_min_validation: float = 0.9
@@ -170,8 +172,13 @@ class MethodConfig:
     capture: bool | None = None
     capture_height_m: float = 0.4
     capture_velocity_gain_deg_per_m_s: float = 12.0
+    heave_tracking: bool | None = None
+    heave_gain: float = 0.2
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.heave_gain, (int, float)) and not isinstance(self.heave_gain, bool)
+                and 0.0 < self.heave_gain <= 1.0):
+            raise ConfigError(f"train.method_options: heave_gain = {self.heave_gain!r} must be in (0, 1]")
         if not (isinstance(self.capture_velocity_gain_deg_per_m_s, (int, float))
                 and not isinstance(self.capture_velocity_gain_deg_per_m_s, bool)
                 and 0.0 < self.capture_velocity_gain_deg_per_m_s <= 100.0):
@@ -190,7 +197,7 @@ class MethodConfig:
         if not (isinstance(self.gate_filter_s, (int, float)) and not isinstance(self.gate_filter_s, bool)
                 and 0.0 <= self.gate_filter_s <= 10.0):
             raise ConfigError(f"train.method_options: gate_filter_s = {self.gate_filter_s!r} must be in [0, 10] s")
-        for key in ("level_off", "landing_gate", "capture"):
+        for key in ("level_off", "landing_gate", "capture", "heave_tracking"):
             if getattr(self, key) is not None and not isinstance(getattr(self, key), bool):
                 raise ConfigError(f"train.method_options: {key} = {getattr(self, key)!r} must be true or false (or "
                                   f"left out: off)")
@@ -250,8 +257,8 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
     robust = tc.method is Method.ROBUST  # its law: the capture and the mean of two (RESULTS.md, "the capture")
     k = mc.attitude_mean_samples if mc.attitude_mean_samples is not None else (2 if robust else 1)
     capture = mc.capture if mc.capture is not None else robust
-    flare, level, gate = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate)
-    if k == 1 and not flare and not level and not gate and not capture:
+    flare, level, gate, heave = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate), bool(mc.heave_tracking)
+    if k == 1 and not flare and not level and not gate and not capture and not heave:
         return PAPER_LAW
     return SetpointLaw.derived(cfg.case, attitude_mean_samples=k, flare=flare,
                                deck_top_m=PlatformGeometry().top_height_m,
@@ -260,7 +267,8 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
                                level_height_m=mc.level_height_m, approach_s=mc.gate_approach_s if gate else None,
                                gate_filter_s=mc.gate_filter_s,
                                capture_height_m=mc.capture_height_m if capture else 0.0,
-                               capture_velocity_gain_deg_per_m_s=mc.capture_velocity_gain_deg_per_m_s)
+                               capture_velocity_gain_deg_per_m_s=mc.capture_velocity_gain_deg_per_m_s,
+                               heave_gain=mc.heave_gain if heave else 0.0)
 
 
 RUN_DEFAULT_METHOD = Method.ROBUST.value
