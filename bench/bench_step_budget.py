@@ -26,6 +26,7 @@ from landing.registry import build_registry
 from landing.types import PlatformGeometry, Setpoints
 from landing.vehicle.flight import _attitude_motor_kernel
 from landing.vehicle.simulated import SimulatedVehicle
+from landing.testing import WithoutCompiledStep
 
 
 @numba.njit
@@ -48,17 +49,7 @@ def per_call_us(fn, reps: int, setup=None) -> float:
     return statistics.median(out)
 
 
-class _Generic:
-    """The simulator without its compiled step: the generic loop (the 4f08110 path)."""
-
-    def __init__(self, inner):
-        self.inner, self.n_envs, self.timestep_s = inner, inner.n_envs, inner.timestep_s
-        self.features = inner.features - {"compiled_step"}
-
-    def __getattr__(self, name):
-        if name == "compiled_step":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
+_Generic = WithoutCompiledStep
 
 
 def vehicle(reg, case, n: int, generic: bool) -> SimulatedVehicle:

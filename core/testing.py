@@ -39,7 +39,21 @@ from .vehicle.simulated import SimulatedVehicle, VehicleConfig
 
 __all__ = ["ConformanceError", "SitlProcess", "check_simulator", "check_platform_motion", "check_discretizer",
            "check_agent", "check_controller", "check_vehicle_io", "check_flight_controller", "free_udp_port",
-           "step_response", "wait_for"]
+           "step_response", "wait_for", "WithoutCompiledStep"]
+
+
+class WithoutCompiledStep:
+    """A simulator seen without its fused step (the ``compiled_step`` feature): the core then
+    runs its generic per-step loop on it, for tests and benchmarks that compare the two paths."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner, self.n_envs, self.timestep_s = inner, inner.n_envs, inner.timestep_s
+        self.features = inner.features - {"compiled_step"}
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "compiled_step":
+            raise AttributeError(name)
+        return getattr(self.inner, name)
 
 
 def wait_for(what: str, ok: Callable[[], Any], timeout_s: float = 10.0, poll_s: float = 0.05) -> Any:

@@ -14,6 +14,7 @@ from landing.registry import build_registry
 from landing.types import PlatformGeometry, PlatformState, Setpoints
 from landing.vehicle.contact import LandDetectorConfig
 from landing.vehicle.simulated import SimulatedVehicle
+from landing.testing import WithoutCompiledStep
 
 pytest.importorskip("mujoco", reason="the mujoco package is not installed")
 
@@ -40,17 +41,7 @@ class RollingDeck:
         return PlatformState(pos, vel, acc, q, omega)
 
 
-class _Generic:
-    """The MuJoCo simulator without its compiled step: forces the generic per-step loop."""
-
-    def __init__(self, inner):
-        self.inner, self.n_envs, self.timestep_s = inner, inner.n_envs, inner.timestep_s
-        self.features = inner.features - {"compiled_step"}
-
-    def __getattr__(self, name):
-        if name == "compiled_step":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
+_Generic = WithoutCompiledStep
 
 
 def _fly(generic: bool, motion=None) -> dict[str, np.ndarray]:

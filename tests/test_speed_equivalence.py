@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from landing.registry import build_registry
+from landing.testing import WithoutCompiledStep
 
 _spec = importlib.util.spec_from_file_location(
     "record_speed_fixture", Path(__file__).parents[1] / "bench" / "record_speed_fixture.py")
@@ -30,17 +31,7 @@ def test_trajectories_match_the_per_step_loop(sim: str, motion: str) -> None:
             np.testing.assert_allclose(arr, ref, rtol=0, atol=1e-9, equal_nan=True, err_msg=key)
 
 
-class _Generic:
-    """The same MuJoCo simulator without its compiled step: forces the generic per-step loop."""
-
-    def __init__(self, inner):
-        self.inner, self.n_envs, self.timestep_s = inner, inner.n_envs, inner.timestep_s
-        self.features = inner.features - {"compiled_step"}
-
-    def __getattr__(self, name):
-        if name == "compiled_step":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
+_Generic = WithoutCompiledStep
 
 
 def _fly(registry, config, generic: bool, poison_at: int | None = None, rotors=None,

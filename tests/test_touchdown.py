@@ -12,6 +12,7 @@ import landing
 from landing.vehicle.contact import DISARM_THRUST_N, ContactRecord, LandDetectorConfig, box_lowest_and_tilt
 from landing.errors import ConfigError
 from landing.evaluation.outcomes import TouchdownConfig, judge, record_outcomes, touchdown_summary
+from landing.testing import WithoutCompiledStep
 
 BOX_HALF = np.asarray(landing.HUMMINGBIRD.collision_box_m) / 2  # 0.05, 0.05, 0.06
 TOP = 0.305  # platform top (m)
@@ -184,17 +185,7 @@ def test_eval_touchdown_table_in_a_run_file() -> None:
 # ----------------------------------------------------------------------------- on an engine
 
 
-class _Generic:
-    """The same simulator without its compiled step: forces the generic per-step loop."""
-
-    def __init__(self, inner):
-        self.inner, self.n_envs, self.timestep_s = inner, inner.n_envs, inner.timestep_s
-        self.features = inner.features - {"compiled_step"}
-
-    def __getattr__(self, name):
-        if name == "compiled_step":
-            raise AttributeError(name)
-        return getattr(self.inner, name)
+_Generic = WithoutCompiledStep
 
 
 class _NoContact(_Generic):
