@@ -18,7 +18,7 @@ import math
 import numba
 import numpy as np
 
-from .rotation import quat_to_matrix, rotation_into
+from .rotation import normalize, quat_to_matrix, rotation_into
 
 __all__ = [
     "deck_matrix",
@@ -34,8 +34,7 @@ __all__ = [
 
 def deck_matrix(quaternion_wxyz: np.ndarray) -> np.ndarray:
     """(..., 3, 3) deck-to-world rotation matrices of (..., 4) w-first quaternions (normalised here)."""
-    q = np.asarray(quaternion_wxyz, dtype=float)
-    return quat_to_matrix(q / np.linalg.norm(q, axis=-1, keepdims=True))
+    return quat_to_matrix(normalize(quaternion_wxyz))
 
 
 def to_deck_frame(R: np.ndarray, origin_m: np.ndarray, point_m: np.ndarray) -> np.ndarray:
