@@ -96,7 +96,7 @@ class Proxy(threading.Thread):
         self.client = None
         self.counts: dict[tuple[int, int], int] = {}
         self.stamp = 0.0  # latest vehicle time_boot_ms seen (s)
-        self.engaged_at: float | None = None  # vehicle time of the first DO_SET_MODE
+        self.engaged_at: float | None = None  # vehicle time the autopilot accepted the first DO_SET_MODE
         self.cut_at: float | None = None
         self.stopped = False
         self.start()
@@ -115,6 +115,11 @@ class Proxy(threading.Thread):
         sysid, msgid = h
         if msgid == 32 and sysid == 1 and len(data) >= 14:
             self.stamp = struct.unpack_from("<I", data, 10)[0] / 1000.0
+        if msgid == 77 and sysid == 1 and self.engaged_at is None:
+            # COMMAND_ACK payload: command (uint16), result (uint8); MAVLink 2 drops trailing zeros
+            payload = data[10:10 + data[1]] + bytes(3)
+            if struct.unpack_from("<H", payload)[0] == 176 and payload[2] == 0:
+                self.engaged_at = self.stamp
         if self.cut_downlink_after_s is not None and self.engaged_at is not None \
                 and self.stamp >= self.engaged_at + self.cut_downlink_after_s:
             if self.cut_at is None:
@@ -133,11 +138,6 @@ class Proxy(threading.Thread):
         return self.rng.random() >= self.drop
 
     def _up(self, data: bytes) -> bool:
-        h = self.header(data)
-        if h is not None and h[1] == 76 and len(data) >= 40 and self.engaged_at is None:
-            # COMMAND_LONG payload: 7 floats then command (uint16)
-            if struct.unpack_from("<H", data, 10 + 28)[0] == 176:
-                self.engaged_at = self.stamp
         if self.cut_uplink_after_s is not None and self.engaged_at is not None \
                 and self.stamp >= self.engaged_at + self.cut_uplink_after_s:
             return False

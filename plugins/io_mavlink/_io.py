@@ -283,6 +283,7 @@ class MavlinkIO:
                             f"telemetry rate (PX4: mavlink stream -r, ArduPilot: SRn_POSITION) or the link's baud rate")
         self._control_since = self.now()
         give_up = self._deadline(cfg.state_timeout_s)
+        mode_key = (self.vehicle_id[0], CMD_SET_MODE)
         while True:  # a refusal may be temporary (a stream gap restarted PX4's one-second count)
             # lockstep: no answer may follow the request, or one already on its way when the SITL
             # switches could pass for the answer to the first sample in the new mode (loopback UDP
@@ -293,8 +294,11 @@ class MavlinkIO:
                 break
             self._auto_answer = True
             end = self._deadline(0.3)
-            while time.monotonic() < end:
+            while time.monotonic() < end and result != ACCEPTED:
                 self._serve(0.02)
+                result = self._acks.get(mode_key)  # a late acceptance (a loaded link) is the answer
+            if result == ACCEPTED:
+                break
         if result != ACCEPTED:
             self._streaming = False
             said = f"; the autopilot said: {self.texts[-1]}" if self.texts else ""
@@ -303,7 +307,7 @@ class MavlinkIO:
                             f"that nothing (RC, geofence, estimator) blocks it")
         self._in_control = True  # from here on the loop answers every sample itself (write)
         self.mode, self.mode_name = Mode.EXTERNAL, rules.name(rules.custom_mode(Mode.EXTERNAL))  # the ACK says so
-        self.state.drop_before(self._ack_seq[(self.vehicle_id[0], CMD_SET_MODE)])  # start on the new mode's samples
+        self.state.drop_before(self._ack_seq[mode_key])  # start on the new mode's samples
         self._wait("no vehicle state after the mode switch", lambda: bool(self.state.queue), cfg.state_timeout_s)
 
     def _no_heartbeat_hint(self) -> str:

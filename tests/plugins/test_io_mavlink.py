@@ -476,6 +476,33 @@ def test_io_engages_px4_and_ignores_foreign_ids_and_unsigned_frames(registry):
         run.close()
 
 
+def test_a_mode_acceptance_later_than_the_retries_still_engages(registry):
+    """A loaded link answers DO_SET_MODE after both attempts' timeouts, while the io pauses
+    before asking again: the late acceptance is the answer (the autopilot is in OFFBOARD), not
+    a reason to ask again and report that the autopilot did not enter the mode."""
+    run = RunningSitl(registry, speed=1.0)
+    io = run.io(registry, ack_timeout_s=0.1)  # two attempts: 0.2 s, then a 0.3 s pause
+    handle, held, delayed = io._handle, [], []
+
+    def late(msg, from_platform_link):  # the vehicle's acknowledgements of DO_SET_MODE arrive 0.35 s late
+        if msg.get_type() == "COMMAND_ACK" and msg.command == 176:
+            held.append((time.monotonic() + 0.35, msg, from_platform_link))
+            delayed.append(msg)
+        while held and held[0][0] <= time.monotonic():
+            handle(*held.pop(0)[1:])
+        if msg.get_type() != "COMMAND_ACK" or msg.command != 176:
+            handle(msg, from_platform_link)
+
+    io._handle = late
+    try:
+        io.start()
+        assert io.health().in_control and io.mode_name == "OFFBOARD"
+        assert delayed  # the acknowledgement was held back
+    finally:
+        io.close()
+        run.close()
+
+
 def test_tcp_link_engages(registry):
     port = free_port()
     with socket.socket() as probe:  # the free UDP port may be taken for TCP; ask TCP for one
