@@ -174,6 +174,29 @@ def test_landing_run_defaults_to_the_robust_method_and_its_settings_yield_to_the
     assert not jsb.train.randomize.body and jsb.train.randomize.wind
 
 
+def test_the_robust_wind_takes_the_same_share_of_every_cases_attitude_authority():
+    """2 m/s of wind takes 10.6 % of the simulation case's g tan(theta_max) and would take 43 %
+    of the hardware case's (5.6 deg): the method's draw is scaled to the case and the body, and
+    a wind the run file gives is the file's."""
+    from landing.learning.methods import lateral_authority_share
+    from landing.registry import build_registry
+
+    reg = build_registry()
+    sim = load_run_config(reg, {}, {}, {"train": {"method": "robust"}})
+    hw = load_run_config(reg, {}, {}, {"case": "hardware-rpm0.4", "train": {"method": "robust"}})
+    light = load_run_config(reg, {"vehicle": {"body": {"preset": "crazyflie2"}}}, {}, {"train": {"method": "robust"}})
+    bounds = {name: cfg.train.randomize.wind["speed_m_s"]["uniform"][1] for name, cfg in
+              (("sim", sim), ("hw", hw), ("light", light))}
+    assert bounds["sim"] == 2.0 and bounds["hw"] == pytest.approx(0.5)
+    for cfg in (sim, hw, light):
+        share = lateral_authority_share(cfg.case, cfg.body, cfg.train.randomize.wind["speed_m_s"]["uniform"][1])
+        assert share == pytest.approx(0.1063, abs=5e-4)
+    assert lateral_authority_share(hw.case, hw.body, 2.0) == pytest.approx(0.425, abs=1e-3)
+    mine = load_run_config(reg, {"train": {"randomize": {"wind": {"speed_m_s": {"uniform": [0, 3]}}}}},
+                           {}, {"case": "hardware-rpm0.4", "train": {"method": "robust"}})
+    assert mine.train.randomize.wind["speed_m_s"] == {"uniform": [0, 3]}
+
+
 def test_the_finer_final_step_appends_curriculum_steps_and_the_paper_case_is_unchanged():
     from landing.case import get_case
 

@@ -12,6 +12,7 @@ replacement, the ensemble) is composed with the evaluation in :mod:`landing.runs
 from __future__ import annotations
 
 import copy
+import math
 import enum
 from dataclasses import dataclass
 from typing import Any
@@ -52,9 +53,37 @@ class Method(enum.Enum):
 # table given in the file replaces the method's whole (no merge: the user's draws are theirs).
 _ROBUST_RANDOMIZE = {
     "observer": {"delay_samples": {"integers": [0, 2]}},  # 0-20 ms of latency (the suite holds out 40 ms)
-    "wind": {"speed_m_s": {"uniform": [0.0, 2.0]}, "direction_deg": {"uniform": [0.0, 360.0]}},  # suite: 2-5 m/s + gusts
+    # suite: 2-5 m/s + gusts; the bound is scaled to the case and body (robust_wind_speed_max_m_s)
+    "wind": {"speed_m_s": {"uniform": [0.0, 2.0]}, "direction_deg": {"uniform": [0.0, 360.0]}},
     "body": {"mass_kg": {"scale": [0.9, 1.1]}},  # suite: +-20 %
 }
+ROBUST_WIND_M_S = 2.0  # the robust method's wind bound on the paper's simulation case and the Hummingbird
+
+
+def lateral_authority_share(case: Any, body: Any, wind_m_s: float) -> float:
+    """The share of the case's lateral authority (g tan theta_max, the acceleration its largest
+    attitude set-point gives) that the rotor drag of a hovering ``body`` in a wind of
+    ``wind_m_s`` takes: n c_d w_hover |v| / m over g tan theta_max (rotor drag is linear in
+    the air speed; a body's own quadratic drag is left out)."""
+    from ..case import G_FORMULA_M_S2
+
+    n = len(body.rotor_angles_rad)
+    w_hover = math.sqrt(body.mass_kg * G_FORMULA_M_S2 / (n * body.rotor_force_constant_n_s2))
+    drag_m_s2 = n * body.rotor_drag_coefficient * w_hover * wind_m_s / body.mass_kg
+    return drag_m_s2 / (G_FORMULA_M_S2 * math.tan(case.theta_max_rad))
+
+
+def robust_wind_speed_max_m_s(case: Any, body: Any) -> float:
+    """The robust method's wind bound for ``case`` and ``body``: the wind whose drag takes the
+    same share of the lateral authority as :data:`ROBUST_WIND_M_S` on the paper's simulation case
+    with the Hummingbird (10.6 %). 2 m/s there; 0.50 m/s on the hardware case, whose 5.6 deg
+    attitude limit 2 m/s of wind would take 43 % of (its seeds then never met a step's criterion:
+    docs/RESULTS.md, the default method on the hardware case)."""
+    from ..case import DEFAULT_CASE, get_case
+    from ..types import HUMMINGBIRD
+
+    reference = lateral_authority_share(get_case(DEFAULT_CASE), HUMMINGBIRD, 1.0)
+    return ROBUST_WIND_M_S * reference / lateral_authority_share(case, body, 1.0)
 
 
 # exploration in the curriculum steps after the first (the paper: none, METHOD.md A10): greedy
@@ -79,17 +108,19 @@ METHOD_DEFAULTS: dict[str, dict[tuple[str, str], Any]] = {
 
 
 def with_method_defaults(data: dict[str, Any], cli_train: dict[str, Any],
-                         sim_features: frozenset[str] = frozenset({"mass-properties"})) -> dict[str, Any]:
+                         sim_features: frozenset[str] = frozenset({"mass-properties"})
+                         ) -> tuple[dict[str, Any], set[tuple[str, str]]]:
     """``data`` (a parsed run file) with its method's defaults filled in where neither the
-    file nor the CLI (``cli_train``: the CLI's [train] values) set them. A simulator without
-    the ``mass-properties`` feature (JSBSim) trains without the default mass draws."""
+    file nor the CLI (``cli_train``: the CLI's [train] values) set them, and the (table, key)
+    pairs filled. A simulator without the ``mass-properties`` feature (JSBSim) trains without
+    the default mass draws."""
     file_train = data.get("train", {})
     method = cli_train.get("method", file_train.get("method", Method.PAPER.value) if isinstance(file_train, dict)
                            else Method.PAPER.value)
     defaults = METHOD_DEFAULTS.get(method) if isinstance(method, str) else None
     if not defaults:  # the paper, or not ours to judge (the config loader names a bad method)
-        return data
-    out = dict(data)
+        return data, set()
+    out, filled = dict(data), set()
     for (table, key), value in defaults.items():
         current = out.get(table, {})
         if not isinstance(current, dict) or key in current or (table == "train" and key in cli_train):
@@ -98,7 +129,22 @@ def with_method_defaults(data: dict[str, Any], cli_train: dict[str, Any],
         if key == "randomize" and "mass-properties" not in sim_features:
             value.pop("body", None)
         out[table] = {**current, key: value}
-    return out
+        filled.add((table, key))
+    return out, filled
+
+
+def scale_method_wind(data: dict[str, Any], filled: set[tuple[str, str]], case: Any, body: Any) -> dict[str, Any]:
+    """``data`` with the wind draw the method filled in (``filled`` from
+    :func:`with_method_defaults`) bounded by :func:`robust_wind_speed_max_m_s` for ``case`` and
+    ``body``; a wind the run file or the CLI gave is theirs. The run folder records the bound."""
+    if ("train", "randomize") not in filled:
+        return data
+    bound = robust_wind_speed_max_m_s(case, body)
+    train = dict(data["train"])
+    randomize = copy.deepcopy(train["randomize"])
+    randomize["wind"]["speed_m_s"] = {"uniform": [0.0, bound]}
+    train["randomize"] = randomize
+    return {**data, "train": train}
 
 
 @dataclass(frozen=True, kw_only=True)

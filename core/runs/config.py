@@ -121,8 +121,8 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
     sim_table = data.get("sim")
     sim_name = choices.get("sim") or (next(iter(sim_table)) if isinstance(sim_table, dict) and sim_table else "mujoco")
     features = registry.components.get("simulator", {}).get(sim_name)
-    data = with_method_defaults(data, cli_train if isinstance(cli_train, dict) else {},
-                                features.features if features is not None else frozenset())
+    data, method_filled = with_method_defaults(data, cli_train if isinstance(cli_train, dict) else {},
+                                               features.features if features is not None else frozenset())
     case_name = overrides.get("case") or data.get("case") or DEFAULT_CASE
     if not isinstance(case_name, str):
         raise ConfigError(f"case must be a string, got {case_name!r}")
@@ -179,9 +179,12 @@ def load_run_config(registry: Any, data: dict[str, Any], choices: dict[str, str 
         raise ConfigError(f"validation_trials = {top['validation_trials']} must be >= 1")
     if top.get("validation_trials", 30) > MAX_TRIALS:
         raise ConfigError(f"validation_trials = {top['validation_trials']} must be in 1..{MAX_TRIALS}")
-    train = from_dict(TrainConfig, {**_table(data, "train"), **overrides.get("train", {})}, "train")
     vehicle = from_dict(VehicleConfig, _table(data, "vehicle"), "vehicle")
     body = resolve_body(registry, vehicle.body, HUMMINGBIRD, "vehicle.body")
+    from ..learning.methods import scale_method_wind
+
+    data = scale_method_wind(data, method_filled, case, body)  # the wind's share of the case's authority
+    train = from_dict(TrainConfig, {**_table(data, "train"), **overrides.get("train", {})}, "train")
     true_body = resolve_body(registry, vehicle.true_body, body, "vehicle.true_body")
     # what was resolved is what the config says from now on (a run folder records the bodies)
     vehicle = dataclasses.replace(vehicle, body=body_spec(body),
