@@ -60,6 +60,25 @@ def test_the_filter_tracks_a_known_trajectory_within_its_own_covariance():
     assert math.sqrt((ep_dr ** 2).mean()) > 1.0
 
 
+def test_an_episode_that_starts_in_flight_starts_from_its_true_velocity():
+    """Training episodes start moving (the curriculum draws velocities): the estimate starts at
+    the true state, so its first second is as good as the converged filter's, not a filter
+    sure of a velocity of 0 while the vehicle flies at 1.2 m/s."""
+    n = 50
+    est = Estimator(SensingConfig(estimator="kf"), n, RATE, 9.8, np.random.default_rng(3))
+    phase = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    quat = np.tile([1.0, 0, 0, 0], (n, 1))
+    plat = PlatformState(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3)))
+    pos, vel = _trajectory(0.0, n, phase)
+    est.reset(np.ones(n, dtype=bool), VehicleState(pos, quat, vel, np.zeros((n, 3))), plat)
+    worst = 0.0
+    for k in range(1, int(RATE)):
+        pos, vel = _trajectory(k / RATE, n, phase)
+        v_est, _ = est.step(VehicleState(pos, quat, vel, np.zeros((n, 3))), plat)
+        worst = max(worst, float(np.abs(v_est.velocity_m_s - vel).max()))
+    assert worst < 0.3, worst  # the converged filter's 5 cm/s rms; a start at 0 is 1.2 m/s off
+
+
 def test_a_delayed_fix_is_fused_against_the_estimate_of_its_time():
     ep0, *_ = _run(SensingConfig(estimator="kf"))
     ep1, *_ = _run(SensingConfig(estimator="kf", fix_delay_s=0.1))

@@ -153,15 +153,16 @@ class Estimator:
         self._alpha = 1.0 - math.exp(-2.0 * math.pi * config.platform_velocity_cutoff_hz * dt)
 
     def reset(self, mask: np.ndarray, vehicle: VehicleState, platform: PlatformState) -> None:
-        """New episodes: the vehicle at rest where it was placed (the filter converged while it
-        hovered there: estimate = truth, velocity 0, bias unknown), a new accelerometer bias."""
+        """New episodes: the filter has converged on the state the episode starts in (estimate =
+        truth, position and velocity: a training episode starts in flight, an evaluation trial at
+        rest; the bias unknown), a new accelerometer bias."""
         mask = np.asarray(mask, dtype=bool)
         k = int(mask.sum())
         if not k:
             return
         c = self.config
         self.position_m[mask] = vehicle.position_m[mask]
-        self.velocity_m_s[mask] = 0.0
+        self.velocity_m_s[mask] = vehicle.velocity_m_s[mask]
         self.bias_m_s2[mask] = 0.0
         self.cov[mask] = np.diag([c.fix_noise_m ** 2, 0.01 ** 2, max(c.accel_bias_m_s2, 1e-6) ** 2])
         self.true_bias_m_s2[mask] = self.rng.normal(0.0, c.accel_bias_m_s2, (k, 3)) if c.accel_bias_m_s2 else 0.0
