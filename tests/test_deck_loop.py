@@ -136,3 +136,27 @@ def test_a_checkpoint_of_a_vehicle_on_a_tilted_deck_restores_into_a_fresh_build(
         b.advance()
     np.testing.assert_array_equal(a.vehicle_state().position_m, b.vehicle_state().position_m)
     np.testing.assert_array_equal(a.observation.deck_roll_rad, b.observation.deck_roll_rad)
+
+
+def test_the_decks_heave_at_the_first_contact_is_measured_beside_its_mean() -> None:
+    """The quiescent-period figure: on a heaving deck the deck's own vertical speed at the first
+    contact and its mean over the trial until then (both > 0, within the motion's largest heave
+    speed); on a level deck both 0, and the table says "-"."""
+    from landing import run as runlib
+    from landing.cli.touchdown import cell_text
+    from landing.config import load_run_config
+    from landing.registry import build_registry
+
+    reg = build_registry()
+    cfg = load_run_config(reg, {}, {"controller": "pi"}, {"eval": {"trials": 6, "batch": 6, "noise": "none"}})
+    name, ctrl_cfg = cfg.component("controller")
+    res = runlib.evaluate_controller(reg, cfg, name, ctrl_cfg, ["stewart", "static"], cfg.eval, 7)
+    heave, level = (res["metrics"][s]["noiseless"] for s in ("stewart", "static"))
+    from landing.plugins.motion_deck import StewartConfig
+
+    sines = StewartConfig()  # the heave's largest speed: every sine's amplitude times its rate at once
+    fastest = sum(a * 2 * np.pi / p for a, p in zip(sines.heave_amplitudes_m, sines.heave_periods_s))
+    for key in ("deck_heave_m_s", "deck_heave_mean_m_s"):
+        assert 0.0 < heave[key]["median"] <= heave[key]["p95"] <= fastest + 1e-9, (key, heave[key], fastest)
+        assert level[key]["median"] == 0.0 and level[key]["p95"] == 0.0
+    assert cell_text(level)[-1] == "-" and "/" in cell_text(heave)[-1]

@@ -247,6 +247,24 @@ def test_report_draws_the_trajectories_in_3d(tiny_run: Path, tmp_path: Path) -> 
     assert "(solid: vehicle, dashed: platform origin)" in d["title"]
 
 
+def test_report_on_a_heaving_deck_draws_deck_heave_and_vehicle_height(tiny_run: Path, tmp_path: Path) -> None:
+    """`landing report RUN --scenario stewart`: the last 10 s of deck top and vehicle centre per
+    trial, and their gap (what an operator reads the quiescent-period timing from); a level
+    deck's report has no such figure."""
+    rep = build_report(build_registry(), [tiny_run], tmp_path / "deck", trials=2, scenario="stewart")
+    plot = rep.plots["deck:tiny"]
+    assert plot.path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    heights, gaps = plot.data
+    assert len(heights["lines"]["vehicle"]) == len(heights["lines"]["deck"]) == 2 and len(gaps["lines"]["gap"]) == 2
+    for (t, z_deck), (_, z_vehicle), (_, gap) in zip(heights["lines"]["deck"], heights["lines"]["vehicle"],
+                                                      gaps["lines"]["gap"]):
+        assert -10.0 - 1e-6 <= t.min() and t.max() <= 1e-6 and np.ptp(z_deck) > 0.01  # the deck heaved
+        np.testing.assert_allclose(z_vehicle - z_deck, gap)
+    assert "deck heave and vehicle height" in rep.markdown.read_text()
+    level = build_report(build_registry(), [tiny_run], tmp_path / "level", trials=1)
+    assert "deck:tiny" not in level.plots
+
+
 def test_replay_writes_a_gif_of_the_trial(tiny_run: Path, tmp_path: Path) -> None:
     """A few frames (CI): the MuJoCo scene with vehicle and platform, the overlay, the trial's outcome."""
     from PIL import Image

@@ -13,8 +13,10 @@ __all__ = ["touchdown_rows", "print_touchdown_table", "cell_text"]
 
 # success / clean [%]; medians: vertical and horizontal speed at first contact [m/s], tilt [deg],
 # peak normal force [N], final offset [m]; shares of trials bounced / slid off / tipped [%];
-# agreement of the engine's first contact with the paper's touchdown [%]
-COLUMNS = ("succ", "clean", "v_z", "v_xy", "tilt", "F_pk", "offs", "bnc", "slid", "tip", "agr")
+# agreement of the engine's first contact with the paper's touchdown [%]; a heaving deck's own
+# vertical speed at the first contact / its mean over the trial until then [m/s] (medians; "-" on
+# a deck that does not heave): a touchdown timed to a quiescent period has the first below the second
+COLUMNS = ("succ", "clean", "v_z", "v_xy", "tilt", "F_pk", "offs", "bnc", "slid", "tip", "agr", "heave")
 
 
 def _median(m: dict[str, Any], key: str, fmt: str = "{:.2f}") -> str:
@@ -29,7 +31,14 @@ def cell_text(m: dict[str, Any]) -> list[str]:
     return [f"{100 * m['success_rate']:.1f}", f"{100 * m['clean_rate']:.1f}", _median(m, "v_down_m_s"),
             _median(m, "v_horizontal_m_s"), _median(m, "tilt_deg", "{:.1f}"), _median(m, "peak_force_n", "{:.1f}"),
             _median(m, "final_offset_m"), f"{100 * m['bounced_rate']:.0f}", f"{100 * m['slid_off_rate']:.0f}",
-            f"{100 * m['tipped_rate']:.0f}", f"{100 * m['first_contact_agreement']:.0f}"]
+            f"{100 * m['tipped_rate']:.0f}", f"{100 * m['first_contact_agreement']:.0f}", _heave(m)]
+
+
+def _heave(m: dict[str, Any]) -> str:
+    at, mean = ((m.get(k) or {}).get("median") for k in ("deck_heave_m_s", "deck_heave_mean_m_s"))
+    if at is None or mean is None or mean < 1e-6:
+        return "-"
+    return f"{at:.2f}/{mean:.2f}"
 
 
 def touchdown_rows(results: dict[str, Any]) -> Iterable[tuple[str, str, str, dict[str, Any]]]:

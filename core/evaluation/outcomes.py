@@ -23,8 +23,12 @@ from ..vehicle.contact import LandDetectorConfig
 __all__ = ["TouchdownConfig", "judge", "record_outcomes", "FIGURES", "touchdown_summary"]
 
 # per-trial touchdown figures (keys of run_trials' outcome), summarised by median and p95
+# td_deck_heave_m_s: the deck's own vertical speed at the first contact; td_deck_heave_mean_m_s: its
+# mean over the trial up to then (a touchdown timed to a quiescent period has the first well below
+# the second; on a deck that does not heave both are 0)
 FIGURES = ("td_v_down_m_s", "td_v_horizontal_m_s", "td_tilt_deg", "td_peak_force_n", "td_impulse_n_s",
-           "td_final_offset_m", "td_max_tilt_deg", "td_peak_step_force_n")
+           "td_final_offset_m", "td_max_tilt_deg", "td_peak_step_force_n", "td_deck_heave_m_s",
+           "td_deck_heave_mean_m_s")
 FLAGS = ("td_bounced", "td_slid_off", "td_tipped", "td_on_deck")
 
 
@@ -170,7 +174,8 @@ def touchdown_summary(outcome: dict[str, Any]) -> dict[str, Any]:
     for k in ("hard", "fast", "tilted"):
         out[k + "_rate"] = float(np.mean(outcome["td_" + k])) if n else 0.0
     for k in FIGURES:
-        out[k[3:]] = {"median": _stat(outcome[k], 50), "p95": _stat(outcome[k], 95)}
+        if k in outcome:  # the deck's heave figures come from the trial loop, not the contact record
+            out[k[3:]] = {"median": _stat(outcome[k], 50), "p95": _stat(outcome[k], 95)}
     out["engine_first_contact_rate"] = float(np.mean(outcome["td_engine_first"])) if n else 0.0
     geo = np.asarray(outcome["touchdown"], dtype=bool)
     eng = np.asarray(outcome["td_engine_first"], dtype=bool)

@@ -319,6 +319,9 @@ def diverged_note(result: dict[str, Any], who: str) -> str | None:
             f"failed landings, under 'diverged' in the metrics")
 
 
+HEAVE_SAMPLES = 41  # instants from the trial's start to its first contact the deck's mean heave speed is taken at
+
+
 def _approach(rows: list[np.ndarray], first_s: np.ndarray, n: int, rate_hz: float) -> np.ndarray:
     """(n, 3, T) time before first contact (s, <= 0), lowest corner over the deck (m) and
     horizontal offset (m) over the last APPROACH_S, for the first trials (NaN elsewhere)."""
@@ -363,7 +366,7 @@ def touchdown_trials(merged: dict[str, np.ndarray]) -> dict[str, Any]:
 def _empty_touchdown(n: int) -> dict[str, np.ndarray]:
     out = {k: np.full(n, np.nan) for k in ("td_first_time_s", "td_v_down_m_s", "td_v_horizontal_m_s", "td_tilt_deg",
                                            "td_peak_force_n", "td_impulse_n_s", "td_final_offset_m", "td_max_tilt_deg",
-                                           "td_peak_step_force_n")}
+                                           "td_peak_step_force_n", "td_deck_heave_m_s", "td_deck_heave_mean_m_s")}
     out.update({k: np.zeros(n, dtype=bool) for k in ("td_engine_first", "td_bounced", "td_slid_off", "td_tipped",
                                                      "td_on_deck")})
     return out
@@ -379,6 +382,15 @@ def _snapshot(out: dict[str, np.ndarray], rows: np.ndarray, paper_td: np.ndarray
                           config.tip_rad(veh._box_half), rows & paper_td, plat.quaternion_wxyz)
     for k, v in got.items():
         out[k][rows & paper_td] = v[rows & paper_td]
+    # the deck's heave at the first contact against its mean over the trial until then: the motion
+    # is a function of each environment's clock, so both are read off it exactly
+    sel = rows & paper_td & np.isfinite(out["td_first_time_s"])
+    if sel.any():
+        first = np.where(sel, out["td_first_time_s"], 0.0)
+        heave = np.abs(np.stack([np.asarray(veh.motion.state(first * f).velocity_m_s)[:, 2]
+                                 for f in np.linspace(0.0, 1.0, HEAVE_SAMPLES)]))  # (samples, n)
+        out["td_deck_heave_m_s"][sel] = heave[-1, sel]
+        out["td_deck_heave_mean_m_s"][sel] = heave.mean(axis=0)[sel]
 
 
 def summarize(outcome: dict[str, Any]) -> dict[str, Any]:

@@ -177,6 +177,45 @@ def plot_trajectories(rec: dict[str, Any], title: str, path: Path) -> Plot:
     return _save(fig, path)
 
 
+DECK_WINDOW_S = 10.0  # the deck figure: the last seconds before each trial's end
+
+
+def deck_heaves(rec: dict[str, Any], threshold_m: float = 0.01) -> bool:
+    """Did the platform of the recorded trials move vertically (more than ``threshold_m``)?"""
+    z = np.asarray(rec["trajectory"], float)[:, :, 5]
+    return bool(np.isfinite(z).any() and np.nanmax(z) - np.nanmin(z) > threshold_m)
+
+
+def plot_deck_heave(rec: dict[str, Any], title: str, path: Path, deck_top_m: float) -> Plot:
+    """Deck heave and vehicle height over the last ``DECK_WINDOW_S`` before each recorded trial's
+    end (its first contact for a touchdown): the deck's top (platform height + ``deck_top_m``,
+    dashed) and the vehicle's centre (solid), world frame, one colour per trial; below, the gap
+    between the two. A touchdown timed to a quiescent period meets the deck where its curve is flat."""
+    fig, axes = _figure(2, 1, (9, 6.5))
+    traj = rec["trajectory"]
+    times = np.asarray(rec["time_s"], float)
+    if times.ndim == 1:
+        times = np.broadcast_to(times[:, None], traj.shape[:2])
+    for j in range(traj.shape[1]):
+        t = times[:, j] - rec["end_time_s"][j]
+        keep = (t <= 1e-9) & (t >= -DECK_WINDOW_S - 1e-9)
+        c = f"C{j}"
+        deck = traj[keep, j, 5] + deck_top_m
+        axes[0, 0].plot(t[keep], traj[keep, j, 2], color=c, gid="vehicle",
+                        label=f"trial {j + 1}: {rec['end'][j]} at {rec['end_time_s'][j]:.1f} s")
+        axes[0, 0].plot(t[keep], deck, color=c, ls="--", gid="deck")
+        axes[1, 0].plot(t[keep], traj[keep, j, 2] - deck, color=c, gid="gap")
+    axes[0, 0].set_title("height (solid: vehicle centre, dashed: deck top)")
+    axes[0, 0].set_ylabel("height (world) [m]")
+    axes[0, 0].legend(fontsize=7)
+    axes[1, 0].set_title("vehicle centre over the deck top")
+    axes[1, 0].set_ylabel("gap [m]")
+    for ax in axes[:, 0]:
+        ax.set_xlabel("time to the trial's end [s]")
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
 def plot_trajectories_3d(rec: dict[str, Any], title: str, path: Path) -> Plot:
     """The recorded trials in 3-D (world frame, m): vehicle paths solid, platform paths dashed,
     the end of each landing marked (o: on the platform, x: failed)."""

@@ -23,8 +23,11 @@ from ..artifacts import atomic_write_text, write_json
 from ..errors import ConfigError
 from .factories import scenarios_of
 from .plots import (
+    DECK_WINDOW_S,
     Plot,
+    deck_heaves,
     plot_agent_frequency,
+    plot_deck_heave,
     plot_rewards,
     plot_success,
     plot_theta_max,
@@ -32,6 +35,7 @@ from .plots import (
     plot_trajectories_3d,
     plot_visits,
 )
+from ..types import PlatformGeometry
 from .rundata import RunData, load_run, record_trajectories, success_table, visit_stats
 from .touchdown_plots import md_touchdown, plot_approach, plot_touchdown_scatter, touchdown_metrics, touchdowns_of
 
@@ -118,6 +122,7 @@ def markdown(title: str, numbers: dict[str, Any], plots: dict[str, Plot], out: P
             lines += [f"{r['label']}, seed {t['seed']}, {t['scenario']}: {ends}", ""]
             lines += img(f"trajectory:{r['label']}", f"landing trajectories, {r['label']}")
             lines += img(f"trajectory3d:{r['label']}", f"landing trajectories in 3-D, {r['label']}")
+            lines += img(f"deck:{r['label']}", f"deck heave and vehicle height over the last 10 s, {r['label']}")
     lines += md_touchdown(runs)
     for r in runs:
         lines += img(f"touchdown:{r['label']}", f"touchdown scatter, {r['label']}")
@@ -199,6 +204,11 @@ def build_report(registry: Any, run_dirs: list[str | os.PathLike[str]],
                 out / f"trajectory3d_{slug}.png")
             entry["trajectories"] = {"scenario": rec["scenario"], "seed": rec["seed"], "end": rec["end"],
                                      "end_time_s": rec["end_time_s"].tolist()}
+            if deck_heaves(rec):
+                top = PlatformGeometry(size_xy_m=r.config.case.platform_size_m).top_height_m
+                plots[f"deck:{r.label}"] = plot_deck_heave(
+                    rec, f"{r.label}: seed {rec['seed']}, scenario {rec['scenario']}, noiseless: the last "
+                    f"{DECK_WINDOW_S:g} s", out / f"deck_{slug}.png", top)
         by_controller = touchdowns_of(r)
         if by_controller:
             plots[f"touchdown:{r.label}"] = plot_touchdown_scatter(
