@@ -14,7 +14,6 @@ import time
 
 import numpy as np
 
-import landing
 import landing.runs as runlib
 from landing.plugins.sim_mujoco import _simulator
 from landing.registry import build_registry

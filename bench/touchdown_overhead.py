@@ -2,7 +2,7 @@
 
     python bench/touchdown_overhead.py
 """
-import time, dataclasses, sys, json
+import time, dataclasses, json
 from landing.registry import build_registry
 from landing.runs.config import load_run_config
 from landing.evaluation.outcomes import TouchdownConfig
