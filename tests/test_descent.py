@@ -331,3 +331,66 @@ def test_heave_tracking_descends_relative_to_a_heaving_deck():
     with pytest.raises(ConfigError, match="heave_gain"):
         load_run_config(landing.registry.build_registry(), {}, {}, {"train": {
             "method": "robust", "method_options": {"heave_gain": 2.0}}})
+
+
+def test_the_deck_approach_reaches_its_height_in_time_for_the_papers_descent_to_land_in_the_trial(registry):
+    """Above the approach height the closing speed is at least what reaches it by t_max_eval -
+    (its height at the paper's 0.1 m/s) - 1.5 s; at the paper's 2.5 m start that is below 0.1 m/s
+    (the paper's descent unchanged), from a high start over a deck's trough it is faster, and the
+    PI beside the agent flies the same approach."""
+    law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, approach_height_m=1.0)
+    assert law.approaches and law.sets_vertical and not law.is_paper
+    assert law.approach_until_s == pytest.approx(23.0 - 1.0 / 0.1 - 1.5)
+    start = SIM.z_init_eval_m - law.touchdown_height_m  # the paper's start over the touchdown height
+    z = lambda h: np.array([[0.0, 0.0, -(h + law.touchdown_height_m)]])  # noqa: E731
+    zero = np.zeros((1, 3))
+    assert law.vertical(np.full(1, -0.1), z(start), zero, np.zeros(1))[0] == pytest.approx(-0.1)
+    high = law.vertical(np.full(1, -0.1), z(3.0), zero, np.zeros(1))[0]
+    assert high == pytest.approx(-(3.0 - 1.0) / 11.5)  # 0.17 m/s: at 1 m after 11.5 s
+    assert law.vertical(np.full(1, -0.1), z(0.8), zero, np.full(1, 20.0))[0] == pytest.approx(-0.1)  # below: the law's
+    assert law.vertical(np.full(1, -0.1), z(2.0), zero, np.full(1, 12.0))[0] == pytest.approx(-0.5)  # late: the bound
+    robust = load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {
+        "heave_tracking": True, "deck_approach_height_m": 1.0}}})
+    assert setpoint_law(robust).approach_until_s == pytest.approx(law.approach_until_s)
+    pi_cfg = runlib.beside_agent(PIConfig(), robust)
+    assert pi_cfg.deck_approach_height_m == 1.0
+    assert runlib.beside_agent(PIConfig(), load_run_config(registry, {}, {}, {"train": {"method": "robust"}})
+                               ).deck_approach_height_m == 0.0
+    pi = registry.build("controller", "pi", pi_cfg, case=robust.case, n_envs=1, vehicle=robust.body)
+    pi(landing.RelativeState(z(3.0), zero, zero, np.zeros(1), np.zeros(1)), landing.Setpoints.hold(1, -0.1, 0.0))
+    assert pi.velocity_setpoint_m_s[0, 2] == pytest.approx(-high)  # closing at the agent's approach speed
+    with pytest.raises(ConfigError, match="deck_approach_height_m"):
+        PIConfig(deck_approach_height_m=-1.0)
+    with pytest.raises(ConfigError, match="deck_approach_height_m"):
+        load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {
+            "deck_approach_height_m": 20.0}}})
+
+
+def test_a_high_start_lands_within_the_trial_with_the_deck_approach_and_times_out_without(registry):
+    """The PI from 3.6 m over a level deck: 3.2 m to descend at 0.1 m/s is 32 s, past the trial's
+    23 s; with the deck approach it lands, before the trial's end."""
+    import dataclasses
+
+    from landing.scenarios import scenario_from_table
+
+    cfg = load_run_config(registry, {}, {"controller": "pi"}, {"eval": {"trials": 2, "batch": 2, "noise": "none"}})
+    high = scenario_from_table(registry, cfg.case, {"name": "high", "motion": "static", "start_height_m": 3.6}, 0)
+    name, _ = cfg.component("controller")
+    got = {}
+    for h in (0.0, 1.0):
+        res = runlib.evaluate_controller(registry, cfg, name, PIConfig(deck_approach_height_m=h), [high],
+                                         dataclasses.replace(cfg.eval, touchdown=None), 3)
+        got[h] = res["metrics"]["high"]["noiseless"]
+    assert got[0.0]["success_rate"] == 0.0 and got[0.0]["timeouts"] == 2
+    assert got[1.0]["success_rate"] == 1.0 and got[1.0]["time_to_touchdown_s"] < 23.0
+
+
+def test_the_agent_flies_the_deck_approach_from_its_observed_height():
+    """The agent's controller (not only the law): from 3 m over the touchdown height its first
+    vertical set-point is the approach's, not the paper's 0.1 m/s."""
+    law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, approach_height_m=1.0)
+    ctrl = AgentController(Scripted([2] * 10), OneCell(), SIM, 1, law)
+    obs = landing.RelativeState(np.array([[0.0, 0.0, -(3.0 + law.touchdown_height_m)]]), np.zeros((1, 3)),
+                                np.zeros((1, 3)), np.zeros(1), np.zeros(1))
+    sp = ctrl(obs, landing.Setpoints.hold(1, -0.1, 0.0))
+    assert sp.v_z_m_s[0] == pytest.approx(-(3.0 - 1.0) / 11.5)

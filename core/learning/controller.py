@@ -116,10 +116,10 @@ class AgentController:
             pitch, roll = self._recent[:, 0].mean(axis=0), self._recent[:, 1].mean(axis=0)
         if law.levels and not law.level_index:
             pitch, roll = law.level(pitch, roll, z, self.height_m)
+        filtered = self.height_m if law.levels or law.gated else None  # else the observed height
         if law.captures:
-            pitch, roll = law.capture(pitch, roll, rel.position_m, rel.velocity_m_s,
-                                      self.height_m if law.levels or law.gated else None)
-        v_z = (law.vertical(setpoints.v_z_m_s, rel.position_m, rel.velocity_m_s, self.time_s, self.height_m,
+            pitch, roll = law.capture(pitch, roll, rel.position_m, rel.velocity_m_s, filtered)
+        v_z = (law.vertical(setpoints.v_z_m_s, rel.position_m, rel.velocity_m_s, self.time_s, filtered,
                             self.horizontal)
                if law.sets_vertical else setpoints.v_z_m_s)
         self.time_s += 1.0 / self.rate_hz

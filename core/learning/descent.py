@@ -136,6 +136,13 @@ class SetpointLaw:
             vertical velocity, platform minus vehicle) and c* the law's descent speed (the flare's
             or the paper's, 0 while the gate holds): on a heaving deck the vehicle descends
             relative to the deck, as the PI's relative z loop does (section 8).
+        approach_height_m: the deck approach (0: off): above this observed height over the
+            touchdown height the closing speed is at least the one that reaches it by
+            ``approach_until_s`` after the trial's start (:meth:`approach_closing_m_s`), at most
+            ``approach_max_m_s``; below it the law's descent (section 8: a start high over a
+            heaving deck's trough then lands within the trial).
+        approach_until_s: the time by which the approach reaches ``approach_height_m``.
+        approach_max_m_s: the approach's largest closing speed.
     """
 
     attitude_mean_samples: int = 1
@@ -158,13 +165,17 @@ class SetpointLaw:
     capture_position_gain_per_s: float = 3.0
     capture_tilt_rad: float = math.radians(14.0)
     heave_gain: float = 0.0
+    approach_height_m: float = 0.0
+    approach_until_s: float = 0.0
+    approach_max_m_s: float = 0.5
 
     def __post_init__(self) -> None:
         for key, hi in (("height_filter_gain", 1.0), ("level_tilt_rad", math.pi / 2), ("level_height_m", 10.0), ("gate_height_m", 10.0),
                         ("gate_position_m", 10.0), ("gate_velocity_m_s", 10.0), ("gate_until_s", 1e9), ("gate_filter_s", 10.0),
                         ("capture_height_m", 10.0), ("capture_velocity_gain_rad_per_m_s", 10.0),
                         ("capture_position_gain_per_s", 100.0), ("capture_tilt_rad", math.pi / 2),
-                        ("heave_gain", 1.0)):
+                        ("heave_gain", 1.0), ("approach_height_m", 10.0), ("approach_until_s", 1e4),
+                        ("approach_max_m_s", HEAVE_V_MAX_M_S)):
             v = getattr(self, key)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v <= hi):
                 raise ConfigError(f"{key} = {v!r} must be a number in [0, {hi:g}]")
@@ -181,7 +192,22 @@ class SetpointLaw:
     @property
     def is_paper(self) -> bool:
         return (self.attitude_mean_samples == 1 and not self.flare and not self.gated and not self.levels
-                and not self.captures and not self.tracks_heave)
+                and not self.captures and not self.tracks_heave and not self.approaches)
+
+    @property
+    def approaches(self) -> bool:
+        return self.approach_height_m > 0
+
+    def approach_closing_m_s(self, height_m: np.ndarray, time_s: np.ndarray) -> np.ndarray:
+        """The deck approach's closing speed (>= 0, m/s): above ``approach_height_m`` the speed
+        that covers the height left to it by ``approach_until_s`` (``approach_max_m_s`` once that
+        time has come), below it 0 (the law's descent alone)."""
+        h, t = np.asarray(height_m, dtype=float), np.asarray(time_s, dtype=float)
+        if not self.approaches:
+            return np.zeros_like(h)
+        left = self.approach_until_s - t
+        need = np.where(left > 0, (h - self.approach_height_m) / np.maximum(left, 1e-9), self.approach_max_m_s)
+        return np.where(h > self.approach_height_m, np.clip(need, 0.0, self.approach_max_m_s), 0.0)
 
     @property
     def tracks_heave(self) -> bool:
@@ -218,7 +244,7 @@ class SetpointLaw:
     @property
     def sets_vertical(self) -> bool:
         """The law replaces the loop's constant v_z (flare, gate, heave tracking or a faster approach)."""
-        return self.flare or self.gated or self.tracks_heave or self.v_descent_m_s > 0.1
+        return self.flare or self.gated or self.tracks_heave or self.approaches or self.v_descent_m_s > 0.1
 
     def height_m(self, rel_position_z_m: np.ndarray) -> np.ndarray:
         """Observed height above the touchdown height from the observation's relative z."""
@@ -288,7 +314,8 @@ class SetpointLaw:
                 level_margin_deg: float = 1.0, level_height_m: float | None = None,
                 height_filter_gain: float = 0.0, gate_filter_s: float = 0.0,
                 capture_height_m: float = 0.0, capture_velocity_gain_deg_per_m_s: float = 8.0,
-                heave_gain: float = 0.0) -> SetpointLaw:
+                heave_gain: float = 0.0, approach_height_m: float = 0.0,
+                approach_margin_s: float = 1.5) -> SetpointLaw:
         """The robust method's law for ``case``: v_touchdown = |v_z_ref| / 2, the flare over
         twice the paper's position noise (0.2 m: the observed height's 0.1 m noise stays inside
         it), v_descent from :func:`flare_descent_m_s` (the paper's descent time), or, with
@@ -322,6 +349,10 @@ class SetpointLaw:
             extra["height_filter_gain"] = height_filter_gain
         if heave_gain > 0:
             extra["heave_gain"] = heave_gain
+        if approach_height_m > 0:  # reach it in time for the law's descent below it, with the paper's margin
+            extra["approach_height_m"] = approach_height_m
+            extra["approach_until_s"] = max(0.0, case.t_max_eval_s - approach_height_m / v_t  # type: ignore[attr-defined]
+                                            - approach_margin_s)
         if capture_height_m > 0:
             extra["capture_height_m"] = capture_height_m
             extra["capture_velocity_gain_rad_per_m_s"] = math.radians(capture_velocity_gain_deg_per_m_s)
@@ -350,6 +381,9 @@ class SetpointLaw:
         else:  # -v_descent above the flare height, -v_touchdown below (no flare: both the paper's by default)
             v_z = np.where(self.height_m(z) > self.flare_height_m, -self.v_descent_m_s, -self.v_touchdown_m_s)
         v_z = self.gate(v_z, rel_position_m, rel_velocity_m_s, time_s, height_m, horizontal)
+        if self.approaches:  # at least the deck approach's closing speed (descent is a negative v_z)
+            v_z = np.minimum(v_z, -self.approach_closing_m_s(self.height_m(z) if height_m is None else height_m,
+                                                             time_s))
         if not self.tracks_heave:
             return v_z
         closing = np.asarray(rel_velocity_m_s)[:, 2]  # platform minus vehicle: positive while closing

@@ -194,6 +194,10 @@ class MethodConfig:
             chosen on the ``--seed 0`` agent's cells, docs/METHOD_VERTICAL.md section 7).
         heave_tracking: the vertical set-point follows a heaving deck (section 8); default
             (None): off. heave_gain: its gain per agent step (default 0.2).
+        deck_approach_height_m: the deck approach (section 8; 0, the default: off): above this
+            height over the touchdown height the closing speed is at least the one that reaches
+            it in time for the law's descent below it to land within the trial (at most 0.5 m/s).
+            The PI beside the agent flies the same approach.
     """
 
     member_min_validation: float = 0.9
@@ -220,8 +224,13 @@ class MethodConfig:
     capture_velocity_gain_deg_per_m_s: float = 12.0
     heave_tracking: bool | None = None
     heave_gain: float = 0.2
+    deck_approach_height_m: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.deck_approach_height_m, (int, float)) and not isinstance(self.deck_approach_height_m, bool)
+                and 0.0 <= self.deck_approach_height_m <= 10.0):
+            raise ConfigError(f"train.method_options: deck_approach_height_m = {self.deck_approach_height_m!r} must be "
+                              f"in [0, 10] m (0: no deck approach)")
         if not (isinstance(self.heave_gain, (int, float)) and not isinstance(self.heave_gain, bool)
                 and 0.0 < self.heave_gain <= 1.0):
             raise ConfigError(f"train.method_options: heave_gain = {self.heave_gain!r} must be in (0, 1]")
@@ -304,7 +313,7 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
     k = mc.attitude_mean_samples if mc.attitude_mean_samples is not None else (2 if robust else 1)
     capture = mc.capture if mc.capture is not None else robust
     flare, level, gate, heave = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate), bool(mc.heave_tracking)
-    if k == 1 and not flare and not level and not gate and not capture and not heave:
+    if k == 1 and not flare and not level and not gate and not capture and not heave and not mc.deck_approach_height_m:
         return PAPER_LAW
     return SetpointLaw.derived(cfg.case, attitude_mean_samples=k, flare=flare,
                                deck_top_m=PlatformGeometry().top_height_m,
@@ -314,7 +323,8 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
                                gate_filter_s=mc.gate_filter_s,
                                capture_height_m=mc.capture_height_m if capture else 0.0,
                                capture_velocity_gain_deg_per_m_s=mc.capture_velocity_gain_deg_per_m_s,
-                               heave_gain=mc.heave_gain if heave else 0.0)
+                               heave_gain=mc.heave_gain if heave else 0.0,
+                               approach_height_m=mc.deck_approach_height_m)
 
 
 RUN_DEFAULT_METHOD = Method.ROBUST.value

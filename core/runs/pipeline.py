@@ -83,7 +83,8 @@ def beside_agent(controller_cfg: Any, cfg: RunConfig) -> Any:
     """A controller config flown beside the agent of ``cfg``: a ``vertical_law`` left unset
     becomes the agent's (``"flare"`` when the run's set-point law flares, else ``"paper"``), so
     a baseline descends as the agent it is compared with does; a ``landing_gate`` left unset
-    likewise (on when the agent's law has the landing gate)."""
+    likewise (on when the agent's law has the landing gate), and a ``deck_approach_height_m``
+    (the agent's deck approach)."""
     if not dataclasses.is_dataclass(controller_cfg):
         return controller_cfg
     names = {f.name for f in dataclasses.fields(controller_cfg)}
@@ -96,6 +97,8 @@ def beside_agent(controller_cfg: Any, cfg: RunConfig) -> Any:
             mc = cfg.train.method_options
             extra = {"gate_approach_s": mc.gate_approach_s, "gate_filter_s": mc.gate_filter_s}
         controller_cfg = dataclasses.replace(controller_cfg, landing_gate=law.gated, **extra)
+    if "deck_approach_height_m" in names and controller_cfg.deck_approach_height_m is None:
+        controller_cfg = dataclasses.replace(controller_cfg, deck_approach_height_m=law.approach_height_m)
     return controller_cfg
 
 

@@ -93,6 +93,11 @@ class PIConfig:
             Unset (None): off on its own, the agent's beside it.
         gate_approach_s, gate_filter_s: the gate's approach time and settled-test low-pass
             (``[train.method_options]`` of the same names; beside an agent: the agent's).
+        deck_approach_height_m: the robust agent's deck approach (docs/METHOD_VERTICAL.md
+            section 8; 0: off): above this height over the touchdown height the descent is at
+            least the speed that reaches it in time for the paper's descent below it to land
+            within the trial, derived from the case exactly as the agent's. Unset (None): off on
+            its own, the agent's beside it.
     """
 
     outer_rate_hz: float = 50.0
@@ -128,10 +133,15 @@ class PIConfig:
     landing_gate: bool | None = None
     gate_approach_s: float | None = None
     gate_filter_s: float = 0.0
+    deck_approach_height_m: float | None = None
 
     def __post_init__(self) -> None:
         def bad(key: str, rule: str) -> ConfigError:
             return ConfigError(f"controller pi: {key} = {getattr(self, key)!r} is invalid; it must be {rule}")
+
+        h = self.deck_approach_height_m
+        if h is not None and (isinstance(h, bool) or not isinstance(h, (int, float)) or not 0.0 <= h <= 10.0):
+            raise bad("deck_approach_height_m", "in [0, 10] m (0: no deck approach; unset: the agent's)")
 
         if self.vertical_law not in (None, "paper", "flare"):
             raise bad("vertical_law", "'paper' or 'flare' (or unset: the compared agent's, else 'paper')")
@@ -197,9 +207,11 @@ class CascadedPI:
     """
 
     def __init__(self, config: PIConfig, case: TrainingCase, n_envs: int, hover_thrust_n: float,
-                 flare: SetpointLaw | None = None, gate: SetpointLaw | None = None) -> None:
+                 flare: SetpointLaw | None = None, gate: SetpointLaw | None = None,
+                 approach: SetpointLaw | None = None) -> None:
         c = config
         self.flare = flare
+        self.approach = approach  # the deck approach's law (SetpointLaw with approach_height_m > 0), or None
         self.gate = gate  # the landing gate's law (SetpointLaw with gate_height_m > 0), or None
         self.time_s = np.zeros(n_envs)  # since each environment's reset (the gate's time budget)
         self.horizontal = np.zeros((n_envs, 4))  # the gate's filtered p_x, p_y, v_x, v_y
@@ -272,6 +284,10 @@ class CascadedPI:
                 self.velocity_setpoint_m_s[:, 2] = -self.gate.vertical(-self.velocity_setpoint_m_s[:, 2],
                                                                        rel.position_m, rel.velocity_m_s, self.time_s,
                                                                        horizontal=self.horizontal)
+            if self.approach is not None:  # at least the deck approach's closing speed
+                h = self.approach.height_m(rel.position_m[:, 2])
+                self.velocity_setpoint_m_s[:, 2] = np.maximum(self.velocity_setpoint_m_s[:, 2],
+                                                              self.approach.approach_closing_m_s(h, self.time_s))
         self._calls += 1
         self.time_s += self._dt_inner
         err = self.velocity_setpoint_m_s - rel.velocity_m_s
@@ -313,7 +329,13 @@ def make_pi(config: PIConfig, *, case: TrainingCase, n_envs: int, vehicle: Vehic
                                    deck_top_m=PlatformGeometry().top_height_m, vehicle_half_height_m=body_half_m,
                                    flare_height_m=config.flare_height_m, approach_s=config.gate_approach_s,
                                    gate_filter_s=config.gate_filter_s)
-    return CascadedPI(config, case, int(n_envs), hover, flare, gate)
+    approach = None
+    if config.deck_approach_height_m:
+        approach = SetpointLaw.derived(case, attitude_mean_samples=1, flare=config.vertical_law == "flare",
+                                       deck_top_m=PlatformGeometry().top_height_m, vehicle_half_height_m=body_half_m,
+                                       flare_height_m=config.flare_height_m,
+                                       approach_height_m=config.deck_approach_height_m)
+    return CascadedPI(config, case, int(n_envs), hover, flare, gate, approach)
 
 
 @landing.hookimpl
