@@ -61,9 +61,9 @@ def test_the_filter_tracks_a_known_trajectory_within_its_own_covariance():
 
 
 def test_an_episode_that_starts_in_flight_starts_from_its_true_velocity():
-    """Training episodes start moving (the curriculum draws velocities): the estimate starts at
-    the true state, so its first second is as good as the converged filter's, not a filter
-    sure of a velocity of 0 while the vehicle flies at 1.2 m/s."""
+    """A reset in flight (a caller's episode that starts moving): the estimate starts at the
+    true state, so its first second is as good as the converged filter's, not a filter sure of
+    a velocity of 0 while the vehicle flies at 1.2 m/s."""
     n = 50
     est = Estimator(SensingConfig(estimator="kf"), n, RATE, 9.8, np.random.default_rng(3))
     phase = np.linspace(0, 2 * np.pi, n, endpoint=False)

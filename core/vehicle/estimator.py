@@ -154,8 +154,8 @@ class Estimator:
 
     def reset(self, mask: np.ndarray, vehicle: VehicleState, platform: PlatformState) -> None:
         """New episodes: the filter has converged on the state the episode starts in (estimate =
-        truth, position and velocity: a training episode starts in flight, an evaluation trial at
-        rest; the bias unknown), a new accelerometer bias."""
+        truth, position and velocity; the loops here start every episode at rest, a caller may
+        not; the bias unknown), a new accelerometer bias."""
         mask = np.asarray(mask, dtype=bool)
         k = int(mask.sum())
         if not k:
