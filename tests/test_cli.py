@@ -96,3 +96,25 @@ def test_eval_prints_the_touchdown_figures_as_numbers_not_python_dicts():
     assert "{'median'" not in out.stdout and "'p95'" not in out.stdout
     row = next(line for line in out.stdout.splitlines() if "v_down_m_s" in line)
     assert "(p95 " in row, row
+
+
+def test_a_controller_beside_a_run_flies_the_runs_case_overrides_and_vehicle(tmp_path):
+    """`landing eval RUN --controller pi`: the same trials as the run's agent, so the run's own
+    case (here its start raised to 3.2 m, 2.8 m over the deck: 28 s at the paper's 0.1 m/s, past
+    the trial's 23 s) and vehicle (a heavier true body), not the case preset's."""
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('[case_overrides]\nz_init_train_m = 3.2\nz_init_eval_m = 3.2\n'
+                   '[vehicle.true_body]\nscale = { mass_kg = 1.05 }\n'
+                   '[train]\nsuccess_needed = 2\nsuccess_window = 3\nmax_episodes_per_step = 4\n')
+    run = tmp_path / "run"
+    out = landing("run", "--method", "paper", "--seeds", "1", "--config", str(cfg), "--trials", "1", "--out", str(run),
+                  "--quiet")
+    assert out.returncode == 0, out.stderr
+    out = landing("eval", str(run), "--controller", "pi", "--scenarios", "static", "--trials", "2", "--noise", "none",
+                  "--json")
+    assert out.returncode == 0, out.stderr
+    pi = json.loads(out.stdout)["results"]["pi"]["metrics"]["static"]["noiseless"]
+    assert pi["timeouts"] == 2 and pi["success_rate"] == 0.0, pi  # from 2.5 m it lands every time
+    preset = json.loads(landing("eval", "--controller", "pi", "--scenarios", "static", "--trials", "2", "--noise",
+                                "none", "--json").stdout)["metrics"]["static"]["noiseless"]  # one result: no "results" table
+    assert preset["success_rate"] == 1.0

@@ -101,8 +101,16 @@ def eval_cmd(ctx: click.Context, run_dirs: tuple[str, ...], agent_seed: int | No
             results[key] = {**res, "seed": s, "simulator": sim or cfg.component("sim")[0],
                                                       "flight_controller": cfg.vehicle.fc}
         for name in controllers:
-            cfg = run_config(ctx, sim, None, name, None, case_name or (case.name if case else None), None,
-                              None, None, None, None)
+            if agent_cfg is not None:  # beside a run: its case (with its overrides) and its vehicle, the same trials
+                from ..runs.config import load_run_config
+
+                data = agent_cfg.to_toml_dict()
+                data["controller"] = {name: (data.get("controller") or {}).get(name, {})}
+                if sim:
+                    data.pop("sim", None)
+                cfg = load_run_config(reg, data, {"sim": sim}, {})
+            else:
+                cfg = run_config(ctx, sim, None, name, None, case_name, None, None, None, None, None)
             if cond is not None:
                 cfg = overlay_conditions(reg, cfg, cond, conditions or "--wind/--fc")
             if case is not None and cfg.case.name != case.name:
