@@ -105,7 +105,7 @@ def test_the_law_is_an_option_of_the_robust_method_and_the_paper_always_flies_it
     default = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust"}}))
     assert default.captures and default.attitude_mean_samples == 2 and not default.flare
     assert not default.levels and not default.gated and not default.sets_vertical
-    off = {"capture": False, "attitude_mean_samples": 1}
+    off = {"capture": False, "attitude_mean_samples": 1, "deck_tilt": False}
     assert setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust",
                                                                       "method_options": off}})) is PAPER_LAW
     assert setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "ensemble"}})) is PAPER_LAW
@@ -394,3 +394,86 @@ def test_the_agent_flies_the_deck_approach_from_its_observed_height():
                                 np.zeros((1, 3)), np.zeros(1), np.zeros(1))
     sp = ctrl(obs, landing.Setpoints.hold(1, -0.1, 0.0))
     assert sp.v_z_m_s[0] == pytest.approx(-(3.0 - 1.0) / 11.5)
+
+
+def _body_axis(pitch, roll):
+    return np.stack([np.sin(pitch), -np.sin(roll) * np.cos(pitch), np.cos(roll) * np.cos(pitch)])
+
+
+def _deck_normal(pitch, roll):
+    return np.stack([np.sin(pitch) * np.cos(roll), -np.sin(roll), np.cos(pitch) * np.cos(roll)])
+
+
+def test_the_deck_tilt_bound_turns_the_set_point_toward_the_decks_normal_to_the_limit():
+    """A set-point past the limit from the deck's normal ends exactly at the limit, on the great
+    circle from it to the normal; one within is unchanged; a level set-point over a 15 deg deck
+    leans 1 deg toward its normal (the 14 deg limit)."""
+    from landing.learning.descent import bound_deck_tilt
+
+    rng = np.random.default_rng(0)
+    p, r, dp, dr = (rng.uniform(-0.45, 0.45, 2000) for _ in range(4))
+    limit = math.radians(14.0)
+    bp, br = bound_deck_tilt(p, r, dp, dr, limit)
+    b, n, v = _body_axis(p, r), _deck_normal(dp, dr), _body_axis(bp, br)
+    before = np.arccos(np.clip(np.sum(b * n, axis=0), -1, 1))
+    after = np.arccos(np.clip(np.sum(v * n, axis=0), -1, 1))
+    over = before > limit
+    assert 200 < over.sum() < 1800  # both kinds drawn
+    assert np.allclose(after[over], limit, atol=1e-9)
+    assert np.array_equal(bp[~over], p[~over]) and np.array_equal(br[~over], r[~over])
+    assert np.allclose(np.einsum("ij,ij->j", np.cross(b.T, n.T).T, v)[over], 0.0, atol=1e-9)  # on their plane
+    lp, lr = bound_deck_tilt(np.zeros(1), np.zeros(1), np.full(1, math.radians(15.0)), np.zeros(1), limit)
+    assert math.degrees(lp[0]) == pytest.approx(1.0) and lr[0] == pytest.approx(0.0)
+
+
+def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registry):
+    """The law bounds the set-point below 0.05 m over the touchdown height where the observation
+    carries a deck attitude, never above it or over a level deck (no deck attitude observed); on
+    for the robust method, off for the paper's; the PI beside the agent bounds alike."""
+    law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, deck_tilt=True)
+    assert law.bounds_deck_tilt and law.deck_tilt_rad == pytest.approx(math.radians(14.0))
+    deck = math.radians(15.0)
+
+    def obs(h, tilted=True, closing=0.1):
+        z = np.array([[0.0, 0.0, -(h + law.touchdown_height_m)]])
+        extra = (np.full(1, closing), np.zeros(1), np.full(1, deck)) if tilted else ()
+        return landing.RelativeState(z, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1), np.zeros(1), *extra)
+
+    level = (np.zeros(1), np.zeros(1))
+    assert math.degrees(law.deck_tilt(*level, obs(0.03))[0][0]) == pytest.approx(1.0)
+    # the surface under the vehicle falling away (closing below 0.05 m/s): no lean toward the
+    # normal asked, and none away from level allowed (a pitch of -5 deg is 20 deg from the normal)
+    assert law.deck_tilt(*level, obs(0.03, closing=0.02))[0][0] == 0.0
+    away = law.deck_tilt(np.full(1, math.radians(-5.0)), np.zeros(1), obs(0.03, closing=0.02))[0][0]
+    assert away == pytest.approx(0.0, abs=1e-12)
+    assert law.deck_tilt(*level, obs(0.08))[0][0] == 0.0
+    assert law.deck_tilt(*level, obs(0.03, tilted=False))[0][0] == 0.0
+    robust = load_run_config(registry, {}, {}, {"train": {"method": "robust"}})
+    assert setpoint_law(robust).bounds_deck_tilt
+    assert not setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "paper"}})).bounds_deck_tilt
+    assert runlib.beside_agent(PIConfig(), robust).deck_tilt is True
+    off = load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"deck_tilt": False}}})
+    assert runlib.beside_agent(PIConfig(), off).deck_tilt is False
+    with pytest.raises(ConfigError, match="deck_tilt"):
+        load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"deck_tilt": "yes"}}})
+    with pytest.raises(ConfigError, match="deck_tilt_height_m"):
+        PIConfig(deck_tilt_height_m=0.0)
+
+
+def test_on_a_15_degree_incline_the_deck_tilt_bound_lands_inside_the_tilt_limit(registry):
+    """The PI onto a static deck pitched 15 deg: landing level it touches at the deck's 15 deg,
+    the clean tilt limit; with the bound it touches near 14 deg, every landing clean, and the
+    lean toward the normal costs no horizontal speed a pilot would notice."""
+    from landing.scenarios import scenario_from_table
+
+    cfg = load_run_config(registry, {}, {"controller": "pi"}, {"eval": {"trials": 4, "batch": 4, "noise": "none"}})
+    deck = scenario_from_table(registry, cfg.case, {"name": "incline-15", "motion": "incline", "pitch_deg": 15.0}, 0)
+    name, _ = cfg.component("controller")
+    got = {}
+    for bound in (False, True):
+        res = runlib.evaluate_controller(registry, cfg, name, PIConfig(deck_tilt=bound), [deck], cfg.eval, 3)
+        got[bound] = res["metrics"]["incline-15"]["noiseless"]
+    assert got[False]["success_rate"] == got[True]["success_rate"] == 1.0
+    assert got[False]["tilt_deg"]["median"] > 14.8
+    assert got[True]["tilt_deg"]["p95"] < 14.6 and got[True]["clean_rate"] == 1.0
+    assert got[True]["v_horizontal_m_s"]["p95"] < 0.25

@@ -39,7 +39,8 @@ class PolicyController:
         a = np.clip(np.asarray(self.agent.continuous_actions(landing_observation(rel)), dtype=float).reshape(self.n, 2),
                     -1.0, 1.0) * self.case.theta_max_rad
         v_z = self.law.v_z(rel.position_m[:, 2]) if self.law.flare else setpoints.v_z_m_s
-        return Setpoints(a[:, 0], a[:, 1], v_z, setpoints.yaw_rel_rad)
+        pitch, roll = self.law.deck_tilt(a[:, 1], a[:, 0], rel)
+        return Setpoints(roll, pitch, v_z, setpoints.yaw_rel_rad)
 
 
 def agent_controller(agent: Any, discretizer: Any, case: TrainingCase, n_envs: int,
@@ -119,6 +120,8 @@ class AgentController:
         filtered = self.height_m if law.levels or law.gated else None  # else the observed height
         if law.captures:
             pitch, roll = law.capture(pitch, roll, rel.position_m, rel.velocity_m_s, filtered)
+        if law.bounds_deck_tilt:
+            pitch, roll = law.deck_tilt(pitch, roll, rel, filtered)
         v_z = (law.vertical(setpoints.v_z_m_s, rel.position_m, rel.velocity_m_s, self.time_s, filtered,
                             self.horizontal)
                if law.sets_vertical else setpoints.v_z_m_s)

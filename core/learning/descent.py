@@ -30,6 +30,11 @@ adds these, all off for ``--method paper``:
   gains (pitch = k_v (v_x + k_p p_x), roll = -k_v (v_y + k_p p_y), tilt bounded by the level-off's
   14 deg): the agent brings the vehicle over the deck, the capture flies the last decimetres
   (a hand-over, as an autopilot's land mode takes over from a mission; section 7).
+* **a deck-tilt bound** (``deck_tilt_*``): on a tilted deck, below ``deck_tilt_height_m`` the
+  attitude set-point makes at most ``deck_tilt_rad`` with the deck's observed normal (the
+  commanded body axis turned toward the normal): the level-off in the deck's frame, so that a
+  vehicle landing near level on a 15 deg deck does not touch it past the clean tilt limit with
+  its rotor discs first (docs/METHOD_VERTICAL.md section 9). It acts only where the observation carries a deck attitude.
 
 The robust method (``landing run``'s default) flies the capture with the attitude mean of two
 (``[train.method_options] capture``, ``attitude_mean_samples``); the flare, the level-off and the
@@ -49,7 +54,7 @@ import numpy as np
 
 from ..errors import ConfigError
 
-__all__ = ["PAPER_LAW", "SetpointLaw", "flare_descent_m_s", "flare_v_z", "touchdown_height_m"]
+__all__ = ["PAPER_LAW", "SetpointLaw", "bound_deck_tilt", "flare_descent_m_s", "flare_v_z", "touchdown_height_m"]
 
 HEAVE_V_MAX_M_S = 3.0  # heave tracking's vertical set-point bound (a sea state 5 deck's peak speed is ~1.5 m/s)
 
@@ -57,6 +62,28 @@ HEAVE_V_MAX_M_S = 3.0  # heave tracking's vertical set-point bound (a sea state 
 def touchdown_height_m(deck_top_m: float, vehicle_half_height_m: float) -> float:
     """Height of the vehicle's centre above the ground when its lowest point touches a level deck."""
     return float(deck_top_m + vehicle_half_height_m)
+
+
+def bound_deck_tilt(pitch_rad: np.ndarray, roll_rad: np.ndarray, deck_pitch_rad: np.ndarray,
+                    deck_roll_rad: np.ndarray, limit_rad: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The attitude set-point whose body z axis makes at most ``limit_rad`` with the deck's normal.
+
+    The set-point's axis (``R = Rx(roll) Ry(pitch)``, the flight controller's convention, about
+    the stability frame) is ``b = (sin p, -sin r cos p, cos r cos p)``; the deck's normal from its
+    observed attitude (``Ry(pitch_d) Rx(roll_d)`` e_z, :func:`landing.vehicle.observer.deck_observation`)
+    ``n = (sin p_d cos r_d, -sin r_d, cos p_d cos r_d)``. Where their angle a exceeds the limit L
+    the axis is turned toward the normal along their great circle to angle L,
+    ``(sin L b + sin(a - L) n) / sin a``, and read back as pitch and roll; elsewhere unchanged."""
+    p, r = np.asarray(pitch_rad, dtype=float), np.asarray(roll_rad, dtype=float)
+    pd, rd = np.asarray(deck_pitch_rad, dtype=float), np.asarray(deck_roll_rad, dtype=float)
+    b = np.stack([np.sin(p), -np.sin(r) * np.cos(p), np.cos(r) * np.cos(p)])
+    n = np.stack([np.sin(pd) * np.cos(rd), -np.sin(rd), np.cos(pd) * np.cos(rd)])
+    a = np.arccos(np.clip(np.sum(b * n, axis=0), -1.0, 1.0))
+    over = a > np.asarray(limit_rad, dtype=float)
+    sa = np.where(over, np.sin(a), 1.0)
+    lim = np.broadcast_to(np.asarray(limit_rad, dtype=float), a.shape)
+    v = np.where(over, (np.sin(lim) * b + np.sin(a - lim) * n) / sa, b)
+    return np.where(over, np.arcsin(np.clip(v[0], -1.0, 1.0)), p), np.where(over, np.arctan2(-v[1], v[2]), r)
 
 
 def flare_v_z(height_m: np.ndarray, v_descent_m_s: float, v_touchdown_m_s: float, flare_height_m: float) -> np.ndarray:
@@ -143,6 +170,15 @@ class SetpointLaw:
             heaving deck's trough then lands within the trial).
         approach_until_s: the time by which the approach reaches ``approach_height_m``.
         approach_max_m_s: the approach's largest closing speed.
+        deck_tilt_rad: the deck-tilt bound (0: off): below ``deck_tilt_height_m`` observed
+            height over the touchdown height, the attitude set-point makes at most this angle
+            with a tilted deck's observed normal (:func:`bound_deck_tilt`).
+        deck_tilt_height_m: where the deck-tilt bound acts.
+        deck_tilt_closing_m_s: below this observed closing speed along the deck's normal (on
+            the surface under the vehicle) the bound asks no lean toward the normal: the cone
+            widens to the deck's own tilt (at most level), so a lean that has carried the vehicle
+            down the slope until the surface falls away nearly as fast as it descends stops
+            accelerating it, and no lean away from the deck brakes it into the contact.
     """
 
     attitude_mean_samples: int = 1
@@ -168,6 +204,9 @@ class SetpointLaw:
     approach_height_m: float = 0.0
     approach_until_s: float = 0.0
     approach_max_m_s: float = 0.5
+    deck_tilt_rad: float = 0.0
+    deck_tilt_height_m: float = 0.05
+    deck_tilt_closing_m_s: float = 0.05
 
     def __post_init__(self) -> None:
         for key, hi in (("height_filter_gain", 1.0), ("level_tilt_rad", math.pi / 2), ("level_height_m", 10.0), ("gate_height_m", 10.0),
@@ -175,7 +214,8 @@ class SetpointLaw:
                         ("capture_height_m", 10.0), ("capture_velocity_gain_rad_per_m_s", 10.0),
                         ("capture_position_gain_per_s", 100.0), ("capture_tilt_rad", math.pi / 2),
                         ("heave_gain", 1.0), ("approach_height_m", 10.0), ("approach_until_s", 1e4),
-                        ("approach_max_m_s", HEAVE_V_MAX_M_S)):
+                        ("approach_max_m_s", HEAVE_V_MAX_M_S), ("deck_tilt_rad", math.pi / 2),
+                        ("deck_tilt_height_m", 10.0), ("deck_tilt_closing_m_s", 10.0)):
             v = getattr(self, key)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v <= hi):
                 raise ConfigError(f"{key} = {v!r} must be a number in [0, {hi:g}]")
@@ -192,7 +232,29 @@ class SetpointLaw:
     @property
     def is_paper(self) -> bool:
         return (self.attitude_mean_samples == 1 and not self.flare and not self.gated and not self.levels
-                and not self.captures and not self.tracks_heave and not self.approaches)
+                and not self.captures and not self.tracks_heave and not self.approaches and not self.bounds_deck_tilt)
+
+    @property
+    def bounds_deck_tilt(self) -> bool:
+        return self.deck_tilt_rad > 0
+
+    def deck_tilt(self, pitch_rad: np.ndarray, roll_rad: np.ndarray, rel: object,
+                  height_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The deck-tilt bound on the attitude set-point (:func:`bound_deck_tilt`) below
+        ``deck_tilt_height_m``, for an observation ``rel`` (:class:`landing.RelativeState`) that
+        carries a deck attitude; the set-point unchanged otherwise."""
+        deck_pitch, deck_roll = getattr(rel, "deck_pitch_rad", None), getattr(rel, "deck_roll_rad", None)
+        if not self.bounds_deck_tilt or deck_pitch is None or deck_roll is None:
+            return pitch_rad, roll_rad
+        z = np.asarray(rel.position_m)[:, 2]  # type: ignore[attr-defined]
+        low = (self.height_m(z) if height_m is None else np.asarray(height_m)) < self.deck_tilt_height_m
+        limit = np.full(len(z), self.deck_tilt_rad)
+        closing = getattr(rel, "deck_velocity_normal_m_s", None)
+        if closing is not None:  # falling away: no lean toward the normal, none away from level either
+            level = np.arccos(np.clip(np.cos(deck_pitch) * np.cos(deck_roll), -1.0, 1.0))
+            limit = np.where(np.asarray(closing) >= self.deck_tilt_closing_m_s, limit, np.maximum(limit, level))
+        bp, br = bound_deck_tilt(pitch_rad, roll_rad, deck_pitch, deck_roll, limit)
+        return np.where(low, bp, pitch_rad), np.where(low, br, roll_rad)
 
     @property
     def approaches(self) -> bool:
@@ -315,7 +377,8 @@ class SetpointLaw:
                 height_filter_gain: float = 0.0, gate_filter_s: float = 0.0,
                 capture_height_m: float = 0.0, capture_velocity_gain_deg_per_m_s: float = 8.0,
                 heave_gain: float = 0.0, approach_height_m: float = 0.0,
-                approach_margin_s: float = 1.5) -> SetpointLaw:
+                approach_margin_s: float = 1.5, deck_tilt: bool = False,
+                deck_tilt_height_m: float | None = None) -> SetpointLaw:
         """The robust method's law for ``case``: v_touchdown = |v_z_ref| / 2, the flare over
         twice the paper's position noise (0.2 m: the observed height's 0.1 m noise stays inside
         it), v_descent from :func:`flare_descent_m_s` (the paper's descent time), or, with
@@ -328,7 +391,9 @@ class SetpointLaw:
         (|p| <= beta sigma^2n p_max, |v| <= beta sigma^n v_max), open from
         t_max_eval - (descent from the gate height) - ``gate_margin_s``. ``capture_height_m``
         (0: none): the capture below that height, k_v = ``capture_velocity_gain_deg_per_m_s``
-        (8: the PI baseline's), its tilt bounded by ``max_tilt_deg`` less ``level_margin_deg``."""
+        (8: the PI baseline's), its tilt bounded by ``max_tilt_deg`` less ``level_margin_deg``.
+        ``deck_tilt``: the deck-tilt bound at that limit too, below ``deck_tilt_height_m``
+        (default 0.05 m)."""
         v_ref = abs(case.v_z_ref_m_s)  # type: ignore[attr-defined]
         td = touchdown_height_m(deck_top_m, vehicle_half_height_m)
         h_f = 0.2 if flare_height_m is None else flare_height_m
@@ -357,6 +422,9 @@ class SetpointLaw:
             extra["capture_height_m"] = capture_height_m
             extra["capture_velocity_gain_rad_per_m_s"] = math.radians(capture_velocity_gain_deg_per_m_s)
             extra["capture_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)
+        if deck_tilt:
+            extra["deck_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)
+            extra["deck_tilt_height_m"] = 0.05 if deck_tilt_height_m is None else deck_tilt_height_m
         if gate:
             g = case.goals(case.n_cs)  # type: ignore[attr-defined]
             # the descent below the gate: through the flare from v_d, else at v_t (the paper's 0.1 m/s)

@@ -198,6 +198,16 @@ class MethodConfig:
             height over the touchdown height the closing speed is at least the one that reaches
             it in time for the law's descent below it to land within the trial (at most 0.5 m/s).
             The PI beside the agent flies the same approach.
+        deck_tilt: on a tilted deck, below ``deck_tilt_height_m`` over the touchdown height the
+            attitude set-point makes at most the clean tilt limit less 1 deg (14 deg) with the
+            deck's observed normal (docs/METHOD_VERTICAL.md section 9); default (None): the
+            method's, on for ``robust``, off for the others. It acts only where the observation
+            carries a deck attitude (a level deck never does). The PI beside the agent bounds
+            its set-point alike.
+        deck_tilt_height_m: where the deck-tilt bound acts (default 0.05 m: half a second before
+            contact at the paper's 0.1 m/s, twice what the attitude loop needs; a lean toward a
+            15 deg deck's normal accelerates the vehicle down its slope, and from 0.1 m the agent
+            outran its own descent over the falling surface in 21 of 50 trials, docs/RESULTS.md).
     """
 
     member_min_validation: float = 0.9
@@ -225,8 +235,14 @@ class MethodConfig:
     heave_tracking: bool | None = None
     heave_gain: float = 0.2
     deck_approach_height_m: float = 0.0
+    deck_tilt: bool | None = None
+    deck_tilt_height_m: float = 0.05
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.deck_tilt_height_m, (int, float)) and not isinstance(self.deck_tilt_height_m, bool)
+                and 0.0 < self.deck_tilt_height_m <= 2.0):
+            raise ConfigError(f"train.method_options: deck_tilt_height_m = {self.deck_tilt_height_m!r} must be in "
+                              f"(0, 2] m")
         if not (isinstance(self.deck_approach_height_m, (int, float)) and not isinstance(self.deck_approach_height_m, bool)
                 and 0.0 <= self.deck_approach_height_m <= 10.0):
             raise ConfigError(f"train.method_options: deck_approach_height_m = {self.deck_approach_height_m!r} must be "
@@ -252,7 +268,7 @@ class MethodConfig:
         if not (isinstance(self.gate_filter_s, (int, float)) and not isinstance(self.gate_filter_s, bool)
                 and 0.0 <= self.gate_filter_s <= 10.0):
             raise ConfigError(f"train.method_options: gate_filter_s = {self.gate_filter_s!r} must be in [0, 10] s")
-        for key in ("level_off", "landing_gate", "capture", "heave_tracking"):
+        for key in ("level_off", "landing_gate", "capture", "heave_tracking", "deck_tilt"):
             if getattr(self, key) is not None and not isinstance(getattr(self, key), bool):
                 raise ConfigError(f"train.method_options: {key} = {getattr(self, key)!r} must be true or false (or "
                                   f"left out: off)")
@@ -313,7 +329,9 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
     k = mc.attitude_mean_samples if mc.attitude_mean_samples is not None else (2 if robust else 1)
     capture = mc.capture if mc.capture is not None else robust
     flare, level, gate, heave = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate), bool(mc.heave_tracking)
-    if k == 1 and not flare and not level and not gate and not capture and not heave and not mc.deck_approach_height_m:
+    deck_tilt = mc.deck_tilt if mc.deck_tilt is not None else robust
+    if (k == 1 and not flare and not level and not gate and not capture and not heave and not mc.deck_approach_height_m
+            and not deck_tilt):
         return PAPER_LAW
     return SetpointLaw.derived(cfg.case, attitude_mean_samples=k, flare=flare,
                                deck_top_m=PlatformGeometry().top_height_m,
@@ -324,7 +342,8 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
                                capture_height_m=mc.capture_height_m if capture else 0.0,
                                capture_velocity_gain_deg_per_m_s=mc.capture_velocity_gain_deg_per_m_s,
                                heave_gain=mc.heave_gain if heave else 0.0,
-                               approach_height_m=mc.deck_approach_height_m)
+                               approach_height_m=mc.deck_approach_height_m, deck_tilt=deck_tilt,
+                               deck_tilt_height_m=mc.deck_tilt_height_m)
 
 
 RUN_DEFAULT_METHOD = Method.ROBUST.value

@@ -83,8 +83,8 @@ def beside_agent(controller_cfg: Any, cfg: RunConfig) -> Any:
     """A controller config flown beside the agent of ``cfg``: a ``vertical_law`` left unset
     becomes the agent's (``"flare"`` when the run's set-point law flares, else ``"paper"``), so
     a baseline descends as the agent it is compared with does; a ``landing_gate`` left unset
-    likewise (on when the agent's law has the landing gate), and a ``deck_approach_height_m``
-    (the agent's deck approach)."""
+    likewise (on when the agent's law has the landing gate), a ``deck_approach_height_m``
+    (the agent's deck approach) and a ``deck_tilt`` (the agent's deck-tilt bound, at its height)."""
     if not dataclasses.is_dataclass(controller_cfg):
         return controller_cfg
     names = {f.name for f in dataclasses.fields(controller_cfg)}
@@ -99,6 +99,9 @@ def beside_agent(controller_cfg: Any, cfg: RunConfig) -> Any:
         controller_cfg = dataclasses.replace(controller_cfg, landing_gate=law.gated, **extra)
     if "deck_approach_height_m" in names and controller_cfg.deck_approach_height_m is None:
         controller_cfg = dataclasses.replace(controller_cfg, deck_approach_height_m=law.approach_height_m)
+    if "deck_tilt" in names and controller_cfg.deck_tilt is None:
+        extra = {"deck_tilt_height_m": law.deck_tilt_height_m} if law.bounds_deck_tilt and "deck_tilt_height_m" in names else {}
+        controller_cfg = dataclasses.replace(controller_cfg, deck_tilt=law.bounds_deck_tilt, **extra)
     return controller_cfg
 
 

@@ -98,6 +98,11 @@ class PIConfig:
             least the speed that reaches it in time for the paper's descent below it to land
             within the trial, derived from the case exactly as the agent's. Unset (None): off on
             its own, the agent's beside it.
+        deck_tilt: the robust agent's deck-tilt bound (section 9): on a tilted deck, below
+            ``deck_tilt_height_m`` over the touchdown height the attitude set-point makes at most
+            the clean tilt limit less 1 deg with the deck's observed normal. Unset (None): off
+            on its own, the agent's beside it (with the agent's height).
+        deck_tilt_height_m: where the deck-tilt bound acts.
     """
 
     outer_rate_hz: float = 50.0
@@ -134,6 +139,8 @@ class PIConfig:
     gate_approach_s: float | None = None
     gate_filter_s: float = 0.0
     deck_approach_height_m: float | None = None
+    deck_tilt: bool | None = None
+    deck_tilt_height_m: float = 0.05
 
     def __post_init__(self) -> None:
         def bad(key: str, rule: str) -> ConfigError:
@@ -149,7 +156,7 @@ class PIConfig:
             value = getattr(self, f.name)
             if value is None or f.name == "vertical_law":
                 continue
-            if f.name == "landing_gate":
+            if f.name in ("landing_gate", "deck_tilt"):
                 if not isinstance(value, bool):
                     raise bad(f.name, "true or false (or unset: the compared agent's, else off)")
                 continue
@@ -159,6 +166,8 @@ class PIConfig:
             raise bad("gate_approach_s", "in [1, 1000] s (or unset: the paper's descent time)")
         if not 0.0 <= self.gate_filter_s <= 10.0:
             raise bad("gate_filter_s", "in [0, 10] s")
+        if not 0.0 < self.deck_tilt_height_m <= 2.0:
+            raise bad("deck_tilt_height_m", "in (0, 2] m")
         for key in ("outer_rate_hz", "inner_rate_hz", "z_velocity_limit_m_s", "reference_mass_kg"):
             if not getattr(self, key) > 0:
                 raise bad(key, "> 0")
@@ -208,8 +217,9 @@ class CascadedPI:
 
     def __init__(self, config: PIConfig, case: TrainingCase, n_envs: int, hover_thrust_n: float,
                  flare: SetpointLaw | None = None, gate: SetpointLaw | None = None,
-                 approach: SetpointLaw | None = None) -> None:
+                 approach: SetpointLaw | None = None, deck_tilt: SetpointLaw | None = None) -> None:
         c = config
+        self.deck_tilt = deck_tilt  # the deck-tilt bound's law (SetpointLaw with deck_tilt_rad > 0), or None
         self.flare = flare
         self.approach = approach  # the deck approach's law (SetpointLaw with approach_height_m > 0), or None
         self.gate = gate  # the landing gate's law (SetpointLaw with gate_height_m > 0), or None
@@ -294,7 +304,10 @@ class CascadedPI:
         pitch_deg = self.inner[0](err[:, 0], self._dt_inner)
         roll_deg = self.inner[1](err[:, 1], self._dt_inner)
         thrust_n = self.inner[2](err[:, 2], self._dt_inner)
-        return Setpoints(roll_rad=np.radians(roll_deg), pitch_rad=np.radians(pitch_deg),
+        pitch_rad, roll_rad = np.radians(pitch_deg), np.radians(roll_deg)
+        if self.deck_tilt is not None:
+            pitch_rad, roll_rad = self.deck_tilt.deck_tilt(pitch_rad, roll_rad, rel)
+        return Setpoints(roll_rad=roll_rad, pitch_rad=pitch_rad,
                          # what the cascade asks of the vertical motion (vehicle minus platform, up);
                          # informative only, the thrust below replaces the v_z PID
                          v_z_m_s=-self.velocity_setpoint_m_s[:, 2].copy(),
@@ -335,7 +348,12 @@ def make_pi(config: PIConfig, *, case: TrainingCase, n_envs: int, vehicle: Vehic
                                        deck_top_m=PlatformGeometry().top_height_m, vehicle_half_height_m=body_half_m,
                                        flare_height_m=config.flare_height_m,
                                        approach_height_m=config.deck_approach_height_m)
-    return CascadedPI(config, case, int(n_envs), hover, flare, gate, approach)
+    deck_tilt = None
+    if config.deck_tilt:
+        deck_tilt = SetpointLaw.derived(case, attitude_mean_samples=1, flare=False,
+                                        deck_top_m=PlatformGeometry().top_height_m, vehicle_half_height_m=body_half_m,
+                                        deck_tilt=True, deck_tilt_height_m=config.deck_tilt_height_m)
+    return CascadedPI(config, case, int(n_envs), hover, flare, gate, approach, deck_tilt)
 
 
 @landing.hookimpl
