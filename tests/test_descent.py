@@ -477,3 +477,27 @@ def test_on_a_15_degree_incline_the_deck_tilt_bound_lands_inside_the_tilt_limit(
     assert got[False]["tilt_deg"]["median"] > 14.8
     assert got[True]["tilt_deg"]["p95"] < 14.6 and got[True]["clean_rate"] == 1.0
     assert got[True]["v_horizontal_m_s"]["p95"] < 0.25
+
+
+def test_a_deep_agents_attitude_is_bounded_near_a_tilted_deck_as_the_tables_are():
+    """A continuous-action agent (``PolicyController``, the sb3 plugin's) flown with the robust law:
+    its set-point 5 deg away from level over a deck pitched 15 deg is turned to 14 deg from the
+    deck's normal below the bound's height (a lean of 1 deg toward it), and left as it is above."""
+    from landing.learning.controller import PolicyController
+
+    class Tilted:
+        def continuous_actions(self, obs):
+            return np.tile([0.0, -math.radians(5.0) / SIM.theta_max_rad], (len(obs), 1))  # roll 0, pitch -5 deg
+
+    law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, deck_tilt=True)
+    ctrl = PolicyController(Tilted(), SIM, 1, law)
+
+    def obs(h):
+        z = np.array([[0.0, 0.0, -(h + law.touchdown_height_m)]])
+        return landing.RelativeState(z, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1), np.zeros(1),
+                                     np.full(1, 0.1), np.zeros(1), np.full(1, math.radians(15.0)))
+
+    low = ctrl(obs(0.03), landing.Setpoints.hold(1, -0.1, 0.0))
+    assert math.degrees(low.pitch_rad[0]) == pytest.approx(1.0) and low.roll_rad[0] == pytest.approx(0.0)
+    high = ctrl(obs(0.5), landing.Setpoints.hold(1, -0.1, 0.0))
+    assert math.degrees(high.pitch_rad[0]) == pytest.approx(-5.0)
