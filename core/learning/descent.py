@@ -53,6 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..types import RelativeState
 
 __all__ = ["PAPER_LAW", "SetpointLaw", "bound_deck_tilt", "flare_descent_m_s", "flare_v_z", "touchdown_height_m"]
 
@@ -238,18 +239,18 @@ class SetpointLaw:
     def bounds_deck_tilt(self) -> bool:
         return self.deck_tilt_rad > 0
 
-    def deck_tilt(self, pitch_rad: np.ndarray, roll_rad: np.ndarray, rel: object,
+    def deck_tilt(self, pitch_rad: np.ndarray, roll_rad: np.ndarray, rel: RelativeState,
                   height_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The deck-tilt bound on the attitude set-point (:func:`bound_deck_tilt`) below
         ``deck_tilt_height_m``, for an observation ``rel`` (:class:`landing.RelativeState`) that
         carries a deck attitude; the set-point unchanged otherwise."""
-        deck_pitch, deck_roll = getattr(rel, "deck_pitch_rad", None), getattr(rel, "deck_roll_rad", None)
+        deck_pitch, deck_roll = rel.deck_pitch_rad, rel.deck_roll_rad
         if not self.bounds_deck_tilt or deck_pitch is None or deck_roll is None:
             return pitch_rad, roll_rad
-        z = np.asarray(rel.position_m)[:, 2]  # type: ignore[attr-defined]
+        z = np.asarray(rel.position_m)[:, 2]
         low = (self.height_m(z) if height_m is None else np.asarray(height_m)) < self.deck_tilt_height_m
         limit = np.full(len(z), self.deck_tilt_rad)
-        closing = getattr(rel, "deck_velocity_normal_m_s", None)
+        closing = rel.deck_velocity_normal_m_s
         if closing is not None:  # falling away: no lean toward the normal, none away from level either
             level = np.arccos(np.clip(np.cos(deck_pitch) * np.cos(deck_roll), -1.0, 1.0))
             limit = np.where(np.asarray(closing) >= self.deck_tilt_closing_m_s, limit, np.maximum(limit, level))

@@ -217,11 +217,10 @@ class CascadedPI:
 
     def __init__(self, config: PIConfig, case: TrainingCase, n_envs: int, hover_thrust_n: float,
                  flare: SetpointLaw | None = None, gate: SetpointLaw | None = None,
-                 approach: SetpointLaw | None = None, deck_tilt: SetpointLaw | None = None) -> None:
+                 deck: SetpointLaw | None = None) -> None:
         c = config
-        self.deck_tilt = deck_tilt  # the deck-tilt bound's law (SetpointLaw with deck_tilt_rad > 0), or None
         self.flare = flare
-        self.approach = approach  # the deck approach's law (SetpointLaw with approach_height_m > 0), or None
+        self.deck = deck  # the deck approach and the deck-tilt bound (SetpointLaw), or None: neither
         self.gate = gate  # the landing gate's law (SetpointLaw with gate_height_m > 0), or None
         self.time_s = np.zeros(n_envs)  # since each environment's reset (the gate's time budget)
         self.horizontal = np.zeros((n_envs, 4))  # the gate's filtered p_x, p_y, v_x, v_y
@@ -294,10 +293,10 @@ class CascadedPI:
                 self.velocity_setpoint_m_s[:, 2] = -self.gate.vertical(-self.velocity_setpoint_m_s[:, 2],
                                                                        rel.position_m, rel.velocity_m_s, self.time_s,
                                                                        horizontal=self.horizontal)
-            if self.approach is not None:  # at least the deck approach's closing speed
-                h = self.approach.height_m(rel.position_m[:, 2])
+            if self.deck is not None and self.deck.approaches:  # at least the deck approach's closing speed
+                h = self.deck.height_m(rel.position_m[:, 2])
                 self.velocity_setpoint_m_s[:, 2] = np.maximum(self.velocity_setpoint_m_s[:, 2],
-                                                              self.approach.approach_closing_m_s(h, self.time_s))
+                                                              self.deck.approach_closing_m_s(h, self.time_s))
         self._calls += 1
         self.time_s += self._dt_inner
         err = self.velocity_setpoint_m_s - rel.velocity_m_s
@@ -305,8 +304,8 @@ class CascadedPI:
         roll_deg = self.inner[1](err[:, 1], self._dt_inner)
         thrust_n = self.inner[2](err[:, 2], self._dt_inner)
         pitch_rad, roll_rad = np.radians(pitch_deg), np.radians(roll_deg)
-        if self.deck_tilt is not None:
-            pitch_rad, roll_rad = self.deck_tilt.deck_tilt(pitch_rad, roll_rad, rel)
+        if self.deck is not None:
+            pitch_rad, roll_rad = self.deck.deck_tilt(pitch_rad, roll_rad, rel)
         return Setpoints(roll_rad=roll_rad, pitch_rad=pitch_rad,
                          # what the cascade asks of the vertical motion (vehicle minus platform, up);
                          # informative only, the thrust below replaces the v_z PID
@@ -342,18 +341,14 @@ def make_pi(config: PIConfig, *, case: TrainingCase, n_envs: int, vehicle: Vehic
                                    deck_top_m=PlatformGeometry().top_height_m, vehicle_half_height_m=body_half_m,
                                    flare_height_m=config.flare_height_m, approach_s=config.gate_approach_s,
                                    gate_filter_s=config.gate_filter_s)
-    approach = None
-    if config.deck_approach_height_m:
-        approach = SetpointLaw.derived(case, attitude_mean_samples=1, flare=config.vertical_law == "flare",
-                                       deck_top_m=PlatformGeometry().top_height_m, vehicle_half_height_m=body_half_m,
-                                       flare_height_m=config.flare_height_m,
-                                       approach_height_m=config.deck_approach_height_m)
-    deck_tilt = None
-    if config.deck_tilt:
-        deck_tilt = SetpointLaw.derived(case, attitude_mean_samples=1, flare=False,
-                                        deck_top_m=PlatformGeometry().top_height_m, vehicle_half_height_m=body_half_m,
-                                        deck_tilt=True, deck_tilt_height_m=config.deck_tilt_height_m)
-    return CascadedPI(config, case, int(n_envs), hover, flare, gate, approach, deck_tilt)
+    deck = None
+    if config.deck_approach_height_m or config.deck_tilt:
+        deck = SetpointLaw.derived(case, attitude_mean_samples=1, flare=config.vertical_law == "flare",
+                                   deck_top_m=PlatformGeometry().top_height_m, vehicle_half_height_m=body_half_m,
+                                   flare_height_m=config.flare_height_m,
+                                   approach_height_m=config.deck_approach_height_m or 0.0,
+                                   deck_tilt=bool(config.deck_tilt), deck_tilt_height_m=config.deck_tilt_height_m)
+    return CascadedPI(config, case, int(n_envs), hover, flare, gate, deck)
 
 
 @landing.hookimpl
