@@ -105,7 +105,7 @@ def test_the_law_is_an_option_of_the_robust_method_and_the_paper_always_flies_it
     default = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust"}}))
     assert default.captures and default.attitude_mean_samples == 2 and not default.flare
     assert not default.levels and not default.gated and not default.sets_vertical
-    off = {"capture": False, "attitude_mean_samples": 1, "deck_tilt": False}
+    off = {"capture": False, "attitude_mean_samples": 1}
     assert setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust",
                                                                       "method_options": off}})) is PAPER_LAW
     assert setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "ensemble"}})) is PAPER_LAW
@@ -428,8 +428,9 @@ def test_the_deck_tilt_bound_turns_the_set_point_toward_the_decks_normal_to_the_
 
 def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registry):
     """The law bounds the set-point below 0.05 m over the touchdown height where the observation
-    carries a deck attitude, never above it or over a level deck (no deck attitude observed); on
-    for the robust method, off for the paper's; the PI beside the agent bounds alike."""
+    carries a deck attitude, never above it or over a level deck (no deck attitude observed); an
+    option of the robust method (off by default: it costs landings on moving tilted decks), never
+    the paper's; the PI beside the agent bounds alike."""
     law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, deck_tilt=True)
     assert law.bounds_deck_tilt and law.deck_tilt_rad == pytest.approx(math.radians(14.0))
     deck = math.radians(15.0)
@@ -448,11 +449,13 @@ def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registr
     assert away == pytest.approx(0.0, abs=1e-12)
     assert law.deck_tilt(*level, obs(0.08))[0][0] == 0.0
     assert law.deck_tilt(*level, obs(0.03, tilted=False))[0][0] == 0.0
-    robust = load_run_config(registry, {}, {}, {"train": {"method": "robust"}})
-    assert setpoint_law(robust).bounds_deck_tilt
-    assert not setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "paper"}})).bounds_deck_tilt
-    assert runlib.beside_agent(PIConfig(), robust).deck_tilt is True
-    off = load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"deck_tilt": False}}})
+    on = load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"deck_tilt": True}}})
+    assert setpoint_law(on).bounds_deck_tilt
+    paper = {"train": {"method": "paper", "method_options": {"deck_tilt": True}}}
+    assert not setpoint_law(load_run_config(registry, {}, {}, paper)).bounds_deck_tilt
+    assert runlib.beside_agent(PIConfig(), on).deck_tilt is True
+    off = load_run_config(registry, {}, {}, {"train": {"method": "robust"}})
+    assert not setpoint_law(off).bounds_deck_tilt
     assert runlib.beside_agent(PIConfig(), off).deck_tilt is False
     with pytest.raises(ConfigError, match="deck_tilt"):
         load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"deck_tilt": "yes"}}})

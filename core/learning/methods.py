@@ -200,10 +200,12 @@ class MethodConfig:
             The PI beside the agent flies the same approach.
         deck_tilt: on a tilted deck, below ``deck_tilt_height_m`` over the touchdown height the
             attitude set-point makes at most the clean tilt limit less 1 deg (14 deg) with the
-            deck's observed normal (docs/METHOD_VERTICAL.md section 9); default (None): the
-            method's, on for ``robust``, off for the others. It acts only where the observation
-            carries a deck attitude (a level deck never does). The PI beside the agent bounds
-            its set-point alike.
+            deck's observed normal (docs/METHOD_VERTICAL.md section 9); default (None): off. It
+            acts only where the observation carries a deck attitude (a level deck never does).
+            Measured: on static tilted decks it brings the clean rate to the PI's; on a tilted
+            deck that also moves (13 deg on rpm at 1.2 m/s) it costs 2-16 points of success,
+            for the PI as well (docs/RESULTS.md), so it is not the default. The PI beside the
+            agent bounds its set-point alike.
         deck_tilt_height_m: where the deck-tilt bound acts (default 0.05 m: half a second before
             contact at the paper's 0.1 m/s, twice what the attitude loop needs; a lean toward a
             15 deg deck's normal accelerates the vehicle down its slope, and from 0.1 m the agent
@@ -329,7 +331,7 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
     k = mc.attitude_mean_samples if mc.attitude_mean_samples is not None else (2 if robust else 1)
     capture = mc.capture if mc.capture is not None else robust
     flare, level, gate, heave = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate), bool(mc.heave_tracking)
-    deck_tilt = mc.deck_tilt if mc.deck_tilt is not None else robust
+    deck_tilt = bool(mc.deck_tilt)
     if (k == 1 and not flare and not level and not gate and not capture and not heave and not mc.deck_approach_height_m
             and not deck_tilt):
         return PAPER_LAW
