@@ -224,14 +224,21 @@ def test_the_shipped_robust_suite_resolves_every_cell():
     assert out.returncode == 1 and "unknown suite 'sturdy' (shipped: deck, real-flight, robust, or a TOML file path)" in out.stderr
 
 
-def test_the_deck_suite_builds_every_cell_and_its_start_height_holds_sea_state_4():
-    """The deck suite's cells build their motions (sea state 4 on the scenarios' 3.3 m start);
-    the same sea state from the case's 2.5 m start is refused by the fly zone, in one line."""
+DECK_CELLS = ["ship-ss2", "ship-ss3", "ship-ss4", "ship-ss4-rpm1.2", "ship-ss4-eight", "ship-ss5",
+              "incline-5", "incline-10", "incline-15", "incline-10-rpm1.2", "incline-10-eight",
+              "incline-15-rpm1.2", "incline-15-eight", "stewart", "stewart-rpm1.2", "stewart-eight"]
+
+
+def test_the_deck_suite_builds_every_cell_and_its_start_heights_hold_sea_states_4_and_5():
+    """The deck suite's cells build their motions (sea state 4 on the scenarios' 3.3 m start, 5 on
+    5.5 m); the same sea states from the case's 2.5 m start are refused by the fly zone, in one line."""
     from landing.evaluation.suites import load_suite
 
     cfg = load_run_config(REG, {"eval": {"scenarios": load_suite("deck")}}, {}, {})
     scen = {s.name: s for s in cfg.eval_scenarios}
-    assert len(scen) == 11 and scen["ship-ss4"].start_height_m == 3.3
+    assert list(scen) == DECK_CELLS
+    assert scen["ship-ss4"].start_height_m == 3.3 and scen["ship-ss5"].start_height_m == 5.5
+    assert dict(scen["ship-ss5"].motion_config) == {"sea_state": 5} and scen["ship-ss5"].motion == "ship"
     make = runlib.motion_factory(REG, cfg.case)
     top = landing.PlatformGeometry().top_height_m
     t = np.linspace(0.0, 60.0, 601)[:, None] * np.ones(4)
@@ -252,6 +259,39 @@ def test_the_deck_suite_builds_every_cell_and_its_start_height_holds_sea_state_4
 
     with pytest.raises(landing.ConfigError, match="above the fly zone's limit 2.00 m"):
         make(resolve_scenario(REG, cfg.case, "ship:sea_state=4"), 1)
+    with pytest.raises(landing.ConfigError, match=r"the deck reaches 4\.96 m .* to at least 5\.46"):
+        make(resolve_scenario(REG, cfg.case, "ship:sea_state=5"), 1)
+
+
+@pytest.mark.parametrize("deg", [10.0, 15.0])
+@pytest.mark.parametrize("tag, path, path_config", [("rpm1.2", "rpm", {"speed_m_s": 1.2}), ("eight", "eight", {})])
+def test_the_deck_suite_holds_each_static_tilt_also_on_a_moving_path(deg, tag, path, path_config):
+    """incline-10/15 on rpm1.2 and eight: the deck keeps its pitch while it follows the level
+    path exactly as that path alone does (the tilt carried, the horizontal motion unchanged)."""
+    from landing.evaluation.suites import load_suite
+    from landing.rotation import quat_to_matrix
+    from landing.tables import from_dict
+
+    cfg = load_run_config(REG, {"eval": {"scenarios": load_suite("deck")}}, {}, {})
+    s = {c.name: c for c in cfg.eval_scenarios}[f"incline-{deg:g}-{tag}"]
+    assert s.motion == "incline" and s.start_height_m is None
+    assert dict(s.motion_config) == {"pitch_deg": deg, "horizontal": path,
+                                     **({"horizontal_config": path_config} if path_config else {})}
+    n = 3
+    deck = runlib.motion_factory(REG, cfg.case)(s, n)
+    level_cfg = from_dict(REG.get("platform_motion", path).config_type, path_config, path)
+    level = REG.build("platform_motion", path, level_cfg, n_envs=n, case=cfg.case)
+    for m in (deck, level):
+        if hasattr(m, "reset"):
+            m.reset(np.ones(n, bool), np.random.default_rng(5))
+    t = np.linspace(0.0, 23.0, 231)[:, None] * np.ones(n)
+    st, ref = deck.state(t), level.state(t)
+    np.testing.assert_allclose(st.position_m[..., :2], ref.position_m[..., :2], atol=1e-12)
+    np.testing.assert_allclose(st.velocity_m_s[..., :2], ref.velocity_m_s[..., :2], atol=1e-12)
+    assert np.linalg.norm(ref.velocity_m_s[..., :2], axis=-1).max() > 0.5  # the deck does move
+    normal_z = quat_to_matrix(st.quaternion_wxyz.reshape(-1, 4))[:, 2, 2]
+    np.testing.assert_allclose(np.degrees(np.arccos(normal_z)), deg, atol=1e-9)
+    assert np.ptp(st.position_m[..., 2]) < 1e-12  # a static tilt: no heave
 
 
 def test_the_readme_conditions_file_is_valid():
