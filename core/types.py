@@ -282,6 +282,9 @@ class RelativeState:
             (ZYX Euler angles of yaw^-1 * deck); None as above. Delivered with the same drops
             and latency as the rest of the sample; velocity noise reaches the normal velocity
             where the observer adds it to the vertical axis (``noise_vertical``).
+        deck_heave_m_s: (N,) the deck's own vertical velocity (world frame, up positive: its
+            heave, as a ship's motion reference unit reports it); None as above, with the same
+            drops, latency and vertical velocity noise.
     """
 
     position_m: np.ndarray
@@ -292,6 +295,7 @@ class RelativeState:
     deck_velocity_normal_m_s: np.ndarray | None = None
     deck_roll_rad: np.ndarray | None = None
     deck_pitch_rad: np.ndarray | None = None
+    deck_heave_m_s: np.ndarray | None = None
 
 
 @dataclass

@@ -35,8 +35,8 @@ def test_the_decks_roll_and_pitch_are_seen_from_the_stability_frame() -> None:
     two = VehicleState.at_rest(np.tile([0.0, 0.0, 1.0], (2, 1)), np.radians([0.0, 90.0]))
     obs = deck_observation(two, deck, TOP, HALF)
     # heading along x the world-x roll is a roll; heading along y it is a pitch (nose down)
-    assert obs[0, 1:] == pytest.approx([math.radians(10.0), 0.0], abs=1e-12)
-    assert obs[1, 1:] == pytest.approx([0.0, -math.radians(10.0)], abs=1e-12)
+    assert obs[0, 1:3] == pytest.approx([math.radians(10.0), 0.0], abs=1e-12)
+    assert obs[1, 1:3] == pytest.approx([0.0, -math.radians(10.0)], abs=1e-12)
 
 
 def test_the_normal_relative_velocity_counts_the_decks_heave_and_rotation() -> None:

@@ -11,6 +11,7 @@ import numpy as np
 from ..case import TrainingCase
 from ..types import RelativeState, Setpoints
 from .descent import PAPER_LAW, SetpointLaw
+from .vertical import VerticalPilot
 
 __all__ = ["AgentController", "PolicyController", "agent_controller", "landing_observation"]
 
@@ -74,12 +75,17 @@ class AgentController:
         self.time_s = np.zeros(n_envs)  # since each environment's reset (the gate's time budget)
         self.height_m = np.zeros(n_envs)  # the law's (filtered) height above the touchdown height
         self.horizontal = np.zeros((n_envs, 4))  # the gate's (filtered) p_x, p_y, v_x, v_y
+        vertical = getattr(agent, "vertical", None)  # a learned vertical axis (landing.learning.vertical)
+        self.vertical = (VerticalPilot(vertical[0], vertical[1], n_envs, self.rate_hz)
+                         if vertical is not None and law.sets_vertical else None)
 
     def reset(self, mask: np.ndarray) -> None:
         mask = np.asarray(mask, dtype=bool)
         self.idx[:, mask] = self.case.n_theta
         self._recent[:, :, mask] = 0.0
         self.time_s[mask] = 0.0
+        if self.vertical is not None:
+            self.vertical.reset(mask)
 
     def axis_states(self, rel: RelativeState, axis: int, sign: float, which: int) -> np.ndarray:
         """The discretized states one instance sees (x: sign 1, y: sign -1)."""
@@ -122,8 +128,10 @@ class AgentController:
             pitch, roll = law.capture(pitch, roll, rel.position_m, rel.velocity_m_s, filtered)
         if law.bounds_deck_tilt:
             pitch, roll = law.deck_tilt(pitch, roll, rel, filtered)
+        closing = (self.vertical.closing(rel, law.height_m(z) if filtered is None else filtered, self.time_s)
+                   if self.vertical is not None else None)
         v_z = (law.vertical(setpoints.v_z_m_s, rel.position_m, rel.velocity_m_s, self.time_s, filtered,
-                            self.horizontal)
+                            self.horizontal, closing_m_s=closing)
                if law.sets_vertical else setpoints.v_z_m_s)
         self.time_s += 1.0 / self.rate_hz
         return Setpoints(roll, pitch, v_z, setpoints.yaw_rel_rad)

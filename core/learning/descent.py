@@ -439,16 +439,20 @@ class SetpointLaw:
 
     def vertical(self, v_z_loop_m_s: np.ndarray, rel_position_m: np.ndarray, rel_velocity_m_s: np.ndarray,
                  time_s: np.ndarray, height_m: np.ndarray | None = None,
-                 horizontal: np.ndarray | None = None) -> np.ndarray:
+                 horizontal: np.ndarray | None = None, closing_m_s: np.ndarray | None = None) -> np.ndarray:
         """The vertical set-point: the flare's (without a flare: -v_descent above the flare
         height, -v_touchdown below) through the gate; with heave tracking, the last set-point
         ``v_z_loop_m_s`` (the loop passes it back) moved toward the closing speed that descent
-        asks for, relative to the deck."""
+        asks for, relative to the deck. ``closing_m_s``: where finite, the closing speed a
+        learned vertical axis chose (:mod:`landing.learning.vertical`) in place of the law's."""
         z = np.asarray(rel_position_m)[:, 2]
         if self.flare:
             v_z = self.v_z(z)
         else:  # -v_descent above the flare height, -v_touchdown below (no flare: both the paper's by default)
             v_z = np.where(self.height_m(z) > self.flare_height_m, -self.v_descent_m_s, -self.v_touchdown_m_s)
+        if closing_m_s is not None:
+            chosen = np.asarray(closing_m_s, dtype=float)
+            v_z = np.where(np.isfinite(chosen), -chosen, v_z)
         v_z = self.gate(v_z, rel_position_m, rel_velocity_m_s, time_s, height_m, horizontal)
         if self.approaches:  # at least the deck approach's closing speed (descent is a negative v_z)
             v_z = np.minimum(v_z, -self.approach_closing_m_s(self.height_m(z) if height_m is None else height_m,

@@ -210,6 +210,11 @@ class MethodConfig:
             contact at the paper's 0.1 m/s, twice what the attitude loop needs; a lean toward a
             15 deg deck's normal accelerates the vehicle down its slope, and from 0.1 m the agent
             outran its own descent over the falling surface in 21 of 50 trials, docs/RESULTS.md).
+        vertical_agent: a third 1-D Double Q agent learns the closing speed below the deck
+            approach's height, timing the touchdown to the deck's heave (docs/METHOD_VERTICAL.md
+            section 10, :mod:`landing.learning.vertical`); trained after the curriculum on the
+            run's platform, which must heave; needs ``deck_approach_height_m`` > 0 and the dq
+            agent. Default (None): off.
     """
 
     member_min_validation: float = 0.9
@@ -239,8 +244,15 @@ class MethodConfig:
     deck_approach_height_m: float = 0.0
     deck_tilt: bool | None = None
     deck_tilt_height_m: float = 0.05
+    vertical_agent: bool | None = None
 
     def __post_init__(self) -> None:
+        if self.vertical_agent is not None and not isinstance(self.vertical_agent, bool):
+            raise ConfigError(f"train.method_options: vertical_agent = {self.vertical_agent!r} must be true or false "
+                              f"(or left out: off)")
+        if self.vertical_agent and not self.deck_approach_height_m > 0:
+            raise ConfigError("train.method_options: vertical_agent acts below the deck approach's height; set "
+                              "deck_approach_height_m = 1.0 (docs/METHOD_VERTICAL.md section 10)")
         if not (isinstance(self.deck_tilt_height_m, (int, float)) and not isinstance(self.deck_tilt_height_m, bool)
                 and 0.0 < self.deck_tilt_height_m <= 2.0):
             raise ConfigError(f"train.method_options: deck_tilt_height_m = {self.deck_tilt_height_m!r} must be in "

@@ -122,6 +122,14 @@ def load_agent(registry: Any, run_dir: Path, seed: int | str | None = None) -> t
                                  "state_shape": list(disc.state_shape),
                                  "shape": [*disc.state_shape, cfg.case.n_actions]})
     check_trained_for(agent, cfg.case, rd.tables(seed).with_suffix(".json"), rd.config)
+    if cfg.train.method_options.vertical_agent:  # the run's learned vertical axis flies with every seed
+        from ..learning.vertical import load_vertical
+
+        vertical = load_vertical(registry.get("agent", agent_name).factory, rd.path)
+        if vertical is None:
+            raise ArtifactError(f"{rd.path} was trained with vertical_agent = true but holds no vertical.npz; "
+                                f"finish the run with 'landing run ... --resume' or retrain")
+        agent.vertical = vertical
     return cfg, disc, agent, seed
 
 

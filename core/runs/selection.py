@@ -63,6 +63,8 @@ def after_curriculum(registry: Any, cfg: Any, rd: Any, disc: Any, agents: list[A
     from ..artifacts import read_json, write_json
 
     tc = cfg.train
+    if tc.method_options.vertical_agent:
+        train_vertical_agent(registry, cfg, rd, agents[0], seeds[0], hooks)
     if tc.method is not Method.FINETUNE:
         return {}
     path = rd.path / "finetune.json"
@@ -76,6 +78,37 @@ def after_curriculum(registry: Any, cfg: Any, rd: Any, disc: Any, agents: list[A
         a.save(rd.tables(s))
     write_json(path, {"method": tc.method.value, "config": dataclasses.asdict(tc.method_options), "seeds": records})
     return {r["seed"]: {k: v for k, v in r.items() if k != "seed"} for r in records}
+
+
+def train_vertical_agent(registry: Any, cfg: Any, rd: Any, template: Any, seed: int,
+                         hooks: dict[str, Any]) -> None:
+    """The run's vertical agent (``[train.method_options] vertical_agent``, :mod:`landing.learning.vertical`),
+    trained once on the run's platform with the run's first seed and saved as ``vertical.npz``
+    beside the tables (a resumed run that has it keeps it)."""
+    import numpy as np
+
+    from ..errors import ConfigError as _CE
+    from ..learning.methods import setpoint_law
+    from ..learning.vertical import VERTICAL_TABLES, VerticalSpec, heave_spread_m_s, train_vertical
+
+    path = rd.path / f"{VERTICAL_TABLES}.npz"
+    if path.exists():
+        return
+    if not hasattr(template, "q_a") or not hasattr(template, "begin_step"):
+        raise _CE(f"train.method_options: vertical_agent is a Double Q agent beside the run's; the run's agent "
+                  f"({cfg.component('agent')[0]!r}) has no tables to share its algorithm with; use --agent dq")
+    case = cfg.case
+    plat_name, plat_cfg = cfg.component("platform")
+    probe = registry.build("platform_motion", plat_name, plat_cfg, n_envs=32, case=case)
+    law = setpoint_law(cfg)
+    spec = VerticalSpec.derived(case, law, heave_spread_m_s(probe, 32, seed=seed))
+    # the run's Double Q algorithm and hyper-parameters; its terminal reward is not bootstrapped through
+    config = dataclasses.replace(template.config, cut_bootstrap_on_done=True)
+    agent = type(template)(config, spec.state_shape, spec.n_actions, np.ones(spec.n_steps),
+                           meta={"case": case.name, "vertical_spec": spec.to_json()})
+    record = train_vertical(hooks["make_vehicle"], case, law, agent, spec, seed)
+    agent.meta["vertical_training"] = {"seed": seed, **record}
+    agent.save(path)
 
 
 def replace_failing(cfg: Any, out: Any, validation: dict[str, Any],
@@ -163,5 +196,7 @@ def final_agent(registry: Any, cfg: Any, out: Any, validation: dict[str, Any],
         raise _CE(f"agent {name!r} forms ensembles by one rule only (its 'ensemble' takes no 'rule'); set "
                   f"[train.method_options] ensemble_rule = \"mean\"")
     agent.meta["ensemble_of"] = members
+    if getattr(loaded[0][2], "vertical", None) is not None:  # the run's vertical agent flies with the ensemble
+        agent.vertical = loaded[0][2].vertical
     agent.save(RunDir(out).tables("ensemble"))
     return "ensemble", loaded[0][1], agent, {"ensemble_of": members, "ensemble_rule": rule}

@@ -20,6 +20,8 @@ import numpy as np
 from ..errors import ConfigError
 from ..types import PlatformState, RelativeState, VehicleState
 
+DECK_FIELDS = 4  # deck_observation's columns: normal closing speed, roll, pitch, heave
+
 __all__ = ["FilterReset", "ObserverConfig", "Observer", "relative_state", "deck_observation"]
 
 
@@ -156,11 +158,13 @@ def relative_state(vehicle: VehicleState, platform: PlatformState) -> tuple[np.n
 
 def deck_observation(vehicle: VehicleState, platform: PlatformState, top_height_m: float,
                      half_edge_m: float) -> np.ndarray:
-    """(N, 3) what the observer adds for a tilted deck: the relative velocity along the deck's
+    """(N, 4) what the observer adds for a tilted deck: the relative velocity along the deck's
     normal (deck minus vehicle, the deck's material point under the vehicle: positive when the
     vehicle closes on it) and the deck's roll and pitch seen from the stability frame (the
     vehicle's yaw): the rotations about its x, then its y axis, ``Ry(pitch) Rx(roll)``, that
-    turn its vertical into the deck's normal (so they do not depend on the deck's own yaw)."""
+    turn its vertical into the deck's normal (so they do not depend on the deck's own yaw), and
+    the deck's own vertical velocity (its heave, world frame: what a ship's motion reference unit
+    sends the vehicle, the signal a landing-period indicator is computed from)."""
     from ..deck import vehicle_in_deck_frame
     from ..rotation import yaw_of
 
@@ -174,7 +178,8 @@ def deck_observation(vehicle: VehicleState, platform: PlatformState, top_height_
     nx, ny = c * n0 + s * n1, -s * n0 + c * n1  # the normal in the stability frame
     roll = np.arcsin(np.clip(-ny, -1.0, 1.0))
     pitch = np.arctan2(nx, n2)
-    return np.stack([rel_v_d[:, 2], roll, pitch], axis=1)
+    heave = np.asarray(platform.velocity_m_s, dtype=float)[:, 2]
+    return np.stack([rel_v_d[:, 2], roll, pitch, heave], axis=1)
 
 
 @numba.njit(cache=True)
@@ -264,14 +269,17 @@ class Observer:
         """Start carrying a tilted deck's observation (:func:`deck_observation`): its own
         delay line beside the main one, and the fields of ``latest`` / ``observed``."""
         n, cap = self.n, self._ring[0].shape[0]
-        self._deck_ring = np.zeros((cap, n, 3))
+        self._deck_ring = np.zeros((cap, n, DECK_FIELDS))
         for st in (self.latest, self.observed):
             st.deck_velocity_normal_m_s, st.deck_roll_rad, st.deck_pitch_rad = np.zeros(n), np.zeros(n), np.zeros(n)
+            st.deck_heave_m_s = np.zeros(n)
 
     def _deliver_deck(self, st: RelativeState, rows: np.ndarray, values: np.ndarray) -> None:
         st.deck_velocity_normal_m_s[rows] = values[rows, 0]
         st.deck_roll_rad[rows] = values[rows, 1]
         st.deck_pitch_rad[rows] = values[rows, 2]
+        if values.shape[1] > 3:
+            st.deck_heave_m_s[rows] = values[rows, 3]
 
     def _grow_ring(self, cap: int) -> None:
         """Room for ``cap`` samples in the delay line; the counted ones are kept, in order."""
@@ -286,7 +294,7 @@ class Observer:
                     new[count - 1 - age] = old[(head - age) % old_cap]
         deck = getattr(self, "_deck_ring", None)
         if deck is not None:
-            grown = np.zeros((cap, n, 3))
+            grown = np.zeros((cap, n, DECK_FIELDS))
             for age in range(count):
                 grown[count - 1 - age] = deck[(head - age) % deck.shape[0]]
             self._deck_ring = grown
@@ -394,9 +402,13 @@ class Observer:
         rp[h], rv[h], ra[h], ryaw[h], rt[h], rvalid[h] = p, v, self._accel, yaw, t, valid
         deck_ring = getattr(self, "_deck_ring", None)
         if deck_ring is not None:
-            deck_row = np.zeros((n, 3)) if deck is None else np.array(deck, dtype=float)
+            deck_row = np.zeros((n, DECK_FIELDS))
+            if deck is not None:
+                deck_row[:, :np.shape(deck)[1]] = deck
             if cfg.noise_vertical and prm["noise_velocity_m_s"].any():  # the normal is the deck's vertical
                 deck_row[:, 0] += self.rng.normal(0.0, prm["noise_velocity_m_s"], n)
+                if deck is not None and np.shape(deck)[1] > 3:  # the deck's heave: a velocity measured as the rest are
+                    deck_row[:, 3] += self.rng.normal(0.0, prm["noise_velocity_m_s"], n)
             deck_ring[h] = deck_row
         count = min(int(self._ring_i[1]) + 1, self._max_delay + 1)
         self._ring_i[:] = h, count
@@ -447,5 +459,5 @@ class Observer:
         ob.yaw_rad[:] = lt.yaw_rad
         ob.time_s[:] = lt.time_s
         if lt.deck_roll_rad is not None:
-            for name in ("deck_velocity_normal_m_s", "deck_roll_rad", "deck_pitch_rad"):
+            for name in ("deck_velocity_normal_m_s", "deck_roll_rad", "deck_pitch_rad", "deck_heave_m_s"):
                 getattr(ob, name)[:] = getattr(lt, name)

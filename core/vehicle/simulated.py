@@ -210,9 +210,11 @@ class SimulatedVehicle:
 
     # ------------------------------------------------------------------ episode control
     def reset(self, mask: np.ndarray, position_m: np.ndarray, yaw_rad: np.ndarray | float = 0.0,
-              setpoints: Setpoints | None = None, keep_clock: bool = False) -> None:
+              setpoints: Setpoints | None = None, keep_clock: bool = False, above_platform: bool = False) -> None:
         """Start new episodes in the masked environments: vehicle at rest and level at
-        ``position_m`` rows, at hover thrust; platform phase redrawn; observer restarted.
+        ``position_m`` rows (with ``above_platform``: from the platform's origin at its newly
+        drawn phase, so a start height over a heaving deck is over the deck where it is), at
+        hover thrust; platform phase redrawn; observer restarted.
 
         A reset of every environment also restarts the shared clock (the physics steps per
         agent interval and the sensing phase count from it), so an episode replays exactly;
@@ -233,9 +235,10 @@ class SimulatedVehicle:
                 one[i] = True
                 self.motion.reset(one, self.env_rngs[i])
         self.t_local[mask] = 0.0
-        vs = VehicleState.at_rest(np.asarray(position_m, dtype=float).reshape(self.n, 3),
-                                  np.broadcast_to(np.asarray(yaw_rad, dtype=float), (self.n,)))
         plat = self.motion.state(self.t_local)
+        start = np.asarray(position_m, dtype=float).reshape(self.n, 3)
+        vs = VehicleState.at_rest(start + plat.position_m if above_platform else start,
+                                  np.broadcast_to(np.asarray(yaw_rad, dtype=float), (self.n,)))
         if not plat.level:
             check_deck_tilt(plat, where="the simulated vehicle's reset")
         self.sim.reset(mask, vs, plat)
