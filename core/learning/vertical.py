@@ -70,7 +70,7 @@ class VerticalSpec:
 
     band_m: float
     heave_scale_m_s: float
-    closing_m_s: tuple[float, ...] = (0.0, 0.05, 0.1, 0.2)
+    closing_m_s: tuple[float, ...] = (0.1, 0.0, 0.05, 0.2)
     height_edges_m: tuple[float, ...] = (0.05, 0.1, 0.2, 0.4, 0.7)
     heave_edges: tuple[float, ...] = (-1.0, -1.0 / 3.0, 1.0 / 3.0, 1.0)
     time_edges_s: tuple[float, ...] = (2.0, 5.0)
@@ -87,6 +87,13 @@ class VerticalSpec:
     eps_end_episode: int = 800
     eps_final: float = 0.01
     later_steps_epsilon: float = 0.05
+    heave_weight: float = 0.25
+    closing_weight: float = 0.25
+    lookahead_s: float = 0.5
+    decision_s: float = 0.2
+    calm_filter_s: float = 4.0
+    go_margin_s: float = 0.5
+    calm_fraction: float = 0.25
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.band_m) and self.band_m > 0):
@@ -104,16 +111,20 @@ class VerticalSpec:
     @classmethod
     def derived(cls, case: Any, law: SetpointLaw, heave_scale_m_s: float) -> VerticalSpec:
         return cls(band_m=law.approach_height_m, heave_scale_m_s=float(heave_scale_m_s),
-                   deadline_s=float(case.t_max_eval_s) - 1.0, start_time_s=float(law.approach_until_s),
+                   deadline_s=float(case.t_max_eval_s) - 0.5, start_time_s=float(law.approach_until_s),
                    v_ref_m_s=abs(float(case.v_z_ref_m_s)))
 
     @property
     def state_shape(self) -> tuple[int, ...]:
-        return (self.n_steps, len(self.height_edges_m) + 1, len(self.heave_edges) + 1, 2, len(self.time_edges_s) + 1)
+        return (self.n_steps, len(self.height_edges_m) + 1, len(self.heave_edges) + 2, 2, len(self.time_edges_s) + 1)
 
     @property
     def n_actions(self) -> int:
         return len(self.closing_m_s)
+
+    def decision_steps(self, rate_hz: float) -> int:
+        """Agent steps one decision is held for (``decision_s`` at the agent's rate)."""
+        return max(1, int(round(self.decision_s * rate_hz)))
 
     def epsilon(self, step: int, episode: np.ndarray) -> np.ndarray:
         """The curriculum's schedule, scaled to the step's cap: 1 for ``eps_hold_episodes``, then
@@ -128,13 +139,17 @@ class VerticalSpec:
         return self.band_m * (2.0 ** (step - (self.n_steps - 1)))
 
     def states(self, step: int, height_m: np.ndarray, heave_m_s: np.ndarray, trend: np.ndarray,
-               time_s: np.ndarray) -> np.ndarray:
-        """(N, 5) discretized states (step, height, heave, trend, time left)."""
+               time_s: np.ndarray, rms_m_s: np.ndarray | None = None) -> np.ndarray:
+        """(N, 5) discretized states (step, height, heave, trend, time left); the heave class is
+        the last one, calm, where the heave's running RMS ``rms_m_s`` is below ``calm_fraction``
+        sigma_w (a deck that does not heave: nothing to time)."""
         n = len(height_m)
         out = np.empty((n, 5), dtype=np.int64)
         out[:, 0] = step
         out[:, 1] = np.digitize(height_m, self.height_edges_m)
         out[:, 2] = np.digitize(np.asarray(heave_m_s) / self.heave_scale_m_s, self.heave_edges)
+        if rms_m_s is not None:
+            out[np.asarray(rms_m_s) < self.calm_fraction * self.heave_scale_m_s, 2] = len(self.heave_edges) + 1
         out[:, 3] = np.asarray(trend) > 0
         out[:, 4] = np.digitize(self.deadline_s - np.asarray(time_s), self.time_edges_s)
         return out
@@ -142,13 +157,13 @@ class VerticalSpec:
     def must_go(self, height_m: np.ndarray, time_s: np.ndarray) -> np.ndarray:
         """Where the time left no longer allows waiting: the descent at the largest closing speed
         plus 1 s (the trial's deadline is kept whatever the tables say, as the gate keeps it)."""
-        return self.deadline_s - np.asarray(time_s) <= np.maximum(height_m, 0.0) / max(self.closing_m_s) + 1.0
+        return self.deadline_s - np.asarray(time_s) <= np.maximum(height_m, 0.0) / max(self.closing_m_s) + self.go_margin_s
 
     def reward(self, closing_m_s: np.ndarray, heave_m_s: np.ndarray) -> np.ndarray:
         """The contact's reward: 1 less half the heave (in sigma_w) less half the closing speed (in v_ref)."""
         w = np.minimum(np.abs(heave_m_s) / self.heave_scale_m_s, 2.0)
         v = np.minimum(np.maximum(closing_m_s, 0.0) / self.v_ref_m_s, 2.0)
-        return 1.0 - 0.5 * w - 0.25 * v
+        return 1.0 - self.heave_weight * w - self.closing_weight * v
 
     def quiescent_soft(self, closing_m_s: np.ndarray, heave_m_s: np.ndarray) -> np.ndarray:
         return (np.abs(heave_m_s) <= 0.5 * self.heave_scale_m_s) & (closing_m_s <= 1.5 * self.v_ref_m_s)
@@ -187,31 +202,55 @@ class VerticalPilot:
         self.dt = 1.0 / rate_hz
         self.fast = np.zeros(n)
         self.slow = np.zeros(n)
+        self.mean_square = np.zeros(n)  # of the fast-filtered heave, over calm_filter_s
         self.fresh = np.ones(n, dtype=bool)
+        self.hold = spec.decision_steps(rate_hz)
+        self.left = np.zeros(n, dtype=np.int64)  # agent steps until the next decision
+        self.choice = np.zeros(n, dtype=np.int64)
 
     def reset(self, mask: np.ndarray) -> None:
-        self.fresh[np.asarray(mask, dtype=bool)] = True
+        mask = np.asarray(mask, dtype=bool)
+        self.fresh[mask] = True
+        self.left[mask] = 0
 
-    def observe(self, rel: RelativeState) -> tuple[np.ndarray, np.ndarray]:
-        """Filter the deck's observed heave; (heave, trend) per environment."""
+    def observe(self, rel: RelativeState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Filter the deck's observed heave; (the heave expected ``lookahead_s`` from now, its
+        trend, its running RMS) per environment. The trend is the lead-lag fast - slow = dw/dt (tau_s - tau_f); the
+        expectation adds it over the fast filter's lag and the look-ahead."""
         w = np.zeros(self.n) if rel.deck_heave_m_s is None else np.asarray(rel.deck_heave_m_s, dtype=float)
         s = self.spec
         af, as_ = 1.0 - math.exp(-self.dt / s.fast_filter_s), 1.0 - math.exp(-self.dt / s.slow_filter_s)
         self.fast = np.where(self.fresh, w, self.fast + af * (w - self.fast))
         self.slow = np.where(self.fresh, w, self.slow + as_ * (w - self.slow))
+        ac = 1.0 - math.exp(-self.dt / s.calm_filter_s)
+        # from the training deck's spread (a prior the running mean forgets in calm_filter_s)
+        self.mean_square = np.where(self.fresh, s.heave_scale_m_s ** 2,
+                                    self.mean_square + ac * (self.fast ** 2 - self.mean_square))
         self.fresh[:] = False
-        return self.fast, self.fast - self.slow
+        rate = (self.fast - self.slow) / (s.slow_filter_s - s.fast_filter_s)
+        return self.fast + rate * (s.fast_filter_s + s.lookahead_s), rate, np.sqrt(self.mean_square)
 
     def states(self, rel: RelativeState, height_m: np.ndarray, time_s: np.ndarray) -> np.ndarray:
-        heave, trend = self.observe(rel)
-        return self.spec.states(self.spec.n_steps - 1, height_m, heave, trend, time_s)
+        heave, trend, rms = self.observe(rel)
+        return self.spec.states(self.spec.n_steps - 1, height_m, heave, trend, time_s, rms)
 
     def closing(self, rel: RelativeState, height_m: np.ndarray, time_s: np.ndarray) -> np.ndarray:
         """The chosen closing speed below the band, NaN above it (the law's own descent there)."""
         states = self.states(rel, height_m, time_s)
         grid = np.asarray(self.spec.closing_m_s)
-        chosen = np.where(self.spec.must_go(height_m, time_s), grid.max(), grid[self.agent.greedy(states)])
+        decide = self.left <= 0
+        if decide.any():
+            self.choice[decide] = self.agent.greedy(states[decide])
+            self.left[decide] = self.hold
+        self.left -= 1
+        chosen = np.where(self.spec.must_go(height_m, time_s), grid.max(), grid[self.choice])
         return np.where(np.asarray(height_m) < self.spec.band_m, chosen, np.nan)
+
+
+def _states(spec: VerticalSpec, step: int, height_m: np.ndarray, observed: tuple[np.ndarray, ...],
+            time_s: np.ndarray) -> np.ndarray:
+    heave, trend, rms = observed
+    return spec.states(step, height_m, heave, trend, time_s, rms)
 
 
 class _Episodes:
@@ -244,6 +283,11 @@ def train_vertical(make_vehicle: Callable[[int], Any], case: Any, law: SetpointL
                               "capped": False, "heave_scale_m_s": spec.heave_scale_m_s}
     t_step = time.perf_counter()
     action = np.zeros(n, dtype=np.int64)
+    hold_steps = spec.decision_steps(case.f_ag_hz)
+    left = np.zeros(n, dtype=np.int64)  # agent steps until each environment's next decision
+    s_dec = np.zeros((n, 5), dtype=np.int64)  # the state and action of its last decision
+    a_dec = np.zeros(n, dtype=np.int64)
+    has_dec = np.zeros(n, dtype=bool)
     eps = np.ones(n)
     settle = np.zeros(n, dtype=np.int64)
     ep_time = np.zeros(n)
@@ -265,17 +309,30 @@ def train_vertical(make_vehicle: Callable[[int], Any], case: Any, law: SetpointL
         ep_time[mask] = spec.start_time_s
         v_z[mask] = 0.0
         active[mask] = False
+        left[mask] = 0
+        has_dec[mask] = False
 
     start(np.ones(n, dtype=bool))
     rel = veh.observation
-    s = spec.states(step, law.height_m(rel.position_m[:, 2]), *pilot.observe(rel), ep_time)
+    s = _states(spec, step, law.height_m(rel.position_m[:, 2]), pilot.observe(rel), ep_time)
     while True:
         ready = active.copy()
         rel = veh.observation
         height = law.height_m(rel.position_m[:, 2])
-        if ready.any():
-            action[ready] = agent.act(s[ready], eps[ready], rng)
-            action[ready & spec.must_go(height, ep_time)] = int(np.argmax(grid))  # the deadline's, as in flight
+        decide = ready & (left <= 0)
+        go = ready & spec.must_go(height, ep_time)  # the deadline's, as in flight
+        if decide.any():
+            prev = decide & has_dec  # the last decision's transition: no reward yet, the state it led to
+            if prev.any():
+                agent.update(s_dec[prev], a_dec[prev], np.zeros(int(prev.sum())), s[prev],
+                             np.ones(int(prev.sum()), dtype=bool), rng, done=np.zeros(int(prev.sum()), dtype=bool))
+            action[decide] = agent.act(s[decide], eps[decide], rng)
+            action[decide & go] = int(np.argmax(grid))
+            s_dec[decide], a_dec[decide] = s[decide], action[decide]
+            has_dec |= decide
+            left[decide] = hold_steps
+        action[go] = int(np.argmax(grid))
+        left[ready] -= 1
         closing = np.where(ready, grid[action], 0.0)
         pitch, roll = hold.capture(np.zeros(n), np.zeros(n), rel.position_m, rel.velocity_m_s, np.zeros(n))
         v_z = law.vertical(v_z, rel.position_m, rel.velocity_m_s, ep_time, height, None, closing_m_s=closing)
@@ -289,7 +346,7 @@ def train_vertical(make_vehicle: Callable[[int], Any], case: Any, law: SetpointL
             active |= now_ready
         rel = veh.observation
         height = law.height_m(rel.position_m[:, 2])
-        s2 = spec.states(step, height, *pilot.observe(rel), ep_time)
+        s2 = _states(spec, step, height, pilot.observe(rel), ep_time)
         if not ready.any():
             s = s2
             continue
@@ -302,8 +359,10 @@ def train_vertical(make_vehicle: Callable[[int], Any], case: Any, law: SetpointL
         lost = ready & ~touched & (veh.diverged | (ep_time >= spec.deadline_s) | (height > spec.band_m + 1.0))
         r = np.where(touched, spec.reward(v_rel, heave), np.where(lost, -1.0, 0.0))
         done = touched | lost
-        agent.update(s[ready], action[ready], r[ready], s2[ready], np.ones(int(ready.sum()), dtype=bool), rng,
-                     done=done[ready])
+        fin = done & has_dec
+        if fin.any():  # the last decision's transition ends the episode with the contact's reward
+            agent.update(s_dec[fin], a_dec[fin], r[fin], s2[fin], np.ones(int(fin.sum()), dtype=bool), rng,
+                         done=np.ones(int(fin.sum()), dtype=bool))
         s = s2
         ended = np.flatnonzero(done)
         finished_step = False

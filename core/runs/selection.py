@@ -103,7 +103,9 @@ def train_vertical_agent(registry: Any, cfg: Any, rd: Any, template: Any, seed: 
     law = setpoint_law(cfg)
     spec = VerticalSpec.derived(case, law, heave_spread_m_s(probe, 32, seed=seed))
     # the run's Double Q algorithm and hyper-parameters; its terminal reward is not bootstrapped through
-    config = dataclasses.replace(template.config, cut_bootstrap_on_done=True)
+    # and its discount is the run's per second: gamma ** (agent steps a decision is held)
+    config = dataclasses.replace(template.config, cut_bootstrap_on_done=True,
+                                 gamma=template.config.gamma ** spec.decision_steps(case.f_ag_hz))
     agent = type(template)(config, spec.state_shape, spec.n_actions, np.ones(spec.n_steps),
                            meta={"case": case.name, "vertical_spec": spec.to_json()})
     record = train_vertical(hooks["make_vehicle"], case, law, agent, spec, seed)
