@@ -4,17 +4,17 @@ The paper's future work names a vertical agent; issue 22 asks it to do what pilo
 ship: wait over the deck and go down in a quiescent period of its heave. The agent observes
 the vertical axis only (docs/METHOD_VERTICAL.md section 10 derives every number):
 
-* state (curriculum step k, height class, heave class, heave trend, time class): the height
-  over the touchdown height, the deck's own vertical speed w (``RelativeState.deck_heave_m_s``,
-  what a ship's motion reference unit reports; low-passed with tau = 0.2 s) in five classes of
-  its training deck's spread sigma_w, the sign of dw/dt (the fast filter against a 0.6 s one)
-  and the time left in the trial;
-* actions: the closing speed relative to the deck, one of ``closing_m_s`` (0: hold over the
-  deck; the flight controller's v_z loop is relative to the deck, so hovering over a heaving
-  deck follows it);
-* reward: 0 per step, at the contact 1 - 0.5 min(|w| / sigma_w, 2) - 0.25 min(v / v_ref, 2)
-  (w the deck's heave, v the closing speed at the contact, v_ref the paper's 0.1 m/s), -1 for
-  a timeout or a divergence; the discount (the Double Q agent's gamma) prices the waiting;
+* state (curriculum step, height class, heave class, heave trend, time class): the height over
+  the touchdown height; the deck's own vertical speed (``RelativeState.deck_heave_m_s``, what a
+  ship's motion reference unit reports) low-passed and projected 0.5 s ahead, in classes of its
+  training deck's spread sigma_w, or the calm class where its running RMS is under sigma_w / 4;
+  the sign of its rate; the time left in the trial;
+* actions, held 0.2 s: the closing speed relative to the deck, one of ``closing_m_s`` (the
+  paper's 0.1 m/s first: an unvisited state, such as a calm deck's, flies it; 0 holds over the
+  deck); the deadline overrides the tables (:meth:`VerticalSpec.must_go`);
+* reward: 0 per step, at the contact 1 - 0.25 min(|w| / sigma_w, 2) - 0.25 min(v / v_ref, 2)
+  (w the deck's heave, v the closing speed at the contact, v_ref the paper's 0.1 m/s), -1 for a
+  timeout or a divergence; the discount (the Double Q agent's gamma per second) prices waiting;
 * curriculum: sequential, the start height over the deck drawn up to band / 4, band / 2, then
   the whole band (the deck approach's height, where the agent takes over), the tables of a
   step copied into the next; a step ends when ``success_needed`` of the last 100 contacts were
@@ -59,13 +59,21 @@ class VerticalSpec:
             up: 0.2, 0.4, 0.7 m).
         heave_edges: the heave classes' edges in units of sigma_w.
         time_edges_s: the time-left classes' edges.
-        deadline_s: the trial time by which it must have landed (t_max_eval less 1 s).
+        deadline_s: the trial time by which it must have landed (t_max_eval less 0.5 s).
         start_time_s: the trial time at which it takes over (the deck approach's arrival).
         fast_filter_s, slow_filter_s: the heave low-pass time constants (the trend: fast - slow).
         n_steps: curriculum steps (start heights band / 4, band / 2, band).
         success_needed, success_window: a step's end criterion.
         max_episodes_per_step: the cap of a step.
         v_ref_m_s: the paper's descent, the soft contact's scale.
+        eps_hold_episodes, eps_end_episode, eps_final, later_steps_epsilon: the exploration
+            schedule (the curriculum's, scaled to the step's cap).
+        heave_weight, closing_weight: the contact reward's weights per sigma_w and per v_ref.
+        lookahead_s: how far ahead the heave class projects the filtered heave.
+        decision_s: how long a decision is held.
+        calm_filter_s, calm_fraction: the running RMS of the heave and the share of sigma_w
+            under which the deck is calm (its own class).
+        go_margin_s: the deadline's margin (:meth:`must_go`).
     """
 
     band_m: float
@@ -156,7 +164,7 @@ class VerticalSpec:
 
     def must_go(self, height_m: np.ndarray, time_s: np.ndarray) -> np.ndarray:
         """Where the time left no longer allows waiting: the descent at the largest closing speed
-        plus 1 s (the trial's deadline is kept whatever the tables say, as the gate keeps it)."""
+        plus ``go_margin_s`` (the trial's deadline is kept whatever the tables say, as the gate keeps it)."""
         return self.deadline_s - np.asarray(time_s) <= np.maximum(height_m, 0.0) / max(self.closing_m_s) + self.go_margin_s
 
     def reward(self, closing_m_s: np.ndarray, heave_m_s: np.ndarray) -> np.ndarray:
