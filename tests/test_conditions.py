@@ -224,7 +224,8 @@ def test_the_shipped_robust_suite_resolves_every_cell():
     assert out.returncode == 1 and "unknown suite 'sturdy' (shipped: deck, real-flight, robust, or a TOML file path)" in out.stderr
 
 
-DECK_CELLS = ["ship-ss2", "ship-ss3", "ship-ss4", "ship-ss4-rpm1.2", "ship-ss4-eight", "ship-ss5",
+DECK_CELLS = ["ship-ss2", "ship-ss2-rpm1.2", "ship-ss2-eight", "ship-ss3", "ship-ss3-rpm1.2", "ship-ss3-eight",
+              "ship-ss4", "ship-ss4-rpm1.2", "ship-ss4-eight", "ship-ss5", "ship-ss5-rpm1.2", "ship-ss5-eight",
               "incline-5", "incline-10", "incline-15", "incline-10-rpm1.2", "incline-10-eight",
               "incline-15-rpm1.2", "incline-15-eight", "stewart", "stewart-rpm1.2", "stewart-eight"]
 
