@@ -111,8 +111,9 @@ def from_dict(cls: type, data: dict[str, Any], where: str = "") -> Any:
     kwargs = {k: coerce(v, hints[k], prefix + k) for k, v in data.items()}
     try:
         return cls(**kwargs)
-    except ConfigError as exc:
-        raise ConfigError(f"{where + ': ' if where else ''}{exc}") from None
+    except ConfigError as exc:  # the table's name once, whether or not the dataclass already says it
+        text = str(exc)
+        raise ConfigError(f"{where + ': ' if where and not text.startswith(where) else ''}{text}") from None
     except TypeError as exc:
         raise ConfigError(f"{where or cls.__name__}: {exc}") from None
 

@@ -302,7 +302,19 @@ def test_the_capture_is_the_robust_methods_and_an_option_of_the_others_beyond_th
                                                                     "method_options": {"capture": True}}}))
     assert law.captures and law.capture_height_m == 0.4 and not law.levels and not law.gated
     assert law.attitude_mean_samples == 1  # the ensemble method's own: only the robust one averages
-    assert math.degrees(law.capture_velocity_gain_rad_per_m_s) == pytest.approx(12.0)
+    # the robust method's gains: the earlier 12 deg per m/s and 3 /s's natural frequency, better damped
+    assert math.degrees(law.capture_velocity_gain_rad_per_m_s) == pytest.approx(18.0)
+    assert law.capture_position_gain_per_s == 2.0
+    omega = math.sqrt(9.81 * law.capture_velocity_gain_rad_per_m_s * law.capture_position_gain_per_s)
+    assert omega == pytest.approx(math.sqrt(9.81 * math.radians(12.0) * 3.0), rel=0.01)
+    assert math.sqrt(9.81 * law.capture_velocity_gain_rad_per_m_s / law.capture_position_gain_per_s) / 2 > 0.6
+    tuned = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {
+        "capture_velocity_gain_deg_per_m_s": 12.0, "capture_position_gain_per_s": 3.0}}}))
+    assert math.degrees(tuned.capture_velocity_gain_rad_per_m_s) == pytest.approx(12.0)
+    assert tuned.capture_position_gain_per_s == 3.0
+    with pytest.raises(ConfigError, match=r"^train.method_options: capture_position_gain_per_s = 0.0 must be in \(0, 100\] per second$"):
+        load_run_config(registry, {}, {}, {"train": {"method": "robust",
+                                                     "method_options": {"capture_position_gain_per_s": 0}}})
     paper = load_run_config(registry, {}, {}, {"train": {"method": "paper", "method_options": {"capture": True}}})
     assert setpoint_law(paper) is PAPER_LAW
     with pytest.raises(ConfigError, match="capture_height_m"):

@@ -377,6 +377,7 @@ class SetpointLaw:
                 level_margin_deg: float = 1.0, level_height_m: float | None = None,
                 height_filter_gain: float = 0.0, gate_filter_s: float = 0.0,
                 capture_height_m: float = 0.0, capture_velocity_gain_deg_per_m_s: float = 8.0,
+                capture_position_gain_per_s: float = 3.0,
                 heave_gain: float = 0.0, approach_height_m: float = 0.0,
                 approach_margin_s: float = 1.5, deck_tilt: bool = False,
                 deck_tilt_height_m: float | None = None) -> SetpointLaw:
@@ -392,7 +393,8 @@ class SetpointLaw:
         (|p| <= beta sigma^2n p_max, |v| <= beta sigma^n v_max), open from
         t_max_eval - (descent from the gate height) - ``gate_margin_s``. ``capture_height_m``
         (0: none): the capture below that height, k_v = ``capture_velocity_gain_deg_per_m_s``
-        (8: the PI baseline's), its tilt bounded by ``max_tilt_deg`` less ``level_margin_deg``.
+        and k_p = ``capture_position_gain_per_s`` (8 and 3: the PI baseline's; the robust method
+        flies 18 and 2), its tilt bounded by ``max_tilt_deg`` less ``level_margin_deg``.
         ``deck_tilt``: the deck-tilt bound at that limit too, below ``deck_tilt_height_m``
         (default 0.05 m)."""
         v_ref = abs(case.v_z_ref_m_s)  # type: ignore[attr-defined]
@@ -422,6 +424,7 @@ class SetpointLaw:
         if capture_height_m > 0:
             extra["capture_height_m"] = capture_height_m
             extra["capture_velocity_gain_rad_per_m_s"] = math.radians(capture_velocity_gain_deg_per_m_s)
+            extra["capture_position_gain_per_s"] = capture_position_gain_per_s
             extra["capture_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)
         if deck_tilt:
             extra["deck_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)

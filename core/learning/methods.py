@@ -190,8 +190,10 @@ class MethodConfig:
             state) instead of the agent's (docs/METHOD_VERTICAL.md section 7); default (None): the
             method's, on for ``robust``, off for the others.
         capture_height_m: where the capture takes over (default 0.4 m: 4 s at the paper's descent).
-        capture_velocity_gain_deg_per_m_s: the capture's k_v (default 12; the PI's inner loop has 8,
-            chosen on the ``--seed 0`` agent's cells, docs/METHOD_VERTICAL.md section 7).
+        capture_velocity_gain_deg_per_m_s, capture_position_gain_per_s: the capture's k_v and k_p
+            (default 18 deg per m/s and 2 /s: the natural frequency of the earlier 12 and 3, 2.5
+            rad/s, at damping 0.62 instead of 0.41; the PI's cascade has 8 and 3;
+            docs/METHOD_VERTICAL.md section 7).
         heave_tracking: the vertical set-point follows a heaving deck (section 8); default
             (None): off. heave_gain: its gain per agent step (default 0.2).
         deck_approach_height_m: the deck approach (section 8; 0, the default: off): above this
@@ -238,7 +240,8 @@ class MethodConfig:
     gate_filter_s: float = 0.0
     capture: bool | None = None
     capture_height_m: float = 0.4
-    capture_velocity_gain_deg_per_m_s: float = 12.0
+    capture_velocity_gain_deg_per_m_s: float = 18.0
+    capture_position_gain_per_s: float = 2.0
     heave_tracking: bool | None = None
     heave_gain: float = 0.2
     deck_approach_height_m: float = 0.0
@@ -269,6 +272,11 @@ class MethodConfig:
                 and 0.0 < self.capture_velocity_gain_deg_per_m_s <= 100.0):
             raise ConfigError(f"train.method_options: capture_velocity_gain_deg_per_m_s = "
                               f"{self.capture_velocity_gain_deg_per_m_s!r} must be in (0, 100] deg per m/s")
+        if not (isinstance(self.capture_position_gain_per_s, (int, float))
+                and not isinstance(self.capture_position_gain_per_s, bool)
+                and 0.0 < self.capture_position_gain_per_s <= 100.0):
+            raise ConfigError(f"train.method_options: capture_position_gain_per_s = "
+                              f"{self.capture_position_gain_per_s!r} must be in (0, 100] per second")
         if not (isinstance(self.capture_height_m, (int, float)) and not isinstance(self.capture_height_m, bool)
                 and 0.0 < self.capture_height_m <= 2.0):
             raise ConfigError(f"train.method_options: capture_height_m = {self.capture_height_m!r} must be in (0, 2] m")
@@ -355,6 +363,7 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
                                gate_filter_s=mc.gate_filter_s,
                                capture_height_m=mc.capture_height_m if capture else 0.0,
                                capture_velocity_gain_deg_per_m_s=mc.capture_velocity_gain_deg_per_m_s,
+                               capture_position_gain_per_s=mc.capture_position_gain_per_s,
                                heave_gain=mc.heave_gain if heave else 0.0,
                                approach_height_m=mc.deck_approach_height_m, deck_tilt=deck_tilt,
                                deck_tilt_height_m=mc.deck_tilt_height_m)

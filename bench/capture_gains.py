@@ -1,0 +1,115 @@
+"""The capture's gains (docs/METHOD_VERTICAL.md section 7) on several runs' agents, same trials.
+
+    python bench/capture_gains.py RUN_DIR [RUN_DIR ...] [--gains 12:3,18:2] [--trials 150]
+        [--out F.json]
+
+Each run's agent (its voting ensemble, as `landing eval` flies it) flies the run's own set-point
+law with the capture's k_v (deg per m/s) and k_p (1/s) replaced by each ``KV:KP`` pair, on the
+final evaluation's trial draws of the paper's twelve cells (the six scenarios, noiseless and
+with the paper's noise), so the pairs differ by the gains alone. Prints per run and pair the
+worst clean cell, the cells below 99 % clean, and the means over the twelve cells of the median
+horizontal speed at the engine's first contact and of the median offset at the paper's
+touchdown; then one row per cell.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from landing import runs as runlib
+from landing.evaluation.outcomes import TouchdownConfig
+from landing.evaluation.trials import NOISE_LEVELS, run_trials, trial_seed
+from landing.learning.controller import AgentController
+from landing.learning.methods import setpoint_law
+from landing.registry import build_registry
+from landing.types import PlatformGeometry
+
+SCENARIOS = ("static", "rpm0.4", "rpm0.8", "rpm1.2", "rpm1.6", "eight")
+LEVELS = ("noiseless", "noisy")
+
+
+def gains(text: str) -> list[tuple[float, float]]:
+    try:
+        pairs = [tuple(float(x) for x in item.split(":")) for item in text.split(",")]
+    except ValueError:
+        raise SystemExit(f"--gains {text!r}: give KV:KP pairs, e.g. 12:3,18:2") from None
+    if any(len(p) != 2 or not (0 < p[0] <= 100 and 0 < p[1] <= 100) for p in pairs):
+        raise SystemExit(f"--gains {text!r}: each pair KV:KP with 0 < KV, KP <= 100, e.g. 12:3,18:2")
+    return pairs  # type: ignore[return-value]
+
+
+def damping(kv_deg: float, kp: float) -> tuple[float, float]:
+    """Natural frequency (rad/s) and damping of p'' = -g k_v (p' + k_p p) (section 7)."""
+    gk = 9.81 * math.radians(kv_deg)
+    return math.sqrt(gk * kp), math.sqrt(gk / kp) / 2
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("run_dirs", type=Path, nargs="+")
+    ap.add_argument("--gains", default="12:3,18:2")
+    ap.add_argument("--trials", type=int, default=150)
+    ap.add_argument("--out", type=Path)
+    args = ap.parse_args()
+    if args.out and args.out.exists():
+        raise SystemExit(f"{args.out} exists: pass another --out")
+    pairs = gains(args.gains)
+    reg = build_registry()
+    results: dict = {"trials": args.trials, "gains": [list(p) for p in pairs], "runs": {}}
+    for run in args.run_dirs:
+        cfg, disc, agent, label = runlib.load_agent(reg, run, None)
+        case, base = cfg.case, setpoint_law(cfg)
+        if not base.captures:
+            raise SystemExit(f"{run}: its set-point law has no capture (the robust method's default has)")
+        make_sim, make_motion = runlib.simulator_factory(reg, cfg, case), runlib.motion_factory(reg, case)
+        seed = cfg.seed + runlib.EVAL_SEED_OFFSET
+        per_run = results["runs"].setdefault(str(run), {"agent": str(label), "seed": cfg.seed, "gains": {}})
+        for kv, kp in pairs:
+            law = dataclasses.replace(base, capture_velocity_gain_rad_per_m_s=math.radians(kv),
+                                      capture_position_gain_per_s=kp)
+            cells = {}
+            for sn in SCENARIOS:
+                scen = case.scenario(sn)
+                for level in LEVELS:
+                    vc = dataclasses.replace(cfg.vehicle, observer=dataclasses.replace(cfg.vehicle.observer,
+                                                                                       **NOISE_LEVELS[level]))
+                    o = run_trials(lambda n: AgentController(agent, disc, case, n, law=law), lambda n: make_sim(n),
+                                   lambda n: make_motion(scen, n), case, cfg.body,
+                                   PlatformGeometry(size_xy_m=case.platform_size_m), vc, args.trials,
+                                   trial_seed(seed, sn, level, 0), true_vehicle=cfg.true_body,
+                                   touchdown=TouchdownConfig())
+                    cells[f"{sn} {level}"] = {
+                        "success": float(o["success"].mean()), "clean": float(o["clean"].mean()),
+                        "fast": float(np.mean(o["td_v_horizontal_m_s"] > TouchdownConfig().max_v_horizontal_m_s)),
+                        "median_td_v_horizontal_m_s": float(np.nanmedian(o["td_v_horizontal_m_s"])),
+                        "p95_td_v_horizontal_m_s": float(np.nanpercentile(o["td_v_horizontal_m_s"], 95)),
+                        "median_td_v_down_m_s": float(np.nanmedian(o["td_v_down_m_s"])),
+                        "median_offset_m": float(np.nanmedian(o["touchdown_error_m"])),
+                        "jitter_per_s": float(np.mean(o["jitter_per_s"]))}
+            worst = min(cells, key=lambda c: cells[c]["clean"])
+            w, z = damping(kv, kp)
+            per_run["gains"][f"{kv:g}:{kp:g}"] = {"cells": cells, "natural_frequency_rad_s": w, "damping": z}
+            print(f"{run} (seed {cfg.seed}) k_v {kv:g} k_p {kp:g} (omega {w:.2f} rad/s, zeta {z:.2f}): "
+                  f"worst clean {100 * cells[worst]['clean']:.1f} % ({worst}), "
+                  f"cells < 99 %: {sum(c['clean'] < 0.99 for c in cells.values())}, "
+                  f"worst success {100 * min(c['success'] for c in cells.values()):.1f} %, "
+                  f"mean median v_xy {np.mean([c['median_td_v_horizontal_m_s'] for c in cells.values()]):.3f} m/s, "
+                  f"mean median offset {np.mean([c['median_offset_m'] for c in cells.values()]):.3f} m", flush=True)
+            for name, c in cells.items():
+                print(f"    {name:17s} success {100 * c['success']:5.1f} clean {100 * c['clean']:5.1f} "
+                      f"fast {100 * c['fast']:4.1f} v_xy {c['median_td_v_horizontal_m_s']:.3f} "
+                      f"(p95 {c['p95_td_v_horizontal_m_s']:.3f}) v_z {c['median_td_v_down_m_s']:.3f} "
+                      f"offset {c['median_offset_m']:.3f} jitter {c['jitter_per_s']:.2f}")
+    if args.out:
+        tmp = args.out.with_suffix(args.out.suffix + ".tmp")
+        tmp.write_text(json.dumps(results, indent=1))
+        tmp.replace(args.out)
+
+
+if __name__ == "__main__":
+    main()
