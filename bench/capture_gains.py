@@ -1,10 +1,11 @@
 """The capture's gains (docs/METHOD_VERTICAL.md section 7) on several runs' agents, same trials.
 
-    python bench/capture_gains.py RUN_DIR [RUN_DIR ...] [--gains 12:3,18:2] [--trials 150]
+    python bench/capture_gains.py RUN_DIR [RUN_DIR ...] [--gains 12:3,18:2,18:2@100] [--trials 150]
         [--out F.json]
 
 Each run's agent (its voting ensemble, as `landing eval` flies it) flies the run's own set-point
-law with the capture's k_v (deg per m/s) and k_p (1/s) replaced by each ``KV:KP`` pair, on the
+law with the capture's k_v (deg per m/s) and k_p (1/s) replaced by each ``KV:KP`` pair
+(``KV:KP@RATE``: the capture recomputed at RATE Hz, ``capture_rate_hz``; else the run's), on the
 final evaluation's trial draws of the paper's twelve cells (the six scenarios, noiseless and
 with the paper's noise), so the pairs differ by the gains alone. Prints per run and pair the
 worst clean cell, the cells below 99 % clean, and the means over the twelve cells of the median
@@ -33,14 +34,20 @@ SCENARIOS = ("static", "rpm0.4", "rpm0.8", "rpm1.2", "rpm1.6", "eight")
 LEVELS = ("noiseless", "noisy")
 
 
-def gains(text: str) -> list[tuple[float, float]]:
-    try:
-        pairs = [tuple(float(x) for x in item.split(":")) for item in text.split(",")]
-    except ValueError:
-        raise SystemExit(f"--gains {text!r}: give KV:KP pairs, e.g. 12:3,18:2") from None
-    if any(len(p) != 2 or not (0 < p[0] <= 100 and 0 < p[1] <= 100) for p in pairs):
-        raise SystemExit(f"--gains {text!r}: each pair KV:KP with 0 < KV, KP <= 100, e.g. 12:3,18:2")
-    return pairs  # type: ignore[return-value]
+def gains(text: str) -> list[tuple[float, float, float | None]]:
+    """``KV:KP[@RATE]`` items: (k_v deg per m/s, k_p 1/s, the capture's rate in Hz or None)."""
+    out = []
+    for item in text.split(","):
+        pair, _, rate = item.partition("@")
+        try:
+            kv, kp = (float(x) for x in pair.split(":"))
+            hz = float(rate) if rate else None
+        except ValueError:
+            raise SystemExit(f"--gains {text!r}: give KV:KP or KV:KP@RATE items, e.g. 12:3,18:2@100") from None
+        if not (0 < kv <= 100 and 0 < kp <= 100) or (hz is not None and not 0 <= hz <= 1000):
+            raise SystemExit(f"--gains {text!r}: 0 < KV, KP <= 100 and 0 <= RATE <= 1000, e.g. 12:3,18:2@100")
+        out.append((kv, kp, hz))
+    return out
 
 
 def damping(kv_deg: float, kp: float) -> tuple[float, float]:
@@ -69,9 +76,10 @@ def main() -> None:
         make_sim, make_motion = runlib.simulator_factory(reg, cfg, case), runlib.motion_factory(reg, case)
         seed = cfg.seed + runlib.EVAL_SEED_OFFSET
         per_run = results["runs"].setdefault(str(run), {"agent": str(label), "seed": cfg.seed, "gains": {}})
-        for kv, kp in pairs:
+        for kv, kp, hz in pairs:
             law = dataclasses.replace(base, capture_velocity_gain_rad_per_m_s=math.radians(kv),
-                                      capture_position_gain_per_s=kp)
+                                      capture_position_gain_per_s=kp,
+                                      capture_rate_hz=base.capture_rate_hz if hz is None else hz)
             cells = {}
             for sn in SCENARIOS:
                 scen = case.scenario(sn)
@@ -93,13 +101,17 @@ def main() -> None:
                         "jitter_per_s": float(np.mean(o["jitter_per_s"]))}
             worst = min(cells, key=lambda c: cells[c]["clean"])
             w, z = damping(kv, kp)
-            per_run["gains"][f"{kv:g}:{kp:g}"] = {"cells": cells, "natural_frequency_rad_s": w, "damping": z}
-            print(f"{run} (seed {cfg.seed}) k_v {kv:g} k_p {kp:g} (omega {w:.2f} rad/s, zeta {z:.2f}): "
+            key = f"{kv:g}:{kp:g}" + ("" if hz is None else f"@{hz:g}")
+            per_run["gains"][key] = {"cells": cells, "natural_frequency_rad_s": w, "damping": z,
+                                     "capture_rate_hz": law.capture_rate_hz}
+            rate = f", at {law.capture_rate_hz:g} Hz" if law.capture_rate_hz else ""
+            print(f"{run} (seed {cfg.seed}) k_v {kv:g} k_p {kp:g}{rate} (omega {w:.2f} rad/s, zeta {z:.2f}): "
                   f"worst clean {100 * cells[worst]['clean']:.1f} % ({worst}), "
                   f"cells < 99 %: {sum(c['clean'] < 0.99 for c in cells.values())}, "
                   f"worst success {100 * min(c['success'] for c in cells.values()):.1f} %, "
                   f"mean median v_xy {np.mean([c['median_td_v_horizontal_m_s'] for c in cells.values()]):.3f} m/s, "
-                  f"mean median offset {np.mean([c['median_offset_m'] for c in cells.values()]):.3f} m", flush=True)
+                  f"mean median offset {np.mean([c['median_offset_m'] for c in cells.values()]):.3f} m, "
+                  f"mean jitter {np.mean([c['jitter_per_s'] for c in cells.values()]):.2f} /s", flush=True)
             for name, c in cells.items():
                 print(f"    {name:17s} success {100 * c['success']:5.1f} clean {100 * c['clean']:5.1f} "
                       f"fast {100 * c['fast']:4.1f} v_xy {c['median_td_v_horizontal_m_s']:.3f} "

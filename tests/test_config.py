@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from landing.errors import ConfigError, UnknownComponentError
@@ -74,3 +76,18 @@ def test_bad_toml_file(tmp_path):
         load_toml(path)
     with pytest.raises(ConfigError, match="not found"):
         load_toml(tmp_path / "missing.toml")
+
+
+BENCH_CONFIGS = sorted((Path(__file__).parent.parent / "bench" / "configs").rglob("*.toml"))
+
+
+@pytest.mark.parametrize("path", BENCH_CONFIGS, ids=[p.name for p in BENCH_CONFIGS])
+def test_every_shipped_bench_config_is_a_valid_run_file(registry, path):
+    """The run files RESULTS.md's commands name (`landing run --config bench/configs/...`) load."""
+    cfg = _load(registry, load_toml(path))
+    assert isinstance(cfg, RunConfig)
+
+
+def test_the_100_hz_capture_config_sets_the_rate(registry):
+    path = next(p for p in BENCH_CONFIGS if p.name == "robust_capture_100hz.toml")
+    assert _load(registry, load_toml(path)).train.method_options.capture_rate_hz == 100.0

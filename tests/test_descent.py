@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import landing
@@ -297,6 +298,38 @@ def test_the_capture_flies_the_pis_cascade_below_its_height_and_the_agent_above(
     assert out.pitch_rad[0] / out.roll_rad[0] == pytest.approx(-(2.0 + 3.0) / 3.0)
 
 
+def test_the_capture_at_its_own_rate_reads_every_tick_while_the_agent_decides_at_its_own():
+    """capture_rate_hz = 100: the controller ticks at 100 Hz, the agent decides 23 times in a
+    second of the controller's time (f_ag 22.9 Hz) with its set-point held between, and below
+    the capture height every tick's attitude is the capture law on that tick's observation."""
+    law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, capture_height_m=0.4, capture_rate_hz=100.0)
+    agent = Scripted([0, 1] * 100)  # pitch +1, roll -1 each decision
+    ctrl = AgentController(agent, OneCell(), SIM, 1, law)
+    assert ctrl.rate_hz == 100.0 and ctrl.agent_rate_hz == SIM.f_ag_hz
+    ctrl.reset(np.ones(1, dtype=bool))
+    pitches = []
+    for k in range(100):  # above the capture height: the agent's grid values, held between decisions
+        out = ctrl(rel_moving(1.0, (0.0, 0.0), (0.0, 0.0), law), landing.Setpoints.hold(1, -0.1, 0.0))
+        pitches.append(out.pitch_rad[0])
+        assert out.v_z_m_s[0] == -0.1
+    decisions = (200 - len(agent.actions)) // 2
+    assert decisions == math.ceil(SIM.f_ag_hz)  # 23 decisions in 1 s, at ticks 0, 5, 9, 14, ...
+    assert pitches[0] == pytest.approx(SIM.pitch_grid_rad[SIM.n_theta + 1])
+    assert pitches[1:5] == [pitches[0]] * 4  # held until the next decision 43.7 ms later
+    ticks = {math.ceil(k * 100.0 / SIM.f_ag_hz - 1e-7) for k in range(decisions)}
+    changed = {i for i in range(1, 100) if pitches[i] != pitches[i - 1]}
+    assert changed and changed <= ticks  # the set-point moves on decision ticks only
+    kv = law.capture_velocity_gain_rad_per_m_s
+    for vx in (0.1, -0.2, 0.05):  # below it: each tick follows that tick's observation
+        out = ctrl(rel_moving(0.2, (0.0, 0.0), (vx, 0.0), law), landing.Setpoints.hold(1, -0.1, 0.0))
+        assert out.pitch_rad[0] == pytest.approx(kv * vx)
+    at_agent_rate = AgentController(Scripted([0, 1] * 10), OneCell(), SIM, 1,
+                                    dataclasses.replace(law, capture_rate_hz=0.0))
+    assert at_agent_rate.rate_hz == SIM.f_ag_hz
+    with pytest.raises(ConfigError, match="capture_rate_hz = 10 is below the agent's 22.9 Hz"):
+        AgentController(Scripted([]), OneCell(), SIM, 1, dataclasses.replace(law, capture_rate_hz=10.0))
+
+
 def test_the_capture_is_the_robust_methods_and_an_option_of_the_others_beyond_the_paper(registry):
     law = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "ensemble",
                                                                     "method_options": {"capture": True}}}))
@@ -312,6 +345,8 @@ def test_the_capture_is_the_robust_methods_and_an_option_of_the_others_beyond_th
         "capture_velocity_gain_deg_per_m_s": 12.0, "capture_position_gain_per_s": 3.0}}}))
     assert math.degrees(tuned.capture_velocity_gain_rad_per_m_s) == pytest.approx(12.0)
     assert tuned.capture_position_gain_per_s == 3.0
+    with pytest.raises(ConfigError, match="capture_rate_hz = 5.0 must be 0 .the agent's rate. or in .10, 1000. Hz"):
+        load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"capture_rate_hz": 5}}})
     with pytest.raises(ConfigError, match=r"^train.method_options: capture_position_gain_per_s = 0.0 must be in \(0, 100\] per second$"):
         load_run_config(registry, {}, {}, {"train": {"method": "robust",
                                                      "method_options": {"capture_position_gain_per_s": 0}}})

@@ -24,7 +24,7 @@ import typing
 from typing import Any
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from landing.case import PRESETS, TrainingCase
@@ -346,6 +346,8 @@ def _siblings(path: tuple[str, ...]) -> list[str]:
 
 @FUZZ
 @given(documents())
+# found by this test: a deck below the ground in a scenario of the file; the error names the scenario
+@example(({"eval": {"scenarios": [{"name": "a", "motion": "ship", "base_height_m": 0.0}]}}, ["eval.scenarios"]))
 def test_any_run_file_is_a_valid_config_or_one_line_error(tmp_path_factory, capsys, sample):
     doc, mutated = sample
     path = tmp_path_factory.mktemp("fuzz") / "run.toml"

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..case import TrainingCase
+from ..errors import ConfigError
 from ..types import RelativeState, Setpoints
 from .descent import PAPER_LAW, SetpointLaw
 from .vertical import VerticalPilot
@@ -60,12 +61,28 @@ class AgentController:
 
     ``law`` (:class:`landing.learning.descent.SetpointLaw`) turns the decisions into set-points:
     the paper's (default) flies the grid values as chosen and the loop's constant v_z; the
-    robust method's averages the attitude set-points and flares (docs/METHOD_VERTICAL.md)."""
+    robust method's averages the attitude set-points and flares (docs/METHOD_VERTICAL.md).
+
+    With a capture recomputed above the agent's rate (``law.capture_rate_hz``) the controller
+    ticks at that rate: the agent decides on the ticks where 1 / f_ag of the controller's time
+    has passed since its last decision (one clock for all environments; a partial reset joins
+    the next decision) and its set-point is held between; the capture and the deck-tilt bound
+    read every tick's observation."""
 
     def __init__(self, agent: Any, discretizer: Any, case: TrainingCase, n_envs: int,
                  law: SetpointLaw = PAPER_LAW) -> None:
         self.agent, self.disc, self.case, self.n = agent, discretizer, case, n_envs
-        self.rate_hz = case.f_ag_hz
+        self.agent_rate_hz = case.f_ag_hz
+        # the capture at its own rate: the controller ticks at it, the agent at its own (class docstring)
+        self.fast = law.captures and law.capture_rate_hz > 0
+        if self.fast and law.capture_rate_hz < case.f_ag_hz:
+            raise ConfigError(f"capture_rate_hz = {law.capture_rate_hz:g} is below the agent's {case.f_ag_hz:.3g} Hz: "
+                              f"set 0 (the agent's rate) or at least {case.f_ag_hz:.3g}, e.g. 100")
+        self.rate_hz = law.capture_rate_hz if self.fast else case.f_ag_hz
+        self._clock_s, self._next_s = 0.0, 0.0  # the controller's time and the agent's next decision
+        # the agent's last set-point before the capture: pitch, roll, v_z (NaN: none yet) and its height
+        self._held = np.zeros((4, n_envs))
+        self._held[2] = np.nan
         self.grid = case.pitch_grid_rad
         self.final = case.n_cs
         self.idx = np.full((2, n_envs), case.n_theta, dtype=np.int64)  # pitch, roll
@@ -76,7 +93,7 @@ class AgentController:
         self.height_m = np.zeros(n_envs)  # the law's (filtered) height above the touchdown height
         self.horizontal = np.zeros((n_envs, 4))  # the gate's (filtered) p_x, p_y, v_x, v_y
         vertical = getattr(agent, "vertical", None)  # a learned vertical axis (landing.learning.vertical)
-        self.vertical = (VerticalPilot(vertical[0], vertical[1], n_envs, self.rate_hz)
+        self.vertical = (VerticalPilot(vertical[0], vertical[1], n_envs, self.agent_rate_hz)
                          if vertical is not None and law.sets_vertical else None)
 
     def reset(self, mask: np.ndarray) -> None:
@@ -86,6 +103,11 @@ class AgentController:
         self.time_s[mask] = 0.0
         if self.vertical is not None:
             self.vertical.reset(mask)
+        if self.fast:
+            self._held[:, mask] = 0.0
+            self._held[2, mask] = np.nan
+            if mask.all():
+                self._clock_s, self._next_s = 0.0, 0.0
 
     def axis_states(self, rel: RelativeState, axis: int, sign: float, which: int) -> np.ndarray:
         """The discretized states one instance sees (x: sign 1, y: sign -1)."""
@@ -103,14 +125,44 @@ class AgentController:
         self.idx[which] = np.clip(self.idx[which] + delta, 0, 2 * c.n_theta)
 
     def __call__(self, rel: RelativeState, setpoints: Setpoints) -> Setpoints:
+        if not self.fast:
+            pitch, roll, v_z, filtered = self._decide(rel, setpoints)
+            pitch, roll = self._shape(pitch, roll, rel, filtered)
+            return Setpoints(roll, pitch, v_z, setpoints.yaw_rel_rad)
+        if self._clock_s >= self._next_s - 1e-9:  # the agent's decision tick
+            pitch, roll, v_z, filtered = self._decide(rel, setpoints)
+            self._held[0], self._held[1], self._held[2] = pitch, roll, v_z
+            self._held[3] = np.nan if filtered is None else filtered
+            self._next_s += 1.0 / self.agent_rate_hz
+        self._clock_s += 1.0 / self.rate_hz
+        held_h = self._held[3]
+        filtered = None if np.isnan(held_h).all() else held_h
+        pitch, roll = self._shape(self._held[0].copy(), self._held[1].copy(), rel, filtered)
+        v_z = np.where(np.isnan(self._held[2]), setpoints.v_z_m_s, self._held[2])
+        return Setpoints(roll, pitch, v_z, setpoints.yaw_rel_rad)
+
+    def _shape(self, pitch: np.ndarray, roll: np.ndarray, rel: RelativeState,
+               filtered: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """The capture and the deck-tilt bound on the agent's attitude set-point."""
         law = self.law
+        if law.captures:
+            pitch, roll = law.capture(pitch, roll, rel.position_m, rel.velocity_m_s, filtered)
+        if law.bounds_deck_tilt:
+            pitch, roll = law.deck_tilt(pitch, roll, rel, filtered)
+        return pitch, roll
+
+    def _decide(self, rel: RelativeState, setpoints: Setpoints) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                          np.ndarray | None]:
+        """One agent step: the agent's attitude set-point before the capture, the vertical
+        set-point, and the law's filtered height (None: the law reads the observed one)."""
+        law = self.law
+        dt = 1.0 / self.agent_rate_hz
         z = rel.position_m[:, 2]
         if law.levels or law.gated:
-            self.height_m = law.filter_height(self.height_m, z, setpoints.v_z_m_s, 1.0 / self.rate_hz,
-                                              self.time_s == 0.0)
+            self.height_m = law.filter_height(self.height_m, z, setpoints.v_z_m_s, dt, self.time_s == 0.0)
         if law.gated:
-            self.horizontal = law.filter_horizontal(self.horizontal, rel.position_m, rel.velocity_m_s,
-                                                    1.0 / self.rate_hz, self.time_s == 0.0)
+            self.horizontal = law.filter_horizontal(self.horizontal, rel.position_m, rel.velocity_m_s, dt,
+                                                    self.time_s == 0.0)
         old = self.idx.copy() if law.levels and law.level_index else None
         self._axis(rel, 0, 1.0, 0)
         self._axis(rel, 1, -1.0, 1)
@@ -124,14 +176,10 @@ class AgentController:
         if law.levels and not law.level_index:
             pitch, roll = law.level(pitch, roll, z, self.height_m)
         filtered = self.height_m if law.levels or law.gated else None  # else the observed height
-        if law.captures:
-            pitch, roll = law.capture(pitch, roll, rel.position_m, rel.velocity_m_s, filtered)
-        if law.bounds_deck_tilt:
-            pitch, roll = law.deck_tilt(pitch, roll, rel, filtered)
         closing = (self.vertical.closing(rel, law.height_m(z) if filtered is None else filtered, self.time_s)
                    if self.vertical is not None else None)
         v_z = (law.vertical(setpoints.v_z_m_s, rel.position_m, rel.velocity_m_s, self.time_s, filtered,
                             self.horizontal, closing_m_s=closing)
                if law.sets_vertical else setpoints.v_z_m_s)
-        self.time_s += 1.0 / self.rate_hz
-        return Setpoints(roll, pitch, v_z, setpoints.yaw_rel_rad)
+        self.time_s += dt
+        return pitch, roll, np.array(v_z, dtype=float, copy=True), filtered

@@ -159,6 +159,11 @@ class SetpointLaw:
         capture_velocity_gain_rad_per_m_s, capture_position_gain_per_s: the law's k_v and k_p
             (defaults: the PI baseline's inner 8 deg per m/s and outer 3 /s).
         capture_tilt_rad: the largest tilt the capture commands (both angles scaled alike).
+        capture_rate_hz: the rate the capture is recomputed at (0: the agent's, at its
+            decisions). Above the agent's rate the controller ticks at this rate: the agent still
+            decides every 1 / f_ag of the controller's time and its set-point is held between,
+            while the capture reads every tick's observation, as an autopilot's land mode runs
+            at its estimator's rate (:class:`landing.learning.controller.AgentController`).
         heave_gain: heave tracking (0: off): the vertical set-point follows the deck, each
             agent step v_z <- v_z + g (c - c*), with c the observed closing speed (the relative
             vertical velocity, platform minus vehicle) and c* the law's descent speed (the flare's
@@ -201,6 +206,7 @@ class SetpointLaw:
     capture_velocity_gain_rad_per_m_s: float = math.radians(8.0)
     capture_position_gain_per_s: float = 3.0
     capture_tilt_rad: float = math.radians(14.0)
+    capture_rate_hz: float = 0.0
     heave_gain: float = 0.0
     approach_height_m: float = 0.0
     approach_until_s: float = 0.0
@@ -214,6 +220,7 @@ class SetpointLaw:
                         ("gate_position_m", 10.0), ("gate_velocity_m_s", 10.0), ("gate_until_s", 1e9), ("gate_filter_s", 10.0),
                         ("capture_height_m", 10.0), ("capture_velocity_gain_rad_per_m_s", 10.0),
                         ("capture_position_gain_per_s", 100.0), ("capture_tilt_rad", math.pi / 2),
+                        ("capture_rate_hz", 1000.0),
                         ("heave_gain", 1.0), ("approach_height_m", 10.0), ("approach_until_s", 1e4),
                         ("approach_max_m_s", HEAVE_V_MAX_M_S), ("deck_tilt_rad", math.pi / 2),
                         ("deck_tilt_height_m", 10.0), ("deck_tilt_closing_m_s", 10.0)):
@@ -377,7 +384,7 @@ class SetpointLaw:
                 level_margin_deg: float = 1.0, level_height_m: float | None = None,
                 height_filter_gain: float = 0.0, gate_filter_s: float = 0.0,
                 capture_height_m: float = 0.0, capture_velocity_gain_deg_per_m_s: float = 8.0,
-                capture_position_gain_per_s: float = 3.0,
+                capture_position_gain_per_s: float = 3.0, capture_rate_hz: float = 0.0,
                 heave_gain: float = 0.0, approach_height_m: float = 0.0,
                 approach_margin_s: float = 1.5, deck_tilt: bool = False,
                 deck_tilt_height_m: float | None = None) -> SetpointLaw:
@@ -394,7 +401,8 @@ class SetpointLaw:
         t_max_eval - (descent from the gate height) - ``gate_margin_s``. ``capture_height_m``
         (0: none): the capture below that height, k_v = ``capture_velocity_gain_deg_per_m_s``
         and k_p = ``capture_position_gain_per_s`` (8 and 3: the PI baseline's; the robust method
-        flies 18 and 2), its tilt bounded by ``max_tilt_deg`` less ``level_margin_deg``.
+        flies 18 and 2), recomputed at ``capture_rate_hz`` (0: the agent's rate), its tilt bounded
+        by ``max_tilt_deg`` less ``level_margin_deg``.
         ``deck_tilt``: the deck-tilt bound at that limit too, below ``deck_tilt_height_m``
         (default 0.05 m)."""
         v_ref = abs(case.v_z_ref_m_s)  # type: ignore[attr-defined]
@@ -425,6 +433,7 @@ class SetpointLaw:
             extra["capture_height_m"] = capture_height_m
             extra["capture_velocity_gain_rad_per_m_s"] = math.radians(capture_velocity_gain_deg_per_m_s)
             extra["capture_position_gain_per_s"] = capture_position_gain_per_s
+            extra["capture_rate_hz"] = capture_rate_hz
             extra["capture_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)
         if deck_tilt:
             extra["deck_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)

@@ -194,6 +194,9 @@ class MethodConfig:
             (default 18 deg per m/s and 2 /s: the natural frequency of the earlier 12 and 3, 2.5
             rad/s, at damping 0.62 instead of 0.41; the PI's cascade has 8 and 3;
             docs/METHOD_VERTICAL.md section 7).
+        capture_rate_hz: the rate the capture is recomputed at (default 0: the agent's, at its
+            decisions; 100: the vehicle's sensing rate, the agent still deciding at its own;
+            section 7).
         heave_tracking: the vertical set-point follows a heaving deck (section 8); default
             (None): off. heave_gain: its gain per agent step (default 0.2).
         deck_approach_height_m: the deck approach (section 8; 0, the default: off): above this
@@ -242,6 +245,7 @@ class MethodConfig:
     capture_height_m: float = 0.4
     capture_velocity_gain_deg_per_m_s: float = 18.0
     capture_position_gain_per_s: float = 2.0
+    capture_rate_hz: float = 0.0
     heave_tracking: bool | None = None
     heave_gain: float = 0.2
     deck_approach_height_m: float = 0.0
@@ -277,6 +281,10 @@ class MethodConfig:
                 and 0.0 < self.capture_position_gain_per_s <= 100.0):
             raise ConfigError(f"train.method_options: capture_position_gain_per_s = "
                               f"{self.capture_position_gain_per_s!r} must be in (0, 100] per second")
+        if not (isinstance(self.capture_rate_hz, (int, float)) and not isinstance(self.capture_rate_hz, bool)
+                and (self.capture_rate_hz == 0 or 10.0 <= self.capture_rate_hz <= 1000.0)):
+            raise ConfigError(f"train.method_options: capture_rate_hz = {self.capture_rate_hz!r} must be 0 (the "
+                              f"agent's rate) or in [10, 1000] Hz, e.g. 100 (the vehicle's sensing rate)")
         if not (isinstance(self.capture_height_m, (int, float)) and not isinstance(self.capture_height_m, bool)
                 and 0.0 < self.capture_height_m <= 2.0):
             raise ConfigError(f"train.method_options: capture_height_m = {self.capture_height_m!r} must be in (0, 2] m")
@@ -364,6 +372,7 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
                                capture_height_m=mc.capture_height_m if capture else 0.0,
                                capture_velocity_gain_deg_per_m_s=mc.capture_velocity_gain_deg_per_m_s,
                                capture_position_gain_per_s=mc.capture_position_gain_per_s,
+                               capture_rate_hz=mc.capture_rate_hz,
                                heave_gain=mc.heave_gain if heave else 0.0,
                                approach_height_m=mc.deck_approach_height_m, deck_tilt=deck_tilt,
                                deck_tilt_height_m=mc.deck_tilt_height_m)

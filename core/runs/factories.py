@@ -12,7 +12,7 @@ from typing import Any, Callable
 
 from ..artifacts import RunDir, read_json
 from ..case import Scenario, TrainingCase
-from ..errors import ArtifactError
+from ..errors import ArtifactError, ConfigError
 from ..learning.training import EPISODE_FIELDS
 from ..scenarios import motion_config, resolve_scenario
 from ..tables import load_toml
@@ -71,7 +71,10 @@ def motion_factory(registry: Any, case: TrainingCase) -> Callable[[Scenario, int
         c = case
         if scen.start_height_m is not None:
             c = case.replace(z_init_eval_m=scen.start_height_m, z_init_train_m=scen.start_height_m)
-        return registry.build("platform_motion", scen.motion, config, n_envs=n, case=c)
+        try:  # a deck's limits are checked against the case's heights here: name the scenario
+            return registry.build("platform_motion", scen.motion, config, n_envs=n, case=c)
+        except ConfigError as exc:
+            raise ConfigError(f"scenario '{scen.name}': {exc}") from None
 
     return make
 
