@@ -338,6 +338,7 @@ def test_the_capture_is_the_robust_methods_and_an_option_of_the_others_beyond_th
     # the robust method's gains: the earlier 12 deg per m/s and 3 /s's natural frequency, better damped
     assert math.degrees(law.capture_velocity_gain_rad_per_m_s) == pytest.approx(18.0)
     assert law.capture_position_gain_per_s == 2.0
+    assert law.capture_rate_hz == 100.0  # recomputed at the sensing rate, the agent at its own
     omega = math.sqrt(9.81 * law.capture_velocity_gain_rad_per_m_s * law.capture_position_gain_per_s)
     assert omega == pytest.approx(math.sqrt(9.81 * math.radians(12.0) * 3.0), rel=0.01)
     assert math.sqrt(9.81 * law.capture_velocity_gain_rad_per_m_s / law.capture_position_gain_per_s) / 2 > 0.6

@@ -194,9 +194,9 @@ class MethodConfig:
             (default 18 deg per m/s and 2 /s: the natural frequency of the earlier 12 and 3, 2.5
             rad/s, at damping 0.62 instead of 0.41; the PI's cascade has 8 and 3;
             docs/METHOD_VERTICAL.md section 7).
-        capture_rate_hz: the rate the capture is recomputed at (default 0: the agent's, at its
-            decisions; 100: the vehicle's sensing rate, the agent still deciding at its own;
-            section 7).
+        capture_rate_hz: the rate the capture is recomputed at (default 100: the vehicle's
+            sensing rate, the agent still deciding at its own; 0: the agent's rate, at its
+            decisions, the capture before RESULTS.md "The capture at 100 Hz"; section 7).
         heave_tracking: the vertical set-point follows a heaving deck (section 8); default
             (None): off. heave_gain: its gain per agent step (default 0.2).
         deck_approach_height_m: the deck approach (section 8; 0, the default: off): above this
@@ -245,7 +245,7 @@ class MethodConfig:
     capture_height_m: float = 0.4
     capture_velocity_gain_deg_per_m_s: float = 18.0
     capture_position_gain_per_s: float = 2.0
-    capture_rate_hz: float = 0.0
+    capture_rate_hz: float = 100.0
     heave_tracking: bool | None = None
     heave_gain: float = 0.2
     deck_approach_height_m: float = 0.0
