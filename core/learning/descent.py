@@ -36,7 +36,8 @@ adds these, all off for ``--method paper``:
   vehicle landing near level on a 15 deg deck does not touch it past the clean tilt limit with
   its rotor discs first (docs/METHOD_VERTICAL.md section 9). It acts only where the observation carries a deck attitude.
 
-The robust method (``landing run``'s default) flies the capture with the attitude mean of two
+The robust method (``landing run``'s default) flies the capture, recomputed at 100 Hz while the
+agent decides at its own rate (``capture_rate_hz``), with the attitude mean of two
 (``[train.method_options] capture``, ``attitude_mean_samples``); the flare, the level-off and the
 gate are options (``flare``, ``level_off``, ``landing_gate``), off by default: measured, they do
 not reach issue 21's bar and cost landings on the noisy fast decks (docs/RESULTS.md).
