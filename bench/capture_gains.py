@@ -1,13 +1,14 @@
 """The capture's gains (docs/METHOD_VERTICAL.md section 7) on several runs' agents, same trials.
 
     python bench/capture_gains.py RUN_DIR [RUN_DIR ...] [--gains 12:3,18:2,18:2@100] [--trials 150]
-        [--out F.json]
+        [--workers N] [--out F.json]
 
 Each run's agent (its voting ensemble, as `landing eval` flies it) flies the run's own set-point
 law with the capture's k_v (deg per m/s) and k_p (1/s) replaced by each ``KV:KP`` pair
 (``KV:KP@RATE``: the capture recomputed at RATE Hz, ``capture_rate_hz``; else the run's), on the
 final evaluation's trial draws of the paper's twelve cells (the six scenarios, noiseless and
-with the paper's noise), so the pairs differ by the gains alone. Prints per run and pair the
+with the paper's noise; `landing eval`'s protocol, :func:`landing.runs.evaluate_agent`), so the
+pairs differ by the gains alone. Prints per run and pair the
 worst clean cell, the cells below 99 % clean, and the means over the twelve cells of the median
 horizontal speed at the engine's first contact and of the median offset at the paper's
 touchdown; then one row per cell.
@@ -23,12 +24,8 @@ from pathlib import Path
 
 import numpy as np
 from landing import runs as runlib
-from landing.evaluation.outcomes import TouchdownConfig
-from landing.evaluation.trials import NOISE_LEVELS, run_trials, trial_seed
-from landing.learning.controller import AgentController
 from landing.learning.methods import setpoint_law
 from landing.registry import build_registry
-from landing.types import PlatformGeometry
 
 SCENARIOS = ("static", "rpm0.4", "rpm0.8", "rpm1.2", "rpm1.6", "eight")
 LEVELS = ("noiseless", "noisy")
@@ -61,6 +58,7 @@ def main() -> None:
     ap.add_argument("run_dirs", type=Path, nargs="+")
     ap.add_argument("--gains", default="12:3,18:2")
     ap.add_argument("--trials", type=int, default=150)
+    ap.add_argument("--workers", type=int, default=1, help="processes evaluating cells side by side")
     ap.add_argument("--out", type=Path)
     args = ap.parse_args()
     if args.out and args.out.exists():
@@ -70,35 +68,29 @@ def main() -> None:
     results: dict = {"trials": args.trials, "gains": [list(p) for p in pairs], "runs": {}}
     for run in args.run_dirs:
         cfg, disc, agent, label = runlib.load_agent(reg, run, None)
-        case, base = cfg.case, setpoint_law(cfg)
-        if not base.captures:
+        mc = cfg.train.method_options
+        if not setpoint_law(cfg).captures:
             raise SystemExit(f"{run}: its set-point law has no capture (the robust method's default has)")
-        make_sim, make_motion = runlib.simulator_factory(reg, cfg, case), runlib.motion_factory(reg, case)
-        seed = cfg.seed + runlib.EVAL_SEED_OFFSET
+        # the run's own evaluation protocol (landing eval's): its trial draws, both noise levels
+        ev = dataclasses.replace(cfg.eval, trials=args.trials, batch=min(cfg.eval.batch, args.trials), noise="both",
+                                 workers=args.workers)
         per_run = results["runs"].setdefault(str(run), {"agent": str(label), "seed": cfg.seed, "gains": {}})
         for kv, kp, hz in pairs:
-            law = dataclasses.replace(base, capture_velocity_gain_rad_per_m_s=math.radians(kv),
-                                      capture_position_gain_per_s=kp,
-                                      capture_rate_hz=base.capture_rate_hz if hz is None else hz)
+            options = dataclasses.replace(mc, capture_velocity_gain_deg_per_m_s=kv, capture_position_gain_per_s=kp,
+                                          capture_rate_hz=mc.capture_rate_hz if hz is None else hz)
+            fly = dataclasses.replace(cfg, train=dataclasses.replace(cfg.train, method_options=options))
+            law = setpoint_law(fly)
+            res = runlib.evaluate_agent(reg, fly, disc, agent, list(SCENARIOS), ev, cfg.seed + runlib.EVAL_SEED_OFFSET)
             cells = {}
             for sn in SCENARIOS:
-                scen = case.scenario(sn)
                 for level in LEVELS:
-                    vc = dataclasses.replace(cfg.vehicle, observer=dataclasses.replace(cfg.vehicle.observer,
-                                                                                       **NOISE_LEVELS[level]))
-                    o = run_trials(lambda n: AgentController(agent, disc, case, n, law=law), lambda n: make_sim(n),
-                                   lambda n: make_motion(scen, n), case, cfg.body,
-                                   PlatformGeometry(size_xy_m=case.platform_size_m), vc, args.trials,
-                                   trial_seed(seed, sn, level, 0), true_vehicle=cfg.true_body,
-                                   touchdown=TouchdownConfig())
+                    m = res["metrics"][sn][level]
                     cells[f"{sn} {level}"] = {
-                        "success": float(o["success"].mean()), "clean": float(o["clean"].mean()),
-                        "fast": float(np.mean(o["td_v_horizontal_m_s"] > TouchdownConfig().max_v_horizontal_m_s)),
-                        "median_td_v_horizontal_m_s": float(np.nanmedian(o["td_v_horizontal_m_s"])),
-                        "p95_td_v_horizontal_m_s": float(np.nanpercentile(o["td_v_horizontal_m_s"], 95)),
-                        "median_td_v_down_m_s": float(np.nanmedian(o["td_v_down_m_s"])),
-                        "median_offset_m": float(np.nanmedian(o["touchdown_error_m"])),
-                        "jitter_per_s": float(np.mean(o["jitter_per_s"]))}
+                        "success": m["success_rate"], "clean": m["clean_rate"], "fast": m["fast_rate"],
+                        "median_td_v_horizontal_m_s": m["v_horizontal_m_s"]["median"],
+                        "p95_td_v_horizontal_m_s": m["v_horizontal_m_s"]["p95"],
+                        "median_td_v_down_m_s": m["v_down_m_s"]["median"],
+                        "median_offset_m": m["median_touchdown_error_m"], "jitter_per_s": m["jitter_per_s"]}
             worst = min(cells, key=lambda c: cells[c]["clean"])
             w, z = damping(kv, kp)
             key = f"{kv:g}:{kp:g}" + ("" if hz is None else f"@{hz:g}")

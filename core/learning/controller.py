@@ -80,7 +80,8 @@ class AgentController:
                               f"set 0 (the agent's rate) or at least {case.f_ag_hz:.3g}, e.g. 100")
         self.rate_hz = law.capture_rate_hz if self.fast else case.f_ag_hz
         self._clock_s, self._next_s = 0.0, 0.0  # the controller's time and the agent's next decision
-        # the agent's last set-point before the capture: pitch, roll, v_z (NaN: none yet) and its height
+        # the agent's last set-point before the capture: pitch, roll, v_z (NaN: none yet since a reset)
+        # and the law's filtered height (where the law filters it)
         self._held = np.zeros((4, n_envs))
         self._held[2] = np.nan
         self.grid = case.pitch_grid_rad
@@ -132,12 +133,12 @@ class AgentController:
         if self._clock_s >= self._next_s - 1e-9:  # the agent's decision tick
             pitch, roll, v_z, filtered = self._decide(rel, setpoints)
             self._held[0], self._held[1], self._held[2] = pitch, roll, v_z
-            self._held[3] = np.nan if filtered is None else filtered
+            if filtered is not None:
+                self._held[3] = filtered
             self._next_s += 1.0 / self.agent_rate_hz
         self._clock_s += 1.0 / self.rate_hz
-        held_h = self._held[3]
-        filtered = None if np.isnan(held_h).all() else held_h
-        pitch, roll = self._shape(self._held[0].copy(), self._held[1].copy(), rel, filtered)
+        filtered = self._held[3] if self.law.levels or self.law.gated else None  # as _decide reads it
+        pitch, roll = self._shape(self._held[0], self._held[1], rel, filtered)
         v_z = np.where(np.isnan(self._held[2]), setpoints.v_z_m_s, self._held[2])
         return Setpoints(roll, pitch, v_z, setpoints.yaw_rel_rad)
 

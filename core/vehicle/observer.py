@@ -354,8 +354,9 @@ class Observer:
     def sample(self, p: np.ndarray, v: np.ndarray, yaw: np.ndarray, t_s: float | np.ndarray,
                deck: np.ndarray | None = None) -> RelativeState:
         """One sensing tick from noise-free relative p, v (N, 3) and yaw (N,) at time t_s;
-        ``deck``: (N, 3) a tilted deck's normal relative velocity, roll and pitch
-        (:func:`deck_observation`), or None (level: the sample is exactly as before).
+        ``deck``: (N, 4) a tilted deck's normal relative velocity, roll, pitch and heave
+        (:func:`deck_observation`; (N, 3) without the heave, which then reads 0), or None (level:
+        the sample is exactly as before).
 
         Returns the sample delivered now (after drops and delay): the newest observation.
         """
