@@ -330,6 +330,36 @@ def test_the_capture_at_its_own_rate_reads_every_tick_while_the_agent_decides_at
         AgentController(Scripted([]), OneCell(), SIM, 1, dataclasses.replace(law, capture_rate_hz=10.0))
 
 
+def test_the_capture_from_the_mean_of_k_ticks_changes_every_k_ticks_and_averages_the_noise_away():
+    """capture_mean_samples = 4 at 100 Hz: below the capture height the attitude set-point is the
+    capture law on the mean of the last four ticks' observations, recomputed on every fourth tick
+    and held between; alternating sensor noise of +-0.2 m/s cancels in it, the position is
+    advanced by the mean velocity over the mean age, and a reset starts the window afresh."""
+    law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, capture_height_m=0.4, capture_rate_hz=100.0,
+                              capture_mean_samples=4)
+    kv, kp = law.capture_velocity_gain_rad_per_m_s, law.capture_position_gain_per_s
+    ctrl = AgentController(Scripted([2, 2] * 100), OneCell(), SIM, 1, law)
+    ctrl.reset(np.ones(1, dtype=bool))
+    pitches = []
+    for k in range(12):  # the platform closes at 0.1 m/s ahead, observed with +-0.2 m/s of noise
+        x = 0.05 + 0.1 * k / 100.0
+        out = ctrl(rel_moving(0.2, (x, 0.0), (0.1 + 0.2 * (-1) ** k, 0.0), law), landing.Setpoints.hold(1, -0.1, 0.0))
+        pitches.append(out.pitch_rad[0])
+    assert pitches[:3] == [SIM.pitch_grid_rad[SIM.n_theta]] * 3  # no capture before its first window is full
+    for start in (3, 7, 11):  # the mean of ticks start-3..start, its position advanced to the newest tick's
+        x_now = 0.05 + 0.1 * start / 100.0
+        assert pitches[start] == pytest.approx(kv * (0.1 + kp * x_now))
+    assert pitches[4:7] == [pitches[3]] * 3 and pitches[8:11] == [pitches[7]] * 3  # held between
+    per_tick = AgentController(Scripted([2, 2] * 10), OneCell(), SIM, 1, dataclasses.replace(law, capture_mean_samples=1))
+    out = per_tick(rel_moving(0.2, (0.05, 0.0), (0.3, 0.0), law), landing.Setpoints.hold(1, -0.1, 0.0))
+    assert out.pitch_rad[0] == pytest.approx(kv * (0.3 + kp * 0.05))  # 1: the tick's own observation, noise and all
+    ctrl.reset(np.ones(1, dtype=bool))
+    out = ctrl(rel_moving(0.2, (0.0, 0.0), (0.3, 0.0), law), landing.Setpoints.hold(1, -0.1, 0.0))
+    assert out.pitch_rad[0] == SIM.pitch_grid_rad[SIM.n_theta]  # after a reset: nothing held over
+    with pytest.raises(ConfigError, match="capture_mean_samples = 0 must be an integer in 1..100"):
+        dataclasses.replace(law, capture_mean_samples=0)
+
+
 def test_the_capture_is_the_robust_methods_and_an_option_of_the_others_beyond_the_paper(registry):
     law = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "ensemble",
                                                                     "method_options": {"capture": True}}}))
@@ -348,6 +378,14 @@ def test_the_capture_is_the_robust_methods_and_an_option_of_the_others_beyond_th
     assert tuned.capture_position_gain_per_s == 3.0
     with pytest.raises(ConfigError, match="capture_rate_hz = 5.0 must be 0 .the agent's rate. or in .10, 1000. Hz"):
         load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"capture_rate_hz": 5}}})
+    assert law.capture_mean_samples == 1  # the default: each tick's observation
+    meaned = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {
+        "capture_mean_samples": 5}}}))
+    assert meaned.capture_mean_samples == 5 and meaned.capture_rate_hz == 100.0
+    with pytest.raises(ConfigError, match=r"^train.method_options.capture_mean_samples must be an integer, got 2.5$"):
+        load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"capture_mean_samples": 2.5}}})
+    with pytest.raises(ConfigError, match=r"^train.method_options: capture_mean_samples = 0 must be an integer in 1..100"):
+        load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"capture_mean_samples": 0}}})
     with pytest.raises(ConfigError, match=r"^train.method_options: capture_position_gain_per_s = 0.0 must be in \(0, 100\] per second$"):
         load_run_config(registry, {}, {}, {"train": {"method": "robust",
                                                      "method_options": {"capture_position_gain_per_s": 0}}})

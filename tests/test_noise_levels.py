@@ -61,6 +61,9 @@ def test_a_level_of_your_own_is_flown_and_recorded(tmp_path, capsys, workers):
     # flown: the noisy observations make the PI's set-point jitter
     jitter = {lv: m["jitter_per_s"] for lv, m in res["metrics"]["static"].items()}
     assert jitter["gps"] > 10 * jitter["noiseless"]
+    # and travel further: the amplitude beside the count, in degrees per second
+    travel = {lv: m["setpoint_travel_deg_per_s"] for lv, m in res["metrics"]["static"].items()}
+    assert travel["gps"] > 10 * travel["noiseless"] > 0
     # the run's observer noise (the training's) is not presented as flown
     assert not {"noise_position_m", "noise_velocity_m_s"} & set(res["conditions"]["vehicle"]["observer"])
 

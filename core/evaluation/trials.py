@@ -120,6 +120,12 @@ def _jitter(history: np.ndarray, duration_s: np.ndarray) -> np.ndarray:
     return out
 
 
+def _travel(history: np.ndarray, duration_s: np.ndarray) -> np.ndarray:
+    """The set-point's travel per second: the sum of its increments' magnitudes over the duration."""
+    total = np.abs(np.diff(history, axis=0)).sum(axis=0)
+    return np.where(duration_s > 0, total / np.where(duration_s > 0, duration_s, 1.0), 0.0)
+
+
 def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[int], Any],
                make_motion: Callable[[int], Any], case: TrainingCase, vehicle_params: VehicleParams,
                platform: PlatformGeometry, vconfig: VehicleConfig, n: int, seed_seq: list[int],
@@ -267,12 +273,13 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
         # a trial's own set-points: up to the interval it ended in (its episode clock also counts the
         # settle time, so its end time in intervals would reach past its end)
         steps_per_trial = np.clip(np.where(ended_at >= 0, ended_at, paper_steps), 1, paper_steps)
-        jit = np.zeros(n)
+        jit, travel = np.zeros(n), np.zeros(n)
         for axis in range(2):
             h = history[: paper_steps + 1, axis]
             masked = np.where(np.arange(paper_steps + 1)[:, None] <= steps_per_trial[None, :], h,
                               h[steps_per_trial, np.arange(n)])
             jit += _jitter(masked, np.nan_to_num(end_time))
+            travel += _travel(masked, np.nan_to_num(end_time))
         out = {
             "success": success, "end": end, "touchdown": at_td, "time_s": end_time,
             "touchdown_error_m": np.where(at_td, np.linalg.norm(err_xy, axis=1), np.nan),
@@ -281,7 +288,8 @@ def run_trials(make_controller: Callable[[int], Any], make_simulator: Callable[[
             "touchdown_v_vertical_m_s": np.where(at_td, np.abs(td.relative_velocity_m_s[:, 2]), np.nan),
             "touchdown_v_horizontal_m_s": np.where(at_td, np.linalg.norm(td.relative_velocity_m_s[:, :2], axis=1),
                                                    np.nan),
-            "engine_contact": td.engine_contact.copy(), "jitter_per_s": jit / 2, "x0": x0, "y0": y0,
+            "engine_contact": td.engine_contact.copy(), "jitter_per_s": jit / 2,
+            "setpoint_travel_deg_per_s": np.degrees(travel) / 2, "x0": x0, "y0": y0,
             **{f"rand.{k}": v for k, v in draws.items()},
         }
         if watching:
@@ -421,6 +429,8 @@ def summarize(outcome: dict[str, Any]) -> dict[str, Any]:
         "diverged": int((end == End.DIVERGED).sum()),
         "engine_contact_agreement": float((outcome["engine_contact"] == td).mean()),
         "jitter_per_s": mean(outcome["jitter_per_s"]),
+        # the amplitude beside the count: degrees the attitude set-point moves per second, per axis
+        "setpoint_travel_deg_per_s": mean(outcome["setpoint_travel_deg_per_s"]),
         "median_touchdown_error_m": median("touchdown_error_m"),
         "median_touchdown_v_vertical_m_s": median("touchdown_v_vertical_m_s"),
         "median_touchdown_v_horizontal_m_s": median("touchdown_v_horizontal_m_s"),

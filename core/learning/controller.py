@@ -67,7 +67,8 @@ class AgentController:
     ticks at that rate: the agent decides on the ticks where 1 / f_ag of the controller's time
     has passed since its last decision (one clock for all environments; a partial reset joins
     the next decision) and its set-point is held between; the capture and the deck-tilt bound
-    read every tick's observation."""
+    read every tick's observation, or with ``law.capture_mean_samples`` = k > 1 the mean of the
+    last k ticks', recomputed every k ticks and held between (one clock as well)."""
 
     def __init__(self, agent: Any, discretizer: Any, case: TrainingCase, n_envs: int,
                  law: SetpointLaw = PAPER_LAW) -> None:
@@ -84,6 +85,11 @@ class AgentController:
         # and the law's filtered height (where the law filters it)
         self._held = np.zeros((4, n_envs))
         self._held[2] = np.nan
+        # the capture from the mean of k ticks: the sums of p and v, their count, the held capture
+        # (pitch, roll, where it acts) and the ticks since the clock's start
+        self._sums, self._count = np.zeros((2, n_envs, 3)), np.zeros(n_envs)
+        self._capture = np.zeros((3, n_envs))
+        self._ticks = 0
         self.grid = case.pitch_grid_rad
         self.final = case.n_cs
         self.idx = np.full((2, n_envs), case.n_theta, dtype=np.int64)  # pitch, roll
@@ -107,8 +113,9 @@ class AgentController:
         if self.fast:
             self._held[:, mask] = 0.0
             self._held[2, mask] = np.nan
+            self._sums[:, mask], self._count[mask], self._capture[:, mask] = 0.0, 0.0, 0.0
             if mask.all():
-                self._clock_s, self._next_s = 0.0, 0.0
+                self._clock_s, self._next_s, self._ticks = 0.0, 0.0, 0
 
     def axis_states(self, rel: RelativeState, axis: int, sign: float, which: int) -> np.ndarray:
         """The discretized states one instance sees (x: sign 1, y: sign -1)."""
@@ -138,9 +145,35 @@ class AgentController:
             self._next_s += 1.0 / self.agent_rate_hz
         self._clock_s += 1.0 / self.rate_hz
         filtered = self._held[3] if self.law.levels or self.law.gated else None  # as _decide reads it
-        pitch, roll = self._shape(self._held[0], self._held[1], rel, filtered)
+        if self.law.capture_mean_samples > 1:
+            pitch, roll = self._mean_capture(rel, filtered)
+        else:
+            pitch, roll = self._shape(self._held[0], self._held[1], rel, filtered)
         v_z = np.where(np.isnan(self._held[2]), setpoints.v_z_m_s, self._held[2])
         return Setpoints(roll, pitch, v_z, setpoints.yaw_rel_rad)
+
+    def _mean_capture(self, rel: RelativeState, filtered: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        """The held set-point under the capture from the mean of k ticks' observations
+        (recomputed on every k-th tick, the position advanced by the mean velocity over the mean
+        age), then the deck-tilt bound on this tick's."""
+        law, k = self.law, self.law.capture_mean_samples
+        self._sums[0] += rel.position_m
+        self._sums[1] += rel.velocity_m_s
+        self._count += 1.0
+        self._ticks += 1
+        if self._ticks % k == 0:
+            n = np.maximum(self._count, 1.0)[:, None]
+            v = self._sums[1] / n
+            p = self._sums[0] / n + v * (n - 1.0) / (2.0 * self.rate_hz)
+            self._capture[0], self._capture[1], low = law.capture_setpoint(p, v, filtered)
+            self._capture[2] = low
+            self._sums[:], self._count[:] = 0.0, 0.0
+        low = self._capture[2] > 0
+        pitch = np.where(low, self._capture[0], self._held[0])
+        roll = np.where(low, self._capture[1], self._held[1])
+        if law.bounds_deck_tilt:
+            pitch, roll = law.deck_tilt(pitch, roll, rel, filtered)
+        return pitch, roll
 
     def _shape(self, pitch: np.ndarray, roll: np.ndarray, rel: RelativeState,
                filtered: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:

@@ -165,6 +165,11 @@ class SetpointLaw:
             decides every 1 / f_ag of the controller's time and its set-point is held between,
             while the capture reads every tick's observation, as an autopilot's land mode runs
             at its estimator's rate (:class:`landing.learning.controller.AgentController`).
+        capture_mean_samples: with ``capture_rate_hz`` > 0, the capture is recomputed every k
+            ticks from the mean of those k ticks' observations (position advanced by the mean
+            velocity over the mean age, as the observer's ``average_samples``) and held between:
+            a decimation with its boxcar anti-alias filter, so the set-point neither follows
+            each sample's noise nor aliases it. 1: recomputed every tick from that tick's.
         heave_gain: heave tracking (0: off): the vertical set-point follows the deck, each
             agent step v_z <- v_z + g (c - c*), with c the observed closing speed (the relative
             vertical velocity, platform minus vehicle) and c* the law's descent speed (the flare's
@@ -208,6 +213,7 @@ class SetpointLaw:
     capture_position_gain_per_s: float = 3.0
     capture_tilt_rad: float = math.radians(14.0)
     capture_rate_hz: float = 0.0
+    capture_mean_samples: int = 1
     heave_gain: float = 0.0
     approach_height_m: float = 0.0
     approach_until_s: float = 0.0
@@ -230,6 +236,9 @@ class SetpointLaw:
                 raise ConfigError(f"{key} = {v!r} must be a number in [0, {hi:g}]")
         if not (isinstance(self.attitude_mean_samples, int) and 1 <= self.attitude_mean_samples <= 16):
             raise ConfigError(f"attitude_mean_samples = {self.attitude_mean_samples!r} must be an integer in 1..16")
+        if not (isinstance(self.capture_mean_samples, int) and not isinstance(self.capture_mean_samples, bool)
+                and 1 <= self.capture_mean_samples <= 100):
+            raise ConfigError(f"capture_mean_samples = {self.capture_mean_samples!r} must be an integer in 1..100")
         for key in ("v_descent_m_s", "v_touchdown_m_s", "flare_height_m"):
             v = getattr(self, key)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and 0 < v <= 10):
@@ -295,14 +304,19 @@ class SetpointLaw:
         k_p p_y), the tilt at most ``capture_tilt_rad``; above it ``pitch_rad``, ``roll_rad``."""
         if not self.captures:
             return pitch_rad, roll_rad
+        cp, cr, low = self.capture_setpoint(rel_position_m, rel_velocity_m_s, height_m)
+        return np.where(low, cp, pitch_rad), np.where(low, cr, roll_rad)
+
+    def capture_setpoint(self, rel_position_m: np.ndarray, rel_velocity_m_s: np.ndarray,
+                         height_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The capture law's pitch and roll set-points and where it acts (below its height)."""
         p, v = np.asarray(rel_position_m), np.asarray(rel_velocity_m_s)
         kv, kp = self.capture_velocity_gain_rad_per_m_s, self.capture_position_gain_per_s
         cp, cr = kv * (v[:, 0] + kp * p[:, 0]), -kv * (v[:, 1] + kp * p[:, 1])
         tilt = np.hypot(cp, cr)
         scale = np.where(tilt > self.capture_tilt_rad, self.capture_tilt_rad / np.maximum(tilt, 1e-12), 1.0)
         h = self.height_m(p[:, 2]) if height_m is None else np.asarray(height_m)
-        low = h < self.capture_height_m
-        return np.where(low, cp * scale, pitch_rad), np.where(low, cr * scale, roll_rad)
+        return cp * scale, cr * scale, h < self.capture_height_m
 
     @property
     def gated(self) -> bool:
@@ -386,7 +400,7 @@ class SetpointLaw:
                 height_filter_gain: float = 0.0, gate_filter_s: float = 0.0,
                 capture_height_m: float = 0.0, capture_velocity_gain_deg_per_m_s: float = 8.0,
                 capture_position_gain_per_s: float = 3.0, capture_rate_hz: float = 0.0,
-                heave_gain: float = 0.0, approach_height_m: float = 0.0,
+                capture_mean_samples: int = 1, heave_gain: float = 0.0, approach_height_m: float = 0.0,
                 approach_margin_s: float = 1.5, deck_tilt: bool = False,
                 deck_tilt_height_m: float | None = None) -> SetpointLaw:
         """The robust method's law for ``case``: v_touchdown = |v_z_ref| / 2, the flare over
@@ -402,7 +416,8 @@ class SetpointLaw:
         t_max_eval - (descent from the gate height) - ``gate_margin_s``. ``capture_height_m``
         (0: none): the capture below that height, k_v = ``capture_velocity_gain_deg_per_m_s``
         and k_p = ``capture_position_gain_per_s`` (8 and 3: the PI baseline's; the robust method
-        flies 18 and 2), recomputed at ``capture_rate_hz`` (0: the agent's rate), its tilt bounded
+        flies 18 and 2), recomputed at ``capture_rate_hz`` (0: the agent's rate) from the mean of
+        ``capture_mean_samples`` ticks, its tilt bounded
         by ``max_tilt_deg`` less ``level_margin_deg``.
         ``deck_tilt``: the deck-tilt bound at that limit too, below ``deck_tilt_height_m``
         (default 0.05 m)."""
@@ -435,6 +450,7 @@ class SetpointLaw:
             extra["capture_velocity_gain_rad_per_m_s"] = math.radians(capture_velocity_gain_deg_per_m_s)
             extra["capture_position_gain_per_s"] = capture_position_gain_per_s
             extra["capture_rate_hz"] = capture_rate_hz
+            extra["capture_mean_samples"] = capture_mean_samples
             extra["capture_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)
         if deck_tilt:
             extra["deck_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)

@@ -246,6 +246,7 @@ class MethodConfig:
     capture_velocity_gain_deg_per_m_s: float = 18.0
     capture_position_gain_per_s: float = 2.0
     capture_rate_hz: float = 100.0
+    capture_mean_samples: int = 1
     heave_tracking: bool | None = None
     heave_gain: float = 0.2
     deck_approach_height_m: float = 0.0
@@ -285,6 +286,10 @@ class MethodConfig:
                 and (self.capture_rate_hz == 0 or 10.0 <= self.capture_rate_hz <= 1000.0)):
             raise ConfigError(f"train.method_options: capture_rate_hz = {self.capture_rate_hz!r} must be 0 (the "
                               f"agent's rate) or in [10, 1000] Hz, e.g. 100 (the vehicle's sensing rate)")
+        if not (isinstance(self.capture_mean_samples, int) and not isinstance(self.capture_mean_samples, bool)
+                and 1 <= self.capture_mean_samples <= 100):
+            raise ConfigError(f"train.method_options: capture_mean_samples = {self.capture_mean_samples!r} must be "
+                              f"an integer in 1..100 (1: the capture from each tick's observation)")
         if not (isinstance(self.capture_height_m, (int, float)) and not isinstance(self.capture_height_m, bool)
                 and 0.0 < self.capture_height_m <= 2.0):
             raise ConfigError(f"train.method_options: capture_height_m = {self.capture_height_m!r} must be in (0, 2] m")
@@ -372,7 +377,7 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
                                capture_height_m=mc.capture_height_m if capture else 0.0,
                                capture_velocity_gain_deg_per_m_s=mc.capture_velocity_gain_deg_per_m_s,
                                capture_position_gain_per_s=mc.capture_position_gain_per_s,
-                               capture_rate_hz=mc.capture_rate_hz,
+                               capture_rate_hz=mc.capture_rate_hz, capture_mean_samples=mc.capture_mean_samples,
                                heave_gain=mc.heave_gain if heave else 0.0,
                                approach_height_m=mc.deck_approach_height_m, deck_tilt=deck_tilt,
                                deck_tilt_height_m=mc.deck_tilt_height_m)
