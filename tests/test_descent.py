@@ -334,7 +334,8 @@ def test_the_capture_from_the_mean_of_k_ticks_changes_every_k_ticks_and_averages
     """capture_mean_samples = 4 at 100 Hz: below the capture height the attitude set-point is the
     capture law on the mean of the last four ticks' observations, recomputed on every fourth tick
     and held between; alternating sensor noise of +-0.2 m/s cancels in it, the position is
-    advanced by the mean velocity over the mean age, and a reset starts the window afresh."""
+    advanced to the middle of the hold by the mean velocity and the velocity by the flown
+    set-point's acceleration, and a reset starts the window afresh."""
     law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, capture_height_m=0.4, capture_rate_hz=100.0,
                               capture_mean_samples=4)
     kv, kp = law.capture_velocity_gain_rad_per_m_s, law.capture_position_gain_per_s
@@ -346,9 +347,14 @@ def test_the_capture_from_the_mean_of_k_ticks_changes_every_k_ticks_and_averages
         out = ctrl(rel_moving(0.2, (x, 0.0), (0.1 + 0.2 * (-1) ** k, 0.0), law), landing.Setpoints.hold(1, -0.1, 0.0))
         pitches.append(out.pitch_rad[0])
     assert pitches[:3] == [SIM.pitch_grid_rad[SIM.n_theta]] * 3  # no capture before its first window is full
-    for start in (3, 7, 11):  # the mean of ticks start-3..start, its position advanced to the newest tick's
-        x_now = 0.05 + 0.1 * start / 100.0
-        assert pitches[start] == pytest.approx(kv * (0.1 + kp * x_now))
+    for start in (3, 7, 11):  # the mean of ticks start-3..start (1.5 ticks old), advanced 3 ticks to
+        # the middle of its hold: the position by the velocity, the velocity by the acceleration
+        # of the set-point flown over the window (level in the first: the agent's; then the
+        # capture's held one)
+        x_mean, ahead = 0.05 + 0.1 * (start - 1.5) / 100.0, 0.03
+        a = -9.81 * math.tan(pitches[start - 1])
+        x_c, v_c = x_mean + 0.1 * ahead + 0.5 * a * ahead ** 2, 0.1 + a * ahead
+        assert pitches[start] == pytest.approx(kv * (v_c + kp * x_c))
     assert pitches[4:7] == [pitches[3]] * 3 and pitches[8:11] == [pitches[7]] * 3  # held between
     per_tick = AgentController(Scripted([2, 2] * 10), OneCell(), SIM, 1, dataclasses.replace(law, capture_mean_samples=1))
     out = per_tick(rel_moving(0.2, (0.05, 0.0), (0.3, 0.0), law), landing.Setpoints.hold(1, -0.1, 0.0))
@@ -493,7 +499,7 @@ def _deck_normal(pitch, roll):
 def test_the_deck_tilt_bound_turns_the_set_point_toward_the_decks_normal_to_the_limit():
     """A set-point past the limit from the deck's normal ends exactly at the limit, on the great
     circle from it to the normal; one within is unchanged; a level set-point over a 15 deg deck
-    leans 1 deg toward its normal (the 14 deg limit)."""
+    leans 1 deg toward its normal (the 14 deg limit), by half of that with half the bound."""
     from landing.learning.descent import bound_deck_tilt
 
     rng = np.random.default_rng(0)
@@ -510,6 +516,12 @@ def test_the_deck_tilt_bound_turns_the_set_point_toward_the_decks_normal_to_the_
     assert np.allclose(np.einsum("ij,ij->j", np.cross(b.T, n.T).T, v)[over], 0.0, atol=1e-9)  # on their plane
     lp, lr = bound_deck_tilt(np.zeros(1), np.zeros(1), np.full(1, math.radians(15.0)), np.zeros(1), limit)
     assert math.degrees(lp[0]) == pytest.approx(1.0) and lr[0] == pytest.approx(0.0)
+    hp, _ = bound_deck_tilt(np.zeros(1), np.zeros(1), np.full(1, math.radians(15.0)), np.zeros(1), limit, 0.5)
+    assert math.degrees(hp[0]) == pytest.approx(0.5)
+    half = bound_deck_tilt(p, r, dp, dr, limit, 0.5)
+    mid = np.arccos(np.clip(np.sum(_body_axis(*half) * n, axis=0), -1, 1))
+    assert np.allclose(mid[over], (before[over] + limit) / 2, atol=1e-9)  # half the excess turned
+    assert np.allclose(bound_deck_tilt(p, r, dp, dr, limit, 0.0)[0], p, atol=1e-12)  # none: unchanged
 
 
 def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registry):
@@ -521,8 +533,8 @@ def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registr
     assert law.bounds_deck_tilt and law.deck_tilt_rad == pytest.approx(math.radians(14.0))
     deck = math.radians(15.0)
 
-    def obs(h, tilted=True, closing=0.1):
-        z = np.array([[0.0, 0.0, -(h + law.touchdown_height_m)]])
+    def obs(h, tilted=True, closing=0.1, offset=0.0):
+        z = np.array([[offset, 0.0, -(h + law.touchdown_height_m)]])
         extra = (np.full(1, closing), np.zeros(1), np.full(1, deck)) if tilted else ()
         return landing.RelativeState(z, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1), np.zeros(1), *extra)
 
@@ -534,6 +546,11 @@ def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registr
     away = law.deck_tilt(np.full(1, math.radians(-5.0)), np.zeros(1), obs(0.03, closing=0.02))[0][0]
     assert away == pytest.approx(0.0, abs=1e-12)
     assert law.deck_tilt(*level, obs(0.08))[0][0] == 0.0
+    # off the deck's centre it yields to the capture: in full to 0.15 m, half at 0.2 m, none past 0.25 m
+    for offset, lean in ((0.1, 1.0), (-0.15, 1.0), (0.2, 0.5), (0.25, 0.0), (0.4, 0.0)):
+        assert math.degrees(law.deck_tilt(*level, obs(0.03, offset=offset))[0][0]) == pytest.approx(lean, abs=1e-9)
+    with pytest.raises(ConfigError, match="deck_tilt_yield_to_m = 0.1 must exceed deck_tilt_yield_from_m = 0.15"):
+        dataclasses.replace(law, deck_tilt_yield_to_m=0.1)
     assert law.deck_tilt(*level, obs(0.03, tilted=False))[0][0] == 0.0
     on = load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"deck_tilt": True}}})
     assert setpoint_law(on).bounds_deck_tilt

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from ..case import TrainingCase
+from ..case import G_FORMULA_M_S2 as G, TrainingCase
 from ..errors import ConfigError
 from ..types import RelativeState, Setpoints
 from .descent import PAPER_LAW, SetpointLaw
@@ -87,7 +87,7 @@ class AgentController:
         self._held[2] = np.nan
         # the capture from the mean of k ticks: the sums of p and v, their count, the held capture
         # (pitch, roll, where it acts) and the ticks since the clock's start
-        self._sums, self._count = np.zeros((2, n_envs, 3)), np.zeros(n_envs)
+        self._sums, self._count = np.zeros((3, n_envs, 3)), np.zeros(n_envs)  # p, v, set-point (pitch, roll, -)
         self._capture = np.zeros((3, n_envs))
         self._ticks = 0
         self.grid = case.pitch_grid_rad
@@ -154,8 +154,9 @@ class AgentController:
 
     def _mean_capture(self, rel: RelativeState, filtered: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """The held set-point under the capture from the mean of k ticks' observations
-        (recomputed on every k-th tick, the position advanced by the mean velocity over the mean
-        age), then the deck-tilt bound on this tick's."""
+        (recomputed on every k-th tick, advanced to the middle of the hold ahead: the position by
+        the mean velocity, the velocity by the acceleration of the mean set-point flown over the
+        window), then the deck-tilt bound on this tick's."""
         law, k = self.law, self.law.capture_mean_samples
         self._sums[0] += rel.position_m
         self._sums[1] += rel.velocity_m_s
@@ -164,7 +165,15 @@ class AgentController:
         if self._ticks % k == 0:
             n = np.maximum(self._count, 1.0)[:, None]
             v = self._sums[1] / n
-            p = self._sums[0] / n + v * (n - 1.0) / (2.0 * self.rate_hz)
+            # the mean is (n - 1) / 2 ticks old and the set-point is held for the next k - 1:
+            # advanced to the middle of its hold, the position by the velocity, the velocity by the
+            # acceleration g tan(tilt) of the mean set-point flown over the window (relative:
+            # platform minus vehicle; pitch +x, roll -y)
+            ahead_s = ((n - 1.0) / 2.0 + (k - 1.0) / 2.0) / self.rate_hz
+            tilt = self._sums[2][:, :2] / n
+            a = np.stack([-G * np.tan(tilt[:, 0]), G * np.tan(tilt[:, 1]), np.zeros(len(v))], axis=1)
+            p = self._sums[0] / n + v * ahead_s + 0.5 * a * ahead_s ** 2
+            v = v + a * ahead_s
             self._capture[0], self._capture[1], low = law.capture_setpoint(p, v, filtered)
             self._capture[2] = low
             self._sums[:], self._count[:] = 0.0, 0.0
@@ -173,6 +182,8 @@ class AgentController:
         roll = np.where(low, self._capture[1], self._held[1])
         if law.bounds_deck_tilt:
             pitch, roll = law.deck_tilt(pitch, roll, rel, filtered)
+        self._sums[2][:, 0] += pitch
+        self._sums[2][:, 1] += roll
         return pitch, roll
 
     def _shape(self, pitch: np.ndarray, roll: np.ndarray, rel: RelativeState,

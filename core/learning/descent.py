@@ -67,15 +67,17 @@ def touchdown_height_m(deck_top_m: float, vehicle_half_height_m: float) -> float
 
 
 def bound_deck_tilt(pitch_rad: np.ndarray, roll_rad: np.ndarray, deck_pitch_rad: np.ndarray,
-                    deck_roll_rad: np.ndarray, limit_rad: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The attitude set-point whose body z axis makes at most ``limit_rad`` with the deck's normal.
+                    deck_roll_rad: np.ndarray, limit_rad: float | np.ndarray,
+                    fraction: float | np.ndarray = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """The attitude set-point whose body z axis makes at most ``limit_rad`` with the deck's normal
+    (``fraction`` 1), or is turned that way by ``fraction`` of the excess (0: unchanged).
 
     The set-point's axis (``R = Rx(roll) Ry(pitch)``, the flight controller's convention, about
     the stability frame) is ``b = (sin p, -sin r cos p, cos r cos p)``; the deck's normal from its
     observed attitude (``Ry(pitch_d) Rx(roll_d)`` e_z, :func:`landing.vehicle.observer.deck_observation`)
     ``n = (sin p_d cos r_d, -sin r_d, cos p_d cos r_d)``. Where their angle a exceeds the limit L
-    the axis is turned toward the normal along their great circle to angle L,
-    ``(sin L b + sin(a - L) n) / sin a``, and read back as pitch and roll; elsewhere unchanged."""
+    the axis is turned toward the normal along their great circle to angle a' = a - f (a - L),
+    ``(sin a' b + sin(a - a') n) / sin a``, and read back as pitch and roll; elsewhere unchanged."""
     p, r = np.asarray(pitch_rad, dtype=float), np.asarray(roll_rad, dtype=float)
     pd, rd = np.asarray(deck_pitch_rad, dtype=float), np.asarray(deck_roll_rad, dtype=float)
     b = np.stack([np.sin(p), -np.sin(r) * np.cos(p), np.cos(r) * np.cos(p)])
@@ -83,7 +85,7 @@ def bound_deck_tilt(pitch_rad: np.ndarray, roll_rad: np.ndarray, deck_pitch_rad:
     a = np.arccos(np.clip(np.sum(b * n, axis=0), -1.0, 1.0))
     over = a > np.asarray(limit_rad, dtype=float)
     sa = np.where(over, np.sin(a), 1.0)
-    lim = np.broadcast_to(np.asarray(limit_rad, dtype=float), a.shape)
+    lim = a - np.asarray(fraction, dtype=float) * (a - np.broadcast_to(np.asarray(limit_rad, dtype=float), a.shape))
     v = np.where(over, (np.sin(lim) * b + np.sin(a - lim) * n) / sa, b)
     return np.where(over, np.arcsin(np.clip(v[0], -1.0, 1.0)), p), np.where(over, np.arctan2(-v[1], v[2]), r)
 
@@ -166,10 +168,13 @@ class SetpointLaw:
             while the capture reads every tick's observation, as an autopilot's land mode runs
             at its estimator's rate (:class:`landing.learning.controller.AgentController`).
         capture_mean_samples: with ``capture_rate_hz`` > 0, the capture is recomputed every k
-            ticks from the mean of those k ticks' observations (position advanced by the mean
-            velocity over the mean age, as the observer's ``average_samples``) and held between:
-            a decimation with its boxcar anti-alias filter, so the set-point neither follows
-            each sample's noise nor aliases it. 1: recomputed every tick from that tick's.
+            ticks from the mean of those k ticks' observations and held for the next k: a
+            decimation with its boxcar anti-alias filter, so the set-point neither follows each
+            sample's noise nor aliases it. The mean, (k - 1) / 2 ticks old, is advanced by
+            k - 1 ticks to the middle of the hold (the position by the mean velocity, the
+            velocity by the acceleration g tan(tilt) of the mean set-point flown over the
+            window), so on average it is as fresh as the per-tick capture's. 1: recomputed every
+            tick from that tick's observation.
         heave_gain: heave tracking (0: off): the vertical set-point follows the deck, each
             agent step v_z <- v_z + g (c - c*), with c the observed closing speed (the relative
             vertical velocity, platform minus vehicle) and c* the law's descent speed (the flare's
@@ -191,6 +196,11 @@ class SetpointLaw:
             widens to the deck's own tilt (at most level), so a lean that has carried the vehicle
             down the slope until the surface falls away nearly as fast as it descends stops
             accelerating it, and no lean away from the deck brakes it into the contact.
+        deck_tilt_yield_from_m, deck_tilt_yield_to_m: the bound yields to the capture off the
+            deck's centre: at an observed horizontal offset up to ``from`` it acts in full,
+            beyond ``to`` not at all, in between it turns the set-point by that fraction of its
+            excess (linear). Centred first, then tilted: on a tilted deck that travels, a bound in
+            full kept the vehicle from leaning after the deck and it timed out beside it.
     """
 
     attitude_mean_samples: int = 1
@@ -221,6 +231,8 @@ class SetpointLaw:
     deck_tilt_rad: float = 0.0
     deck_tilt_height_m: float = 0.05
     deck_tilt_closing_m_s: float = 0.05
+    deck_tilt_yield_from_m: float = 0.15
+    deck_tilt_yield_to_m: float = 0.25
 
     def __post_init__(self) -> None:
         for key, hi in (("height_filter_gain", 1.0), ("level_tilt_rad", math.pi / 2), ("level_height_m", 10.0), ("gate_height_m", 10.0),
@@ -230,10 +242,14 @@ class SetpointLaw:
                         ("capture_rate_hz", 1000.0),
                         ("heave_gain", 1.0), ("approach_height_m", 10.0), ("approach_until_s", 1e4),
                         ("approach_max_m_s", HEAVE_V_MAX_M_S), ("deck_tilt_rad", math.pi / 2),
-                        ("deck_tilt_height_m", 10.0), ("deck_tilt_closing_m_s", 10.0)):
+                        ("deck_tilt_height_m", 10.0), ("deck_tilt_closing_m_s", 10.0), ("deck_tilt_yield_from_m", 10.0),
+                        ("deck_tilt_yield_to_m", 10.0)):
             v = getattr(self, key)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and 0 <= v <= hi):
                 raise ConfigError(f"{key} = {v!r} must be a number in [0, {hi:g}]")
+        if self.deck_tilt_yield_to_m <= self.deck_tilt_yield_from_m:
+            raise ConfigError(f"deck_tilt_yield_to_m = {self.deck_tilt_yield_to_m:g} must exceed deck_tilt_yield_from_m = "
+                              f"{self.deck_tilt_yield_from_m:g}")
         if not (isinstance(self.attitude_mean_samples, int) and 1 <= self.attitude_mean_samples <= 16):
             raise ConfigError(f"attitude_mean_samples = {self.attitude_mean_samples!r} must be an integer in 1..16")
         if not (isinstance(self.capture_mean_samples, int) and not isinstance(self.capture_mean_samples, bool)
@@ -271,7 +287,10 @@ class SetpointLaw:
         if closing is not None:  # falling away: no lean toward the normal, none away from level either
             level = np.arccos(np.clip(np.cos(deck_pitch) * np.cos(deck_roll), -1.0, 1.0))
             limit = np.where(np.asarray(closing) >= self.deck_tilt_closing_m_s, limit, np.maximum(limit, level))
-        bp, br = bound_deck_tilt(pitch_rad, roll_rad, deck_pitch, deck_roll, limit)
+        offset = np.hypot(np.asarray(rel.position_m)[:, 0], np.asarray(rel.position_m)[:, 1])  # observed
+        span = self.deck_tilt_yield_to_m - self.deck_tilt_yield_from_m
+        fraction = np.clip((self.deck_tilt_yield_to_m - offset) / span, 0.0, 1.0)  # yields off the centre
+        bp, br = bound_deck_tilt(pitch_rad, roll_rad, deck_pitch, deck_roll, limit, fraction)
         return np.where(low, bp, pitch_rad), np.where(low, br, roll_rad)
 
     @property
