@@ -102,11 +102,13 @@ def test_the_law_is_an_option_of_the_robust_method_and_the_paper_always_flies_it
     assert law.touchdown_height_m == pytest.approx(landing.PlatformGeometry().top_height_m
                                                    + robust.body.collision_bottom_m)
     # the flare is off by default (it costs the robust agents landings on the fast decks, RESULTS.md);
-    # the robust method's own law is the capture with the mean of two ("the capture")
+    # the robust method's own law is the capture with the mean of two ("the capture"), from the mean
+    # of five ticks, and the deck-tilt bound
     default = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust"}}))
     assert default.captures and default.attitude_mean_samples == 2 and not default.flare
     assert not default.levels and not default.gated and not default.sets_vertical
-    off = {"capture": False, "attitude_mean_samples": 1}
+    assert default.bounds_deck_tilt and default.capture_mean_samples == 5  # and the deck-tilt bound
+    off = {"capture": False, "attitude_mean_samples": 1, "deck_tilt": False}
     assert setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust",
                                                                       "method_options": off}})) is PAPER_LAW
     assert setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "ensemble"}})) is PAPER_LAW
@@ -384,7 +386,7 @@ def test_the_capture_is_the_robust_methods_and_an_option_of_the_others_beyond_th
     assert tuned.capture_position_gain_per_s == 3.0
     with pytest.raises(ConfigError, match="capture_rate_hz = 5.0 must be 0 .the agent's rate. or in .10, 1000. Hz"):
         load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"capture_rate_hz": 5}}})
-    assert law.capture_mean_samples == 1  # the default: each tick's observation
+    assert law.capture_mean_samples == 5  # the default: every fifth tick, from the mean of five
     meaned = setpoint_law(load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {
         "capture_mean_samples": 5}}}))
     assert meaned.capture_mean_samples == 5 and meaned.capture_rate_hz == 100.0
@@ -526,9 +528,9 @@ def test_the_deck_tilt_bound_turns_the_set_point_toward_the_decks_normal_to_the_
 
 def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registry):
     """The law bounds the set-point below 0.05 m over the touchdown height where the observation
-    carries a deck attitude, never above it or over a level deck (no deck attitude observed); an
-    option of the robust method (off by default: it costs landings on moving tilted decks), never
-    the paper's; the PI beside the agent bounds alike."""
+    carries a deck attitude, never above it or over a level deck (no deck attitude observed); the
+    robust method's default and an option of the others, never the paper's; the PI beside the
+    agent bounds alike."""
     law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, deck_tilt=True)
     assert law.bounds_deck_tilt and law.deck_tilt_rad == pytest.approx(math.radians(14.0))
     deck = math.radians(15.0)
@@ -557,9 +559,13 @@ def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registr
     paper = {"train": {"method": "paper", "method_options": {"deck_tilt": True}}}
     assert not setpoint_law(load_run_config(registry, {}, {}, paper)).bounds_deck_tilt
     assert runlib.beside_agent(PIConfig(), on).deck_tilt is True
-    off = load_run_config(registry, {}, {}, {"train": {"method": "robust"}})
+    default = load_run_config(registry, {}, {}, {"train": {"method": "robust"}})
+    assert setpoint_law(default).bounds_deck_tilt  # the robust method's default since it yields
+    off = load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"deck_tilt": False}}})
     assert not setpoint_law(off).bounds_deck_tilt
     assert runlib.beside_agent(PIConfig(), off).deck_tilt is False
+    ensemble = load_run_config(registry, {}, {}, {"train": {"method": "ensemble"}})
+    assert not setpoint_law(ensemble).bounds_deck_tilt  # the other methods: an option
     with pytest.raises(ConfigError, match="deck_tilt"):
         load_run_config(registry, {}, {}, {"train": {"method": "robust", "method_options": {"deck_tilt": "yes"}}})
     with pytest.raises(ConfigError, match="deck_tilt_height_m"):

@@ -197,6 +197,11 @@ class MethodConfig:
         capture_rate_hz: the rate the capture is recomputed at (default 100: the vehicle's
             sensing rate, the agent still deciding at its own; 0: the agent's rate, at its
             decisions, the capture before RESULTS.md "The capture at 100 Hz"; section 7).
+        capture_mean_samples: with the capture at 100 Hz, recompute it every k ticks from the
+            mean of those k observations, advanced to the middle of its hold, and hold it (default
+            5: 20 Hz updates, the set-point reversing at most 6 times per second under the paper's
+            noise; 1: each tick's observation, the default before RESULTS.md "The capture from the
+            mean of k ticks"; section 7).
         heave_tracking: the vertical set-point follows a heaving deck (section 8); default
             (None): off. heave_gain: its gain per agent step (default 0.2).
         deck_approach_height_m: the deck approach (section 8; 0, the default: off): above this
@@ -205,12 +210,12 @@ class MethodConfig:
             The PI beside the agent flies the same approach.
         deck_tilt: on a tilted deck, below ``deck_tilt_height_m`` over the touchdown height the
             attitude set-point makes at most the clean tilt limit less 1 deg (14 deg) with the
-            deck's observed normal (docs/METHOD_VERTICAL.md section 9); default (None): off. It
-            acts only where the observation carries a deck attitude (a level deck never does).
-            Measured: on static tilted decks it brings the clean rate to the PI's; on a tilted
-            deck that also moves (13 deg on rpm at 1.2 m/s) it costs 2-16 points of success,
-            for the PI as well (docs/RESULTS.md), so it is not the default. The PI beside the
-            agent bounds its set-point alike.
+            deck's observed normal, yielding to the capture off the deck's centre (in full to
+            0.15 m of horizontal offset, none beyond 0.25 m; docs/METHOD_VERTICAL.md section 9);
+            default (None): the method's, on for ``robust`` (since docs/RESULTS.md "The deck-tilt
+            bound yields off the centre"; in full it had cost landings on tilted decks that
+            travel), off for the others. It acts only where the observation carries a deck
+            attitude (a level deck never does). The PI beside the agent bounds its set-point alike.
         deck_tilt_height_m: where the deck-tilt bound acts (default 0.05 m: half a second before
             contact at the paper's 0.1 m/s, twice what the attitude loop needs; a lean toward a
             15 deg deck's normal accelerates the vehicle down its slope, and from 0.1 m the agent
@@ -246,7 +251,7 @@ class MethodConfig:
     capture_velocity_gain_deg_per_m_s: float = 18.0
     capture_position_gain_per_s: float = 2.0
     capture_rate_hz: float = 100.0
-    capture_mean_samples: int = 1
+    capture_mean_samples: int = 5
     heave_tracking: bool | None = None
     heave_gain: float = 0.2
     deck_approach_height_m: float = 0.0
@@ -364,7 +369,7 @@ def setpoint_law(cfg: Any) -> SetpointLaw:
     k = mc.attitude_mean_samples if mc.attitude_mean_samples is not None else (2 if robust else 1)
     capture = mc.capture if mc.capture is not None else robust
     flare, level, gate, heave = bool(mc.flare), bool(mc.level_off), bool(mc.landing_gate), bool(mc.heave_tracking)
-    deck_tilt = bool(mc.deck_tilt)
+    deck_tilt = mc.deck_tilt if mc.deck_tilt is not None else robust
     if (k == 1 and not flare and not level and not gate and not capture and not heave and not mc.deck_approach_height_m
             and not deck_tilt):
         return PAPER_LAW
