@@ -532,7 +532,8 @@ def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registr
     robust method's default and an option of the others, never the paper's; the PI beside the
     agent bounds alike."""
     law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, deck_tilt=True)
-    assert law.bounds_deck_tilt and law.deck_tilt_rad == pytest.approx(math.radians(14.0))
+    # the 15 deg clean limit less 2 deg (the attitude at contact past the bounded set-point)
+    assert law.bounds_deck_tilt and law.deck_tilt_rad == pytest.approx(math.radians(13.0))
     deck = math.radians(15.0)
 
     def obs(h, tilted=True, closing=0.1, offset=0.0):
@@ -541,7 +542,7 @@ def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registr
         return landing.RelativeState(z, np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(1), np.zeros(1), *extra)
 
     level = (np.zeros(1), np.zeros(1))
-    assert math.degrees(law.deck_tilt(*level, obs(0.03))[0][0]) == pytest.approx(1.0)
+    assert math.degrees(law.deck_tilt(*level, obs(0.03))[0][0]) == pytest.approx(2.0)
     # the surface under the vehicle falling away (closing below 0.05 m/s): no lean toward the
     # normal asked, and none away from level allowed (a pitch of -5 deg is 20 deg from the normal)
     assert law.deck_tilt(*level, obs(0.03, closing=0.02))[0][0] == 0.0
@@ -549,7 +550,7 @@ def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registr
     assert away == pytest.approx(0.0, abs=1e-12)
     assert law.deck_tilt(*level, obs(0.08))[0][0] == 0.0
     # off the deck's centre it yields to the capture: in full to 0.15 m, half at 0.2 m, none past 0.25 m
-    for offset, lean in ((0.1, 1.0), (-0.15, 1.0), (0.2, 0.5), (0.25, 0.0), (0.4, 0.0)):
+    for offset, lean in ((0.1, 2.0), (-0.15, 2.0), (0.2, 1.0), (0.25, 0.0), (0.4, 0.0)):
         assert math.degrees(law.deck_tilt(*level, obs(0.03, offset=offset))[0][0]) == pytest.approx(lean, abs=1e-9)
     with pytest.raises(ConfigError, match="deck_tilt_yield_to_m = 0.1 must exceed deck_tilt_yield_from_m = 0.15"):
         dataclasses.replace(law, deck_tilt_yield_to_m=0.1)
@@ -574,7 +575,7 @@ def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registr
 
 def test_on_a_15_degree_incline_the_deck_tilt_bound_lands_inside_the_tilt_limit(registry):
     """The PI onto a static deck pitched 15 deg: landing level it touches at the deck's 15 deg,
-    the clean tilt limit; with the bound it touches near 14 deg, every landing clean, and the
+    the clean tilt limit; with the bound it touches near 13 deg, every landing clean, and the
     lean toward the normal costs no horizontal speed a pilot would notice."""
     from landing.scenarios import scenario_from_table
 
@@ -593,8 +594,8 @@ def test_on_a_15_degree_incline_the_deck_tilt_bound_lands_inside_the_tilt_limit(
 
 def test_a_deep_agents_attitude_is_bounded_near_a_tilted_deck_as_the_tables_are():
     """A continuous-action agent (``PolicyController``, the sb3 plugin's) flown with the robust law:
-    its set-point 5 deg away from level over a deck pitched 15 deg is turned to 14 deg from the
-    deck's normal below the bound's height (a lean of 1 deg toward it), and left as it is above."""
+    its set-point 5 deg away from level over a deck pitched 15 deg is turned to 13 deg from the
+    deck's normal below the bound's height (a lean of 2 deg toward it), and left as it is above."""
     from landing.learning.controller import PolicyController
 
     class Tilted:
@@ -610,6 +611,6 @@ def test_a_deep_agents_attitude_is_bounded_near_a_tilted_deck_as_the_tables_are(
                                      np.full(1, 0.1), np.zeros(1), np.full(1, math.radians(15.0)))
 
     low = ctrl(obs(0.03), landing.Setpoints.hold(1, -0.1, 0.0))
-    assert math.degrees(low.pitch_rad[0]) == pytest.approx(1.0) and low.roll_rad[0] == pytest.approx(0.0)
+    assert math.degrees(low.pitch_rad[0]) == pytest.approx(2.0) and low.roll_rad[0] == pytest.approx(0.0)
     high = ctrl(obs(0.5), landing.Setpoints.hold(1, -0.1, 0.0))
     assert math.degrees(high.pitch_rad[0]) == pytest.approx(-5.0)

@@ -421,7 +421,7 @@ class SetpointLaw:
                 capture_position_gain_per_s: float = 3.0, capture_rate_hz: float = 0.0,
                 capture_mean_samples: int = 1, heave_gain: float = 0.0, approach_height_m: float = 0.0,
                 approach_margin_s: float = 1.5, deck_tilt: bool = False,
-                deck_tilt_height_m: float | None = None) -> SetpointLaw:
+                deck_tilt_height_m: float | None = None, deck_tilt_margin_deg: float = 2.0) -> SetpointLaw:
         """The robust method's law for ``case``: v_touchdown = |v_z_ref| / 2, the flare over
         twice the paper's position noise (0.2 m: the observed height's 0.1 m noise stays inside
         it), v_descent from :func:`flare_descent_m_s` (the paper's descent time), or, with
@@ -438,7 +438,9 @@ class SetpointLaw:
         flies 18 and 2), recomputed at ``capture_rate_hz`` (0: the agent's rate) from the mean of
         ``capture_mean_samples`` ticks, its tilt bounded
         by ``max_tilt_deg`` less ``level_margin_deg``.
-        ``deck_tilt``: the deck-tilt bound at that limit too, below ``deck_tilt_height_m``
+        ``deck_tilt``: the deck-tilt bound at the limit less ``deck_tilt_margin_deg`` (2 deg: the
+        capture's steadier set-point sits at the cone's edge, and the attitude at contact went
+        1.5 deg past it at p95 on the noisy 15 deg incline), below ``deck_tilt_height_m``
         (default 0.05 m)."""
         v_ref = abs(case.v_z_ref_m_s)  # type: ignore[attr-defined]
         td = touchdown_height_m(deck_top_m, vehicle_half_height_m)
@@ -472,7 +474,7 @@ class SetpointLaw:
             extra["capture_mean_samples"] = capture_mean_samples
             extra["capture_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)
         if deck_tilt:
-            extra["deck_tilt_rad"] = math.radians(max_tilt_deg - level_margin_deg)
+            extra["deck_tilt_rad"] = math.radians(max_tilt_deg - deck_tilt_margin_deg)
             extra["deck_tilt_height_m"] = 0.05 if deck_tilt_height_m is None else deck_tilt_height_m
         if gate:
             g = case.goals(case.n_cs)  # type: ignore[attr-defined]

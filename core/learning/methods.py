@@ -209,7 +209,7 @@ class MethodConfig:
             it in time for the law's descent below it to land within the trial (at most 0.5 m/s).
             The PI beside the agent flies the same approach.
         deck_tilt: on a tilted deck, below ``deck_tilt_height_m`` over the touchdown height the
-            attitude set-point makes at most the clean tilt limit less 1 deg (14 deg) with the
+            attitude set-point makes at most the clean tilt limit less 2 deg (13 deg) with the
             deck's observed normal, yielding to the capture off the deck's centre (in full to
             0.15 m of horizontal offset, none beyond 0.25 m; docs/METHOD_VERTICAL.md section 9);
             default (None): the method's, on for ``robust`` (since docs/RESULTS.md "The deck-tilt
