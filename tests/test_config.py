@@ -90,4 +90,5 @@ def test_every_shipped_bench_config_is_a_valid_run_file(registry, path):
 
 def test_the_100_hz_capture_config_sets_the_rate(registry):
     path = next(p for p in BENCH_CONFIGS if p.name == "robust_capture_100hz.toml")
-    assert _load(registry, load_toml(path)).train.method_options.capture_rate_hz == 100.0
+    options = _load(registry, load_toml(path)).train.method_options
+    assert options.capture_rate_hz == 100.0 and options.capture_mean_samples == 1  # every tick's observation
