@@ -147,6 +147,16 @@ def scale_method_wind(data: dict[str, Any], filled: set[tuple[str, str]], case: 
     return {**data, "train": train}
 
 
+
+def _real(v: Any) -> bool:
+    """A number (bool excluded) for the range checks of :class:`MethodConfig`."""
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _integer(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
 @dataclass(frozen=True, kw_only=True)
 class MethodConfig:
     """Settings of the methods beyond the paper's (``[train.method_options]``).
@@ -266,47 +276,25 @@ class MethodConfig:
         if self.vertical_agent and not self.deck_approach_height_m > 0:
             raise ConfigError("train.method_options: vertical_agent acts below the deck approach's height; set "
                               "deck_approach_height_m = 1.0 (docs/METHOD_VERTICAL.md section 10)")
-        if not (isinstance(self.deck_tilt_height_m, (int, float)) and not isinstance(self.deck_tilt_height_m, bool)
-                and 0.0 < self.deck_tilt_height_m <= 2.0):
-            raise ConfigError(f"train.method_options: deck_tilt_height_m = {self.deck_tilt_height_m!r} must be in "
-                              f"(0, 2] m")
-        if not (isinstance(self.deck_approach_height_m, (int, float)) and not isinstance(self.deck_approach_height_m, bool)
-                and 0.0 <= self.deck_approach_height_m <= 10.0):
-            raise ConfigError(f"train.method_options: deck_approach_height_m = {self.deck_approach_height_m!r} must be "
-                              f"in [0, 10] m (0: no deck approach)")
-        if not (isinstance(self.heave_gain, (int, float)) and not isinstance(self.heave_gain, bool)
-                and 0.0 < self.heave_gain <= 1.0):
-            raise ConfigError(f"train.method_options: heave_gain = {self.heave_gain!r} must be in (0, 1]")
-        if not (isinstance(self.capture_velocity_gain_deg_per_m_s, (int, float))
-                and not isinstance(self.capture_velocity_gain_deg_per_m_s, bool)
-                and 0.0 < self.capture_velocity_gain_deg_per_m_s <= 100.0):
-            raise ConfigError(f"train.method_options: capture_velocity_gain_deg_per_m_s = "
-                              f"{self.capture_velocity_gain_deg_per_m_s!r} must be in (0, 100] deg per m/s")
-        if not (isinstance(self.capture_position_gain_per_s, (int, float))
-                and not isinstance(self.capture_position_gain_per_s, bool)
-                and 0.0 < self.capture_position_gain_per_s <= 100.0):
-            raise ConfigError(f"train.method_options: capture_position_gain_per_s = "
-                              f"{self.capture_position_gain_per_s!r} must be in (0, 100] per second")
-        if not (isinstance(self.capture_rate_hz, (int, float)) and not isinstance(self.capture_rate_hz, bool)
-                and (self.capture_rate_hz == 0 or 10.0 <= self.capture_rate_hz <= 1000.0)):
-            raise ConfigError(f"train.method_options: capture_rate_hz = {self.capture_rate_hz!r} must be 0 (the "
-                              f"agent's rate) or in [10, 1000] Hz, e.g. 100 (the vehicle's sensing rate)")
-        if not (isinstance(self.capture_mean_samples, int) and not isinstance(self.capture_mean_samples, bool)
-                and 1 <= self.capture_mean_samples <= 100):
-            raise ConfigError(f"train.method_options: capture_mean_samples = {self.capture_mean_samples!r} must be "
-                              f"an integer in 1..100 (1: the capture from each tick's observation)")
-        if not (isinstance(self.capture_height_m, (int, float)) and not isinstance(self.capture_height_m, bool)
-                and 0.0 < self.capture_height_m <= 2.0):
-            raise ConfigError(f"train.method_options: capture_height_m = {self.capture_height_m!r} must be in (0, 2] m")
-        if not (isinstance(self.level_height_m, (int, float)) and not isinstance(self.level_height_m, bool)
-                and 0.0 < self.level_height_m <= 2.0):
-            raise ConfigError(f"train.method_options: level_height_m = {self.level_height_m!r} must be in (0, 2] m")
+        for key, ok, allowed in (
+                ("deck_tilt_height_m", lambda v: _real(v) and 0.0 < v <= 2.0, "in (0, 2] m"),
+                ("deck_approach_height_m", lambda v: _real(v) and 0.0 <= v <= 10.0, "in [0, 10] m (0: no deck approach)"),
+                ("heave_gain", lambda v: _real(v) and 0.0 < v <= 1.0, "in (0, 1]"),
+                ("capture_velocity_gain_deg_per_m_s", lambda v: _real(v) and 0.0 < v <= 100.0, "in (0, 100] deg per m/s"),
+                ("capture_position_gain_per_s", lambda v: _real(v) and 0.0 < v <= 100.0, "in (0, 100] per second"),
+                ("capture_rate_hz", lambda v: _real(v) and (v == 0 or 10.0 <= v <= 1000.0),
+                 "0 (the agent's rate) or in [10, 1000] Hz, e.g. 100 (the vehicle's sensing rate)"),
+                ("capture_mean_samples", lambda v: _integer(v) and 1 <= v <= 100,
+                 "an integer in 1..100 (1: the capture from each tick's observation)"),
+                ("capture_height_m", lambda v: _real(v) and 0.0 < v <= 2.0, "in (0, 2] m"),
+                ("level_height_m", lambda v: _real(v) and 0.0 < v <= 2.0, "in (0, 2] m")):
+            if not ok(getattr(self, key)):
+                raise ConfigError(f"train.method_options: {key} = {getattr(self, key)!r} must be {allowed}")
         if self.gate_approach_s is not None and (isinstance(self.gate_approach_s, bool) or not isinstance(
                 self.gate_approach_s, (int, float)) or not 1.0 <= self.gate_approach_s <= 1000.0):
             raise ConfigError(f"train.method_options: gate_approach_s = {self.gate_approach_s!r} must be in "
                               f"[1, 1000] s (or left out: the paper's descent time)")
-        if not (isinstance(self.gate_filter_s, (int, float)) and not isinstance(self.gate_filter_s, bool)
-                and 0.0 <= self.gate_filter_s <= 10.0):
+        if not (_real(self.gate_filter_s) and 0.0 <= self.gate_filter_s <= 10.0):
             raise ConfigError(f"train.method_options: gate_filter_s = {self.gate_filter_s!r} must be in [0, 10] s")
         for key in ("level_off", "landing_gate", "capture", "heave_tracking", "deck_tilt"):
             if getattr(self, key) is not None and not isinstance(getattr(self, key), bool):
