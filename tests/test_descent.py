@@ -573,6 +573,36 @@ def test_the_deck_tilt_bound_acts_below_its_height_on_a_tilted_deck_only(registr
         PIConfig(deck_tilt_height_m=0.0)
 
 
+def test_with_the_capture_from_the_mean_the_bounds_yield_reads_the_means_position_not_the_ticks_noise():
+    """A vehicle centred over a deck pitched 15 deg, 0.03 m above its touchdown height, observed
+    with +-0.3 m of alternating position noise: each tick's offset (0.3 m) is past the yield
+    (0.25 m), the mean of five's (0.06 m) is not. With the capture from the mean of five the
+    bound holds the set-point inside its 13 deg cone about the deck's normal on every tick; read
+    on a tick's offset it would let the capture lean the vehicle past the 15 deg clean limit."""
+    law = SetpointLaw.derived(SIM, attitude_mean_samples=1, flare=False, capture_height_m=0.4, capture_rate_hz=100.0,
+                              capture_mean_samples=5, deck_tilt=True)
+    deck, n = math.radians(15.0), _deck_normal(math.radians(15.0), 0.0)
+
+    def obs(k):
+        z = -(0.03 + law.touchdown_height_m)
+        # the platform drifting back at 0.2 m/s: the capture leans the vehicle back, away from the deck
+        rel = landing.RelativeState(np.array([[0.3 * (-1) ** k, 0.0, z]]), np.array([[-0.2, 0.0, 0.0]]),
+                                    np.zeros((1, 3)), np.zeros(1), np.zeros(1), np.full(1, 0.1), np.zeros(1),
+                                    np.full(1, deck))
+        return rel
+
+    ctrl = AgentController(Scripted([2, 2] * 100), OneCell(), SIM, 1, law)
+    ctrl.reset(np.ones(1, dtype=bool))
+    angles = []
+    for k in range(15):
+        out = ctrl(obs(k), landing.Setpoints.hold(1, -0.1, 0.0))
+        angles.append(math.degrees(np.arccos(np.sum(_body_axis(out.pitch_rad, out.roll_rad)[:, 0] * n))))
+    assert max(angles[4:]) == pytest.approx(13.0)  # from the first mean on: at the cone's edge
+    held = ctrl._capture[:2, 0]
+    each_tick = law.deck_tilt(held[:1], held[1:], obs(0))  # the same set-point bounded on a tick's offset
+    assert math.degrees(np.arccos(np.sum(_body_axis(*each_tick)[:, 0] * n))) > 15.0  # past the clean limit
+
+
 def test_on_a_15_degree_incline_the_deck_tilt_bound_lands_inside_the_tilt_limit(registry):
     """The PI onto a static deck pitched 15 deg: landing level it touches at the deck's 15 deg,
     the clean tilt limit; with the bound it touches near 13 deg, every landing clean, and the

@@ -68,7 +68,9 @@ class AgentController:
     has passed since its last decision (one clock for all environments; a partial reset joins
     the next decision) and its set-point is held between; the capture and the deck-tilt bound
     read every tick's observation, or with ``law.capture_mean_samples`` = k > 1 the mean of the
-    last k ticks', recomputed every k ticks and held between (one clock as well)."""
+    last k ticks', recomputed every k ticks and held between (one clock as well; the deck-tilt
+    bound then reads each tick's observation but for its yield off the deck's centre, which
+    reads the held mean's position)."""
 
     def __init__(self, agent: Any, discretizer: Any, case: TrainingCase, n_envs: int,
                  law: SetpointLaw = PAPER_LAW) -> None:
@@ -89,6 +91,7 @@ class AgentController:
         # (pitch, roll, where it acts) and the ticks since the clock's start
         self._sums, self._count = np.zeros((3, n_envs, 3)), np.zeros(n_envs)  # p, v, set-point (pitch, roll, -)
         self._capture = np.zeros((3, n_envs))
+        self._capture_xy = np.full((n_envs, 2), np.nan)  # the position the held capture acted on
         self._ticks = 0
         self.grid = case.pitch_grid_rad
         self.final = case.n_cs
@@ -114,6 +117,7 @@ class AgentController:
             self._held[:, mask] = 0.0
             self._held[2, mask] = np.nan
             self._sums[:, mask], self._count[mask], self._capture[:, mask] = 0.0, 0.0, 0.0
+            self._capture_xy[mask] = np.nan
             if mask.all():
                 self._clock_s, self._next_s, self._ticks = 0.0, 0.0, 0
 
@@ -156,7 +160,8 @@ class AgentController:
         """The held set-point under the capture from the mean of k ticks' observations
         (recomputed on every k-th tick, advanced to the middle of the hold ahead: the position by
         the mean velocity, the velocity by the acceleration of the mean set-point flown over the
-        window), then the deck-tilt bound on this tick's."""
+        window), then the deck-tilt bound on this tick's observation, its yield off the deck's
+        centre reading the held capture's position (the mean, not the tick's noise)."""
         law, k = self.law, self.law.capture_mean_samples
         self._sums[0] += rel.position_m
         self._sums[1] += rel.velocity_m_s
@@ -176,12 +181,14 @@ class AgentController:
             v = v + a * ahead_s
             self._capture[0], self._capture[1], low = law.capture_setpoint(p, v, filtered)
             self._capture[2] = low
+            self._capture_xy[:] = p[:, :2]
             self._sums[:], self._count[:] = 0.0, 0.0
         low = self._capture[2] > 0
         pitch = np.where(low, self._capture[0], self._held[0])
         roll = np.where(low, self._capture[1], self._held[1])
-        if law.bounds_deck_tilt:
-            pitch, roll = law.deck_tilt(pitch, roll, rel, filtered)
+        if law.bounds_deck_tilt:  # its yield off the centre reads the position the capture acted on
+            xy = np.where(np.isnan(self._capture_xy), np.asarray(rel.position_m)[:, :2], self._capture_xy)
+            pitch, roll = law.deck_tilt(pitch, roll, rel, filtered, offset_xy_m=xy)
         self._sums[2][:, 0] += pitch
         self._sums[2][:, 1] += roll
         return pitch, roll

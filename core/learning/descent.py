@@ -273,10 +273,13 @@ class SetpointLaw:
         return self.deck_tilt_rad > 0
 
     def deck_tilt(self, pitch_rad: np.ndarray, roll_rad: np.ndarray, rel: RelativeState,
-                  height_m: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                  height_m: np.ndarray | None = None, offset_xy_m: np.ndarray | None = None
+                  ) -> tuple[np.ndarray, np.ndarray]:
         """The deck-tilt bound on the attitude set-point (:func:`bound_deck_tilt`) below
         ``deck_tilt_height_m``, for an observation ``rel`` (:class:`landing.RelativeState`) that
-        carries a deck attitude; the set-point unchanged otherwise."""
+        carries a deck attitude; the set-point unchanged otherwise. ``offset_xy_m`` (N, 2): the
+        horizontal relative position the yield off the centre reads (None: the observation's),
+        the one the set-point was computed from (the capture from the mean of k ticks')."""
         deck_pitch, deck_roll = rel.deck_pitch_rad, rel.deck_roll_rad
         if not self.bounds_deck_tilt or deck_pitch is None or deck_roll is None:
             return pitch_rad, roll_rad
@@ -287,7 +290,8 @@ class SetpointLaw:
         if closing is not None:  # falling away: no lean toward the normal, none away from level either
             level = np.arccos(np.clip(np.cos(deck_pitch) * np.cos(deck_roll), -1.0, 1.0))
             limit = np.where(np.asarray(closing) >= self.deck_tilt_closing_m_s, limit, np.maximum(limit, level))
-        offset = np.hypot(np.asarray(rel.position_m)[:, 0], np.asarray(rel.position_m)[:, 1])  # observed
+        xy = np.asarray(rel.position_m)[:, :2] if offset_xy_m is None else np.asarray(offset_xy_m)
+        offset = np.hypot(xy[:, 0], xy[:, 1])  # observed
         span = self.deck_tilt_yield_to_m - self.deck_tilt_yield_from_m
         fraction = np.clip((self.deck_tilt_yield_to_m - offset) / span, 0.0, 1.0)  # yields off the centre
         bp, br = bound_deck_tilt(pitch_rad, roll_rad, deck_pitch, deck_roll, limit, fraction)
