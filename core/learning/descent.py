@@ -291,7 +291,7 @@ class SetpointLaw:
             level = np.arccos(np.clip(np.cos(deck_pitch) * np.cos(deck_roll), -1.0, 1.0))
             limit = np.where(np.asarray(closing) >= self.deck_tilt_closing_m_s, limit, np.maximum(limit, level))
         xy = np.asarray(rel.position_m)[:, :2] if offset_xy_m is None else np.asarray(offset_xy_m)
-        offset = np.hypot(xy[:, 0], xy[:, 1])  # observed
+        offset = np.hypot(xy[:, 0], xy[:, 1])  # observed (or the mean the set-point came from)
         span = self.deck_tilt_yield_to_m - self.deck_tilt_yield_from_m
         fraction = np.clip((self.deck_tilt_yield_to_m - offset) / span, 0.0, 1.0)  # yields off the centre
         bp, br = bound_deck_tilt(pitch_rad, roll_rad, deck_pitch, deck_roll, limit, fraction)

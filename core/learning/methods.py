@@ -147,7 +147,6 @@ def scale_method_wind(data: dict[str, Any], filled: set[tuple[str, str]], case: 
     return {**data, "train": train}
 
 
-
 def _real(v: Any) -> bool:
     """A number (bool excluded) for the range checks of :class:`MethodConfig`."""
     return isinstance(v, (int, float)) and not isinstance(v, bool)
